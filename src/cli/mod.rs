@@ -1,0 +1,52 @@
+//! The `walker` command line.
+
+mod bench;
+pub mod error;
+mod output;
+mod rollout;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("WALKER_GIT_COMMIT"),
+    ", physics ",
+    env!("WALKER_PHYSICS_BACKEND"),
+    ")"
+);
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "walker",
+    version = LONG_VERSION,
+    about = "DDPG and TD3 on BipedalWalker-v3: the MSc study's comparison, reproduced in Rust",
+    after_help = "Example: walker rollout --seed 3 --policy heuristic --json"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    Rollout(rollout::RolloutArgs),
+    Bench(bench::BenchArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Rollout(args) => rollout::run(&args),
+        Command::Bench(args) => bench::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            error::report(&error);
+            error::exit_code(&error)
+        }
+    }
+}

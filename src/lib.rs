@@ -1,0 +1,14 @@
+//! walker: DDPG and TD3 on BipedalWalker-v3, reproduced from an MSc study.
+//!
+//! * [`physics`]: the one safe wrapper over Box2D (`box2d-sys`).
+//! * [`rng`]: numpy's SeedSequence/PCG64/Generator, bit for bit.
+//! * [`env`]: Gymnasium's BipedalWalker-v3, normal and hardcore.
+
+#![deny(unsafe_code)]
+
+pub mod cli;
+pub mod env;
+pub mod physics;
+pub mod policy;
+pub mod rng;
+pub mod stats;

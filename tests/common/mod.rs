@@ -1,0 +1,87 @@
+//! Loading the Gymnasium fixtures written by scripts/gym_fixtures.py.
+#![allow(dead_code)]
+
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+pub struct Courses {
+    pub courses: Vec<Course>,
+}
+
+#[derive(Deserialize)]
+pub struct Course {
+    pub seed: u64,
+    pub hardcore: bool,
+    pub terrain_x: Vec<f64>,
+    pub terrain_y: Vec<f64>,
+    pub obstacles: Vec<Vec<[f64; 2]>>,
+    pub clouds: Vec<Vec<[f64; 2]>>,
+    pub initial_force: f64,
+    pub obs: Vec<f32>,
+    pub mass: Vec<[f64; 4]>,
+}
+
+#[derive(Deserialize)]
+pub struct HeuristicReturns {
+    pub normal: Vec<EpisodeReturn>,
+    pub hardcore: Vec<EpisodeReturn>,
+}
+
+#[derive(Deserialize)]
+pub struct EpisodeReturn {
+    pub seed: u64,
+    #[serde(rename = "return")]
+    pub ret: f64,
+    pub steps: usize,
+}
+
+#[derive(Deserialize)]
+pub struct Episodes {
+    pub sets: Vec<EpisodeSet>,
+}
+
+#[derive(Deserialize)]
+pub struct EpisodeSet {
+    pub name: String,
+    pub policy: String,
+    pub hardcore: bool,
+    pub seed: u64,
+    pub episodes: Vec<Episode>,
+}
+
+#[derive(Deserialize)]
+pub struct Episode {
+    pub seed: Option<u64>,
+    pub reset_obs: Vec<f32>,
+    pub actions: Vec<[f64; 4]>,
+    pub obs: Vec<Vec<f32>>,
+    pub rewards: Vec<f64>,
+    pub terminated: bool,
+    pub truncated: bool,
+    #[serde(rename = "return")]
+    pub ret: f64,
+    pub steps: usize,
+}
+
+fn load<T: for<'de> Deserialize<'de>>(name: &str) -> T {
+    let path = format!("{}/tests/data/gym/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e} (run scripts/gym_fixtures.py)"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+pub fn courses() -> Courses {
+    load("courses.json")
+}
+
+pub fn heuristic_returns() -> HeuristicReturns {
+    load("heuristic.json")
+}
+
+pub fn episodes() -> Episodes {
+    load("episodes.json")
+}
+
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    walker::stats::mean_std(values)
+}

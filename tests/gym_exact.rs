@@ -1,0 +1,96 @@
+//! With `--features gym-exact` (Box2D r253), Gymnasium's recorded episodes replay exactly:
+//! every observation and reward within 1e-6 and the same termination step, in fresh envs and
+//! in sequences of episodes in one env seeded once. The heuristic's returns then equal
+//! Gymnasium's seed for seed.
+#![cfg(feature = "gym-exact")]
+
+mod common;
+
+use walker::env::{BipedalWalker, Heuristic};
+
+#[test]
+fn backend_is_r253() {
+    assert_eq!(walker::physics::backend_name(), "box2d r253 (gym-exact)");
+}
+
+#[test]
+fn recorded_episodes_replay_within_1e_6() {
+    let mut worst_obs = 0.0f64;
+    let mut worst_reward = 0.0f64;
+    for set in common::episodes().sets {
+        let mut env = BipedalWalker::new(set.hardcore).unwrap();
+        for (k, ep) in set.episodes.iter().enumerate() {
+            let (obs, _) = env.reset(ep.seed).unwrap();
+            let tag = format!("{} episode {k}", set.name);
+            for (i, (a, b)) in obs.iter().zip(&ep.reset_obs).enumerate() {
+                assert!(
+                    (a - b).abs() as f64 <= 1e-6,
+                    "{tag} reset obs[{i}] {a} vs {b}"
+                );
+            }
+            for (t, action) in ep.actions.iter().enumerate() {
+                let s = env.step(action).unwrap();
+                for (i, (a, b)) in s.obs.iter().zip(&ep.obs[t]).enumerate() {
+                    let err = (*a as f64 - *b as f64).abs();
+                    worst_obs = worst_obs.max(err);
+                    assert!(err <= 1e-6, "{tag} step {t} obs[{i}] {a} vs {b}");
+                }
+                let err = (s.reward - ep.rewards[t]).abs();
+                worst_reward = worst_reward.max(err);
+                assert!(
+                    err <= 1e-6,
+                    "{tag} step {t} reward {} vs {}",
+                    s.reward,
+                    ep.rewards[t]
+                );
+                let last = t + 1 == ep.steps;
+                assert_eq!(
+                    s.terminated,
+                    last && ep.terminated,
+                    "{tag} step {t} terminated"
+                );
+                assert_eq!(
+                    s.truncated,
+                    last && ep.truncated,
+                    "{tag} step {t} truncated"
+                );
+            }
+        }
+    }
+    println!(
+        "gym-exact: max observation error {worst_obs:.3e}, max reward error {worst_reward:.3e}"
+    );
+}
+
+#[test]
+fn heuristic_returns_equal_gymnasiums_seed_for_seed() {
+    let fixtures = common::heuristic_returns();
+    for (rows, hardcore) in [(&fixtures.normal, false), (&fixtures.hardcore, true)] {
+        for row in rows.iter() {
+            let mut env = BipedalWalker::new(hardcore).unwrap();
+            let (mut obs, _) = env.reset(Some(row.seed)).unwrap();
+            let mut policy = Heuristic::new();
+            let (mut total, mut steps) = (0.0, 0);
+            loop {
+                let s = env.step(&policy.act(&obs)).unwrap();
+                total += s.reward;
+                steps += 1;
+                obs = s.obs;
+                if s.done() {
+                    break;
+                }
+            }
+            assert_eq!(
+                steps, row.steps,
+                "seed {} hardcore {hardcore}: steps",
+                row.seed
+            );
+            assert!(
+                (total - row.ret).abs() < 1e-6,
+                "seed {} hardcore {hardcore}: return {total} vs {}",
+                row.seed,
+                row.ret
+            );
+        }
+    }
+}
