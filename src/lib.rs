@@ -8,6 +8,8 @@
 
 pub mod cli;
 pub mod env;
+pub mod learn;
+pub mod nn;
 pub mod physics;
 pub mod policy;
 pub mod rng;

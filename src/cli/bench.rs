@@ -32,6 +32,12 @@ enum Target {
         #[arg(long, default_value_t = 60_000)]
         steps: u64,
     },
+    /// Milliseconds per TD3 and DDPG update (batch 100, the study's networks) and sgemm GFLOP/s.
+    Learner {
+        /// TD3 updates to time (DDPG: half as many), after warm-up.
+        #[arg(long, default_value_t = 400)]
+        updates: usize,
+    },
 }
 
 pub struct EnvBench {
@@ -73,28 +79,49 @@ pub fn bench_env(steps: u64) -> Result<EnvBench> {
 
 pub fn run(args: &BenchArgs) -> Result<()> {
     let mut out = Out::stdout();
-    let env_steps = match &args.target {
-        Some(Target::Env { steps }) => *steps,
-        None => 60_000,
+    let (env_steps, updates) = match &args.target {
+        Some(Target::Env { steps }) => (Some(*steps), None),
+        Some(Target::Learner { updates }) => (None, Some(*updates)),
+        None => (Some(60_000), Some(400)),
     };
-    let env = bench_env(env_steps)?;
+    let env = env_steps.map(bench_env).transpose()?;
+    let learner = updates.map(crate::learn::bench::bench_learners);
     if args.json {
-        out.line(&json!({
-            "env_steps_per_s": env.steps_per_s,
-            "env_steps": env.steps,
-            "env_resets": env.resets,
-            "env_seconds": env.seconds,
-            "physics": crate::physics::backend_name(),
-        }))?;
+        let mut record = serde_json::Map::new();
+        if let Some(env) = &env {
+            record.insert("env_steps_per_s".into(), json!(env.steps_per_s));
+            record.insert("env_steps".into(), json!(env.steps));
+            record.insert("env_resets".into(), json!(env.resets));
+            record.insert("physics".into(), json!(crate::physics::backend_name()));
+        }
+        if let Some(l) = &learner {
+            record.insert("td3_ms_per_update".into(), json!(l.td3_ms_per_update));
+            record.insert("ddpg_ms_per_update".into(), json!(l.ddpg_ms_per_update));
+            record.insert("sgemm_gflops".into(), json!(l.sgemm_gflops));
+            record.insert("walker_sgemm_gflops".into(), json!(l.walker_sgemm_gflops));
+        }
+        out.line(&serde_json::Value::Object(record))?;
     } else {
-        out.text(&format!(
-            "env: {:.0} steps/s ({} steps, {} resets, {:.2} s, {})",
-            env.steps_per_s,
-            env.steps,
-            env.resets,
-            env.seconds,
-            crate::physics::backend_name()
-        ))?;
+        if let Some(env) = &env {
+            out.text(&format!(
+                "env: {:.0} steps/s ({} steps, {} resets, {:.2} s, {})",
+                env.steps_per_s,
+                env.steps,
+                env.resets,
+                env.seconds,
+                crate::physics::backend_name()
+            ))?;
+        }
+        if let Some(l) = &learner {
+            out.text(&format!(
+                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100, 1 thread)",
+                l.td3_ms_per_update, l.ddpg_ms_per_update
+            ))?;
+            out.text(&format!(
+                "sgemm 100x256x256: ndarray {:.1} GFLOP/s, walker kernel {:.1} GFLOP/s",
+                l.sgemm_gflops, l.walker_sgemm_gflops
+            ))?;
+        }
     }
     out.flush()
 }

@@ -1,0 +1,121 @@
+#!/usr/bin/env python3
+"""Times the study's TD3 and DDPG updates in PyTorch, single-threaded, batch 100, on random
+data: the same work `walker bench learner` times (listings 8.7 and 8.14, their networks and
+optimizers). Prints JSON {"td3_ms_per_update", "ddpg_ms_per_update", "torch", "threads"}.
+
+    python3 scripts/bench_torch.py [--updates 400] [--threads 1]
+"""
+import argparse
+import copy
+import json
+import os
+import sys
+import time
+
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from torch_fixtures import DdpgActor, DdpgCritic, Td3Actor, Td3Critic, td3_init  # noqa: E402
+
+
+def batch(n=100):
+    return (torch.randn(n, 24), torch.rand(n, 4) * 2 - 1, torch.rand(n, 1) * 2 - 1, torch.randn(n, 24),
+            (torch.rand(n, 1) < 0.02).float())
+
+
+class Td3:
+    def __init__(self):
+        self.actor = Td3Actor(24, 4)
+        self.actor.apply(td3_init)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=1e-3)
+        self.critic = Td3Critic(24, 4)
+        self.critic.apply(td3_init)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=1e-3)
+        self.total_it = 0
+
+    def train(self, b, discount=0.99, tau=0.005, policy_noise=0.2, noise_clip=0.5, policy_freq=2):
+        self.total_it += 1
+        state, action, reward, next_state, done = b
+        with torch.no_grad():
+            noise = (torch.randn_like(action) * policy_noise).clamp(-noise_clip, noise_clip)
+            next_action = (self.actor_target(next_state) + noise).clamp(-1, 1)
+            tq1, tq2 = self.critic_target(next_state, next_action)
+            target_q = reward + (1 - done) * discount * torch.min(tq1, tq2)
+        q1, q2 = self.critic(state, action)
+        critic_loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        self.critic_optimizer.zero_grad()
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        if self.total_it % policy_freq == 0:
+            actor_loss = -self.critic(state, self.actor(state))[0].mean()
+            self.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor_optimizer.step()
+            for p, t in zip(self.critic.parameters(), self.critic_target.parameters()):
+                t.data.copy_(tau * p.data + (1 - tau) * t.data)
+            for p, t in zip(self.actor.parameters(), self.actor_target.parameters()):
+                t.data.copy_(tau * p.data + (1 - tau) * t.data)
+
+
+class Ddpg:
+    def __init__(self):
+        self.actor_local = DdpgActor(24, 4)
+        self.actor_target = DdpgActor(24, 4)
+        self.actor_optimizer = torch.optim.Adam(self.actor_local.parameters(), lr=1e-4)
+        self.critic_local = DdpgCritic(24, 4)
+        self.critic_target = DdpgCritic(24, 4)
+        self.critic_optimizer = torch.optim.Adam(self.critic_local.parameters(), lr=1e-3, weight_decay=0.001)
+
+    def learn(self, b, gamma=0.99, tau=0.001):
+        states, actions, rewards, next_states, dones = b
+        actions_next = self.actor_target(next_states)
+        q_targets_next = self.critic_target(next_states, actions_next)
+        q_targets = rewards + (gamma * q_targets_next * (1 - dones))
+        q_expected = self.critic_local(states, actions)
+        critic_loss = F.mse_loss(q_expected, q_targets)
+        self.critic_optimizer.zero_grad()
+        critic_loss.backward()
+        self.critic_optimizer.step()
+        actions_pred = self.actor_local(states)
+        actor_loss = -self.critic_local(states, actions_pred).mean()
+        self.actor_optimizer.zero_grad()
+        actor_loss.backward()
+        self.actor_optimizer.step()
+        for local, target in ((self.critic_local, self.critic_target), (self.actor_local, self.actor_target)):
+            for t, p in zip(target.parameters(), local.parameters()):
+                t.data.copy_(tau * p.data + (1.0 - tau) * t.data)
+
+
+def time_it(step, n, warmup=20):
+    for _ in range(warmup):
+        step()
+    start = time.perf_counter()
+    for _ in range(n):
+        step()
+    return (time.perf_counter() - start) * 1e3 / n
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--updates", type=int, default=400)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    b = batch()
+    td3 = Td3()
+    ddpg = Ddpg()
+    result = {
+        "td3_ms_per_update": time_it(lambda: td3.train(b), args.updates),
+        "ddpg_ms_per_update": time_it(lambda: ddpg.learn(b), max(1, args.updates // 2)),
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+    }
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

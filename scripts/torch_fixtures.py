@@ -1,0 +1,228 @@
+#!/usr/bin/env python3
+"""Writes PyTorch reference data for the hand-written networks (tests/data/torch/).
+
+Needs `pip install torch safetensors` (CPU is enough). For fixed weights and inputs it records
+outputs, gradients and two Adam steps of every layer and of the study's four networks, as
+their listings define them (dissertation listings 8.3, 8.4, 8.10, 8.11), plus a TD3 actor
+state_dict saved with `safetensors.torch.save_file`, as a PyTorch user would, with the
+actions PyTorch computes for some observations.
+
+Each file holds: `param.<name>` (initial state_dict entries, buffers included), `in.<x>`
+(inputs), `grad_out.<y>` (upstream gradients: the loss is sum(output * grad_out)), `out.<y>`,
+`grad.<name>` (parameter gradients), `grad_in.<x>` (input gradients), `step1.<name>` and
+`step2.<name>` (parameters after one and two Adam steps of the same forward/backward), and
+`after.<buffer>` (BatchNorm running statistics after the first forward).
+"""
+import copy
+import os
+import zlib
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+from safetensors.torch import save_file
+
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data", "torch")
+torch.set_default_dtype(torch.float32)
+
+
+# --- the study's networks, as its listings write them -------------------------------------
+
+class DdpgActor(nn.Module):
+    def __init__(self, state_size, action_size, fc_units=600, fc1_units=300):
+        super().__init__()
+        self.fc1 = nn.Linear(state_size, fc_units)
+        self.fc2 = nn.Linear(fc_units, fc1_units)
+        self.fc3 = nn.Linear(fc1_units, action_size)
+        self.bn1 = nn.BatchNorm1d(fc_units)
+        self.bn2 = nn.BatchNorm1d(fc1_units)
+        self.fc2.weight.data.uniform_(-1.5e-3, 1.5e-3)
+        self.fc3.weight.data.uniform_(-3e-3, 3e-3)
+
+    def forward(self, state):
+        x = F.relu(self.bn1(self.fc1(state)))
+        x = F.relu(self.bn2(self.fc2(x)))
+        return torch.tanh(self.fc3(x))
+
+
+class DdpgCritic(nn.Module):
+    def __init__(self, state_size, action_size, fcs1_units=600, fcs2_units=300, fca1_units=300):
+        super().__init__()
+        self.fcs1 = nn.Linear(state_size, fcs1_units)
+        self.fcs2 = nn.Linear(fcs1_units, fcs2_units)
+        self.fca1 = nn.Linear(action_size, fca1_units)
+        self.fc1 = nn.Linear(fcs2_units, 1)
+        self.bn1 = nn.BatchNorm1d(fcs1_units)
+        self.fcs2.weight.data.uniform_(-1.5e-3, 1.5e-3)
+        self.fc1.weight.data.uniform_(-3e-3, 3e-3)
+
+    def forward(self, state, action):
+        xs = F.relu(self.bn1(self.fcs1(state)))
+        xs = self.fcs2(xs)
+        xa = self.fca1(action)
+        x = F.relu(torch.add(xs, xa))
+        return self.fc1(x)
+
+
+class Td3Actor(nn.Module):
+    def __init__(self, state_size, action_size, max_action=1.0, fc1=256, fc2=256):
+        super().__init__()
+        self.fc1 = nn.Linear(state_size, fc1)
+        self.fc2 = nn.Linear(fc1, fc2)
+        self.mu = nn.Linear(fc2, action_size)
+        self.max_action = max_action
+
+    def forward(self, state):
+        x = F.relu(self.fc1(state))
+        x = F.relu(self.fc2(x))
+        return self.max_action * torch.tanh(self.mu(x))
+
+
+class Td3Critic(nn.Module):
+    def __init__(self, state_size, action_size, fc1=256, fc2=256):
+        super().__init__()
+        self.l1 = nn.Linear(state_size + action_size, fc1)
+        self.l2 = nn.Linear(fc1, fc2)
+        self.l3 = nn.Linear(fc2, 1)
+        self.l4 = nn.Linear(state_size + action_size, fc1)
+        self.l5 = nn.Linear(fc1, fc2)
+        self.l6 = nn.Linear(fc2, 1)
+
+    def forward(self, state, action):
+        x = torch.cat([state, action], dim=1)
+        q1 = self.l3(F.relu(self.l2(F.relu(self.l1(x)))))
+        q2 = self.l6(F.relu(self.l5(F.relu(self.l4(x)))))
+        return q1, q2
+
+
+def td3_init(module):
+    for layer in module.modules():
+        if type(layer) is nn.Linear:
+            nn.init.xavier_normal_(layer.weight)
+            layer.bias.data.fill_(0.01)
+
+
+# --- recording ------------------------------------------------------------------------------
+
+def as_tuple(y):
+    return y if isinstance(y, tuple) else (y,)
+
+
+def record(name, module, inputs, out_names, lr, weight_decay=0.0, decoupled=False, train=True):
+    """Forward, backward with random upstream gradients, two Adam steps; writes one file."""
+    g = torch.Generator().manual_seed(zlib.crc32(name.encode()))
+    data = {}
+    for k, v in module.state_dict().items():
+        data[f"param.{k}"] = v.detach().clone()
+    ins = {k: v.clone().requires_grad_(True) for k, v in inputs.items()}
+    for k, v in inputs.items():
+        data[f"in.{k}"] = v.clone()
+    module.train(train)
+    outs = as_tuple(module(*ins.values()))
+    grads_out = {n: torch.randn(o.shape, generator=g) for n, o in zip(out_names, outs)}
+    for n, o in zip(out_names, outs):
+        data[f"out.{n}"] = o.detach().clone()
+        data[f"grad_out.{n}"] = grads_out[n]
+    for k, v in module.state_dict().items():
+        if "running" in k or "num_batches" in k:
+            data[f"after.{k}"] = v.detach().clone()
+    loss = sum((o * grads_out[n]).sum() for n, o in zip(out_names, outs))
+    module.zero_grad()
+    loss.backward()
+    for k, p in module.named_parameters():
+        data[f"grad.{k}"] = p.grad.detach().clone()
+    for k, v in ins.items():
+        data[f"grad_in.{k}"] = v.grad.detach().clone()
+    if len(out_names) == 2:
+        # The actor learns through Q1 alone: dQ1/dinput for the first head's loss.
+        probe = copy.deepcopy(module)
+        q1_ins = {k: v.detach().clone().requires_grad_(True) for k, v in inputs.items()}
+        q1 = as_tuple(probe(*q1_ins.values()))[0]
+        (q1 * grads_out[out_names[0]]).sum().backward()
+        for k, v in q1_ins.items():
+            data[f"grad_in_q1.{k}"] = v.grad.detach().clone()
+    if any(True for _ in module.parameters()):
+        opt_cls = torch.optim.AdamW if decoupled else torch.optim.Adam
+        opt = opt_cls(module.parameters(), lr=lr, weight_decay=weight_decay)
+        for step in (1, 2):
+            if step == 2:
+                module.zero_grad()
+                outs = as_tuple(module(*[v.detach() for v in ins.values()]))
+                sum((o * grads_out[n]).sum() for n, o in zip(out_names, outs)).backward()
+            opt.step()
+            for k, p in module.named_parameters():
+                data[f"step{step}.{k}"] = p.detach().clone()
+    data = {k: v.contiguous() for k, v in data.items()}
+    save_file(data, os.path.join(OUT, f"{name}.safetensors"),
+              metadata={"lr": repr(lr), "weight_decay": repr(weight_decay), "decoupled": str(decoupled),
+                        "train": str(train), "torch": torch.__version__})
+    print(f"wrote {name}.safetensors ({len(data)} tensors)")
+
+
+class Act(nn.Module):
+    def __init__(self, f):
+        super().__init__()
+        self.f = f
+
+    def forward(self, x):
+        return self.f(x)
+
+
+def main():
+    os.makedirs(OUT, exist_ok=True)
+    torch.manual_seed(0)
+    x = torch.randn(6, 5)
+    record("linear", nn.Linear(5, 7), {"x": x}, ["y"], lr=1e-2)
+    record("linear_l2", nn.Linear(5, 7), {"x": x}, ["y"], lr=1e-2, weight_decay=0.1)
+    record("linear_adamw", nn.Linear(5, 7), {"x": x}, ["y"], lr=1e-2, weight_decay=0.1, decoupled=True)
+    record("relu", Act(F.relu), {"x": torch.randn(4, 9)}, ["y"], lr=0.0)
+    record("tanh", Act(torch.tanh), {"x": torch.randn(4, 9)}, ["y"], lr=0.0)
+    for mode in ("train", "eval"):
+        bn = nn.BatchNorm1d(6)
+        with torch.no_grad():
+            bn.weight.uniform_(0.5, 1.5)
+            bn.bias.uniform_(-0.5, 0.5)
+            bn.running_mean.uniform_(-0.3, 0.3)
+            bn.running_var.uniform_(0.5, 1.5)
+        record(f"batchnorm_{mode}", bn, {"x": 2.0 * torch.randn(8, 6) + 0.5}, ["y"], lr=1e-2, train=(mode == "train"))
+
+    batch = 16
+    obs = torch.randn(batch, 24)
+    act = torch.rand(batch, 4) * 2 - 1
+    # The study's networks with their structure, initialisation and learning rates, at a
+    # tenth of their width to keep the files small (the widths are arguments on both sides).
+    torch.manual_seed(1)
+    actor = Td3Actor(24, 4, fc1=32, fc2=24)
+    td3_init(actor)
+    record("td3_actor", actor, {"obs": obs}, ["action"], lr=1e-3)
+    critic = Td3Critic(24, 4, fc1=32, fc2=24)
+    td3_init(critic)
+    record("td3_critic", critic, {"obs": obs, "action": act}, ["q1", "q2"], lr=1e-3)
+    torch.manual_seed(2)
+    record("ddpg_actor", DdpgActor(24, 4, 60, 30), {"obs": obs}, ["action"], lr=1e-4)
+    record("ddpg_critic", DdpgCritic(24, 4, 60, 30, 30), {"obs": obs, "action": act}, ["q"], lr=1e-3, weight_decay=0.001)
+
+    # A TD3 actor as a PyTorch user saves it, and the actions PyTorch gives.
+    torch.manual_seed(3)
+    actor = Td3Actor(24, 4)
+    td3_init(actor)
+    save_file({k: v.contiguous() for k, v in actor.state_dict().items()}, os.path.join(OUT, "td3_actor_state.safetensors"))
+    probe = torch.randn(32, 24)
+    with torch.no_grad():
+        save_file({"obs": probe, "action": actor(probe)}, os.path.join(OUT, "td3_actor_io.safetensors"))
+    # And a DDPG actor (batch-norm buffers, num_batches_tracked included), in eval mode.
+    torch.manual_seed(4)
+    ddpg = DdpgActor(24, 4)
+    ddpg.train()
+    with torch.no_grad():
+        for _ in range(3):
+            ddpg(torch.randn(64, 24) * 2)
+    ddpg.eval()
+    save_file({k: v.contiguous() for k, v in ddpg.state_dict().items()}, os.path.join(OUT, "ddpg_actor_state.safetensors"))
+    with torch.no_grad():
+        save_file({"obs": probe, "action": ddpg(probe)}, os.path.join(OUT, "ddpg_actor_io.safetensors"))
+    print("wrote td3/ddpg actor state dicts and their actions")
+
+
+if __name__ == "__main__":
+    main()

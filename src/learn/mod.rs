@@ -1,0 +1,15 @@
+//! The learning core: the study's networks and the actor-critic update shared by TD3 and
+//! DDPG (DDPG = one critic, no target smoothing, no delay, plus batch-norm networks).
+
+pub mod batch;
+pub mod bench;
+pub mod networks;
+pub mod study;
+pub mod update;
+
+pub use batch::Batch;
+pub use networks::{ActorNet, CriticNet, DdpgActor, DdpgCritic, Td3Actor, Td3Critic};
+pub use update::{ActorCritic, TargetNoise, UpdateConfig, UpdateStats};
+
+#[cfg(test)]
+mod tests;

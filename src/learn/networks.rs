@@ -1,0 +1,437 @@
+//! The study's four networks (appendix listings 8.3, 8.4, 8.10, 8.11), with PyTorch's
+//! parameter names, and the two traits the actor-critic core drives them through.
+
+use ndarray::{s, ArrayView2, Zip};
+
+use crate::nn::init::{slot1_constant, slot2_uniform, torch_linear_default, xavier_normal};
+use crate::nn::layers::Relu;
+use crate::nn::serialize::{Loaded, SerializeError, TensorData};
+use crate::nn::state_dict::{load_state_dict, state_dict, Match};
+use crate::nn::{BatchNorm1d, Layer, Linear, Mode, Params, Real, RowBuf, Sequential};
+use crate::rng::Pcg64;
+
+/// A deterministic policy network `obs -> action`.
+pub trait ActorNet<T: Real>: Clone + Send {
+    fn params(&self) -> &Params<T>;
+    fn params_mut(&mut self) -> &mut Params<T>;
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>>;
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>>;
+    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T>;
+    /// Parameter gradients (overwritten) of the last forward, given dL/daction.
+    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>);
+
+    fn state_dict(&self) -> Vec<TensorData> {
+        state_dict(self.params(), &self.batch_norms())
+    }
+
+    /// All or nothing: on error the network is unchanged.
+    fn load_state_dict(
+        &mut self,
+        file: &Loaded,
+        prefix: &str,
+        matching: Match,
+    ) -> Result<(), SerializeError> {
+        let mut copy = self.clone();
+        let mut bns = copy.batch_norms_mut();
+        // The borrow of `copy` through `bns` ends before `copy.params_mut()`: stage via a
+        // second clone of the parameters.
+        let mut params = self.params().clone();
+        load_state_dict(&mut params, &mut bns, file, prefix, matching)?;
+        drop(bns);
+        *copy.params_mut() = params;
+        *self = copy;
+        Ok(())
+    }
+}
+
+/// A Q network `(obs, action) -> Q` with one or two heads (TD3's twin critics).
+pub trait CriticNet<T: Real>: Clone + Send {
+    fn heads(&self) -> usize;
+    fn params(&self) -> &Params<T>;
+    fn params_mut(&mut self) -> &mut Params<T>;
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>>;
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>>;
+    /// Every head; read them with [`CriticNet::q`].
+    fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode);
+    fn q(&self, head: usize) -> ArrayView2<'_, T>;
+    /// Parameter gradients (overwritten) of the last [`CriticNet::forward`], given dL/dQ per head.
+    fn backward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, d_q: &[ArrayView2<T>]);
+    /// The first head alone (TD3's actor loss uses Q1).
+    fn forward_q1(
+        &mut self,
+        obs: ArrayView2<T>,
+        action: ArrayView2<T>,
+        mode: Mode,
+    ) -> ArrayView2<'_, T>;
+    /// dQ1/daction scaled by `d_q`, after [`CriticNet::forward_q1`]; no parameter gradients.
+    fn action_grad_q1(
+        &mut self,
+        obs: ArrayView2<T>,
+        action: ArrayView2<T>,
+        d_q: ArrayView2<T>,
+    ) -> ArrayView2<'_, T>;
+
+    fn state_dict(&self) -> Vec<TensorData> {
+        state_dict(self.params(), &self.batch_norms())
+    }
+
+    /// All or nothing: on error the network is unchanged.
+    fn load_state_dict(
+        &mut self,
+        file: &Loaded,
+        prefix: &str,
+        matching: Match,
+    ) -> Result<(), SerializeError> {
+        let mut copy = self.clone();
+        let mut params = self.params().clone();
+        let mut bns = copy.batch_norms_mut();
+        load_state_dict(&mut params, &mut bns, file, prefix, matching)?;
+        drop(bns);
+        *copy.params_mut() = params;
+        *self = copy;
+        Ok(())
+    }
+}
+
+fn linear(
+    layer: &Layer<impl Real>,
+) -> Option<(crate::nn::params::Slot2, crate::nn::params::Slot1)> {
+    match layer {
+        Layer::Linear(l) => Some((l.weight, l.bias)),
+        _ => None,
+    }
+}
+
+/// TD3 actor: `obs -> 256 -> ReLU -> 256 -> ReLU -> action -> tanh` (modules fc1, fc2, mu).
+/// Xavier-normal weights, biases 0.01 (the listing's `init_weights`); max_action is 1.
+#[derive(Debug, Clone)]
+pub struct Td3Actor<T> {
+    params: Params<T>,
+    net: Sequential<T>,
+}
+
+impl<T: Real> Td3Actor<T> {
+    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Actor<T> {
+        let mut params = Params::new();
+        let net = Sequential::new(vec![
+            Layer::linear(&mut params, "fc1", obs, hidden[0]),
+            Layer::relu(),
+            Layer::linear(&mut params, "fc2", hidden[0], hidden[1]),
+            Layer::relu(),
+            Layer::linear(&mut params, "mu", hidden[1], act),
+            Layer::tanh(),
+        ]);
+        for (w, b) in net.layers.iter().filter_map(linear) {
+            xavier_normal(&mut params, w, rng);
+            slot1_constant(&mut params, b, 0.01);
+        }
+        Td3Actor { params, net }
+    }
+}
+
+impl<T: Real> ActorNet<T> for Td3Actor<T> {
+    fn params(&self) -> &Params<T> {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut Params<T> {
+        &mut self.params
+    }
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+        Vec::new()
+    }
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+        Vec::new()
+    }
+    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
+        self.net.forward(self.params.values(), obs, mode)
+    }
+    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>) {
+        let (values, grads) = self.params.split();
+        self.net.backward(values, Some(grads), obs, d_action, false);
+    }
+}
+
+/// TD3 twin critic: Q1 = l1 -> ReLU -> l2 -> ReLU -> l3 and Q2 = l4 .. l6, each on
+/// `cat(obs, action)`. Xavier-normal weights, biases 0.01.
+#[derive(Debug, Clone)]
+pub struct Td3Critic<T> {
+    params: Params<T>,
+    q1: Sequential<T>,
+    q2: Sequential<T>,
+    obs_dim: usize,
+    input: RowBuf<T>,
+}
+
+impl<T: Real> Td3Critic<T> {
+    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Critic<T> {
+        let mut params = Params::new();
+        let head = |names: [&str; 3], params: &mut Params<T>| {
+            Sequential::new(vec![
+                Layer::linear(params, names[0], obs + act, hidden[0]),
+                Layer::relu(),
+                Layer::linear(params, names[1], hidden[0], hidden[1]),
+                Layer::relu(),
+                Layer::linear(params, names[2], hidden[1], 1),
+            ])
+        };
+        let q1 = head(["l1", "l2", "l3"], &mut params);
+        let q2 = head(["l4", "l5", "l6"], &mut params);
+        for (w, b) in q1.layers.iter().chain(q2.layers.iter()).filter_map(linear) {
+            xavier_normal(&mut params, w, rng);
+            slot1_constant(&mut params, b, 0.01);
+        }
+        Td3Critic {
+            params,
+            q1,
+            q2,
+            obs_dim: obs,
+            input: RowBuf::default(),
+        }
+    }
+
+    fn concat(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>) {
+        let mut input = self
+            .input
+            .prepare(obs.nrows(), obs.ncols() + action.ncols());
+        input.slice_mut(s![.., ..obs.ncols()]).assign(&obs);
+        input.slice_mut(s![.., obs.ncols()..]).assign(&action);
+    }
+}
+
+impl<T: Real> CriticNet<T> for Td3Critic<T> {
+    fn heads(&self) -> usize {
+        2
+    }
+    fn params(&self) -> &Params<T> {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut Params<T> {
+        &mut self.params
+    }
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+        Vec::new()
+    }
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+        Vec::new()
+    }
+    fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode) {
+        self.concat(obs, action);
+        let input = self.input.view();
+        self.q1.forward(self.params.values(), input, mode);
+        self.q2.forward(self.params.values(), input, mode);
+    }
+    fn q(&self, head: usize) -> ArrayView2<'_, T> {
+        match head {
+            0 => self.q1.output(),
+            _ => self.q2.output(),
+        }
+    }
+    fn backward(&mut self, _obs: ArrayView2<T>, _action: ArrayView2<T>, d_q: &[ArrayView2<T>]) {
+        let input = self.input.view();
+        let (values, grads) = self.params.split();
+        self.q1
+            .backward(values, Some(&mut *grads), input, d_q[0], false);
+        self.q2.backward(values, Some(grads), input, d_q[1], false);
+    }
+    fn forward_q1(
+        &mut self,
+        obs: ArrayView2<T>,
+        action: ArrayView2<T>,
+        mode: Mode,
+    ) -> ArrayView2<'_, T> {
+        self.concat(obs, action);
+        self.q1
+            .forward(self.params.values(), self.input.view(), mode)
+    }
+    fn action_grad_q1(
+        &mut self,
+        _obs: ArrayView2<T>,
+        _action: ArrayView2<T>,
+        d_q: ArrayView2<T>,
+    ) -> ArrayView2<'_, T> {
+        let obs_dim = self.obs_dim;
+        let grad = self
+            .q1
+            .backward(self.params.values(), None, self.input.view(), d_q, true)
+            .expect("input gradient requested");
+        grad.slice_move(s![.., obs_dim..])
+    }
+}
+
+/// DDPG actor (listing 8.3): `obs -> fc1 600 -> bn1 -> ReLU -> fc2 300 -> bn2 -> ReLU ->
+/// fc3 -> tanh`. PyTorch's default init, then fc2.weight U(+-1.5e-3), fc3.weight U(+-3e-3).
+#[derive(Debug, Clone)]
+pub struct DdpgActor<T> {
+    params: Params<T>,
+    net: Sequential<T>,
+}
+
+impl<T: Real> DdpgActor<T> {
+    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> DdpgActor<T> {
+        let mut params = Params::new();
+        let fc1 = Linear::new(&mut params, "fc1", obs, hidden[0]);
+        let fc2 = Linear::new(&mut params, "fc2", hidden[0], hidden[1]);
+        let fc3 = Linear::new(&mut params, "fc3", hidden[1], act);
+        let bn1 = BatchNorm1d::new(&mut params, "bn1", hidden[0]);
+        let bn2 = BatchNorm1d::new(&mut params, "bn2", hidden[1]);
+        for l in [&fc1, &fc2, &fc3] {
+            torch_linear_default(&mut params, l.weight, l.bias, rng);
+        }
+        slot2_uniform(&mut params, fc2.weight, -1.5e-3, 1.5e-3, rng);
+        slot2_uniform(&mut params, fc3.weight, -3e-3, 3e-3, rng);
+        let net = Sequential::new(vec![
+            Layer::Linear(fc1),
+            Layer::BatchNorm(Box::new(bn1)),
+            Layer::relu(),
+            Layer::Linear(fc2),
+            Layer::BatchNorm(Box::new(bn2)),
+            Layer::relu(),
+            Layer::Linear(fc3),
+            Layer::tanh(),
+        ]);
+        DdpgActor { params, net }
+    }
+}
+
+impl<T: Real> ActorNet<T> for DdpgActor<T> {
+    fn params(&self) -> &Params<T> {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut Params<T> {
+        &mut self.params
+    }
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+        self.net.batch_norms().collect()
+    }
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+        self.net.batch_norms_mut().collect()
+    }
+    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
+        self.net.forward(self.params.values(), obs, mode)
+    }
+    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>) {
+        let (values, grads) = self.params.split();
+        self.net.backward(values, Some(grads), obs, d_action, false);
+    }
+}
+
+/// DDPG critic (listing 8.4): state path fcs1 600 -> bn1 -> ReLU -> fcs2 300, action path
+/// fca1 300, summed, ReLU, fc1 -> Q. PyTorch's default init, then fcs2.weight U(+-1.5e-3)
+/// and fc1.weight U(+-3e-3).
+#[derive(Debug, Clone)]
+pub struct DdpgCritic<T> {
+    params: Params<T>,
+    fcs1: Linear<T>,
+    bn1: BatchNorm1d<T>,
+    relu1: Relu<T>,
+    fcs2: Linear<T>,
+    fca1: Linear<T>,
+    sum: RowBuf<T>,
+    relu2: Relu<T>,
+    fc1: Linear<T>,
+}
+
+impl<T: Real> DdpgCritic<T> {
+    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> DdpgCritic<T> {
+        let mut params = Params::new();
+        let fcs1 = Linear::new(&mut params, "fcs1", obs, hidden[0]);
+        let fcs2 = Linear::new(&mut params, "fcs2", hidden[0], hidden[1]);
+        let fca1 = Linear::new(&mut params, "fca1", act, hidden[1]);
+        let fc1 = Linear::new(&mut params, "fc1", hidden[1], 1);
+        let bn1 = BatchNorm1d::new(&mut params, "bn1", hidden[0]);
+        for l in [&fcs1, &fcs2, &fca1, &fc1] {
+            torch_linear_default(&mut params, l.weight, l.bias, rng);
+        }
+        slot2_uniform(&mut params, fcs2.weight, -1.5e-3, 1.5e-3, rng);
+        slot2_uniform(&mut params, fc1.weight, -3e-3, 3e-3, rng);
+        DdpgCritic {
+            params,
+            fcs1,
+            bn1,
+            relu1: Relu::default(),
+            fcs2,
+            fca1,
+            sum: RowBuf::default(),
+            relu2: Relu::default(),
+            fc1,
+        }
+    }
+}
+
+impl<T: Real> CriticNet<T> for DdpgCritic<T> {
+    fn heads(&self) -> usize {
+        1
+    }
+    fn params(&self) -> &Params<T> {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut Params<T> {
+        &mut self.params
+    }
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+        vec![&self.bn1]
+    }
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+        vec![&mut self.bn1]
+    }
+    fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode) {
+        self.forward_q1(obs, action, mode);
+    }
+    fn q(&self, _head: usize) -> ArrayView2<'_, T> {
+        self.fc1.output()
+    }
+    fn backward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, d_q: &[ArrayView2<T>]) {
+        let (values, grads) = self.params.split();
+        self.fc1
+            .backward(values, Some(&mut *grads), self.relu2.output(), d_q[0], true);
+        self.relu2.backward(self.fc1.grad_input());
+        let d_sum = self.relu2.grad_input();
+        self.fca1
+            .backward(values, Some(&mut *grads), action, d_sum, false);
+        self.fcs2
+            .backward(values, Some(&mut *grads), self.relu1.output(), d_sum, true);
+        self.relu1.backward(self.fcs2.grad_input());
+        self.bn1
+            .backward(values, Some(&mut *grads), self.relu1.grad_input(), true);
+        self.fcs1
+            .backward(values, Some(grads), obs, self.bn1.grad_input(), false);
+    }
+    fn forward_q1(
+        &mut self,
+        obs: ArrayView2<T>,
+        action: ArrayView2<T>,
+        mode: Mode,
+    ) -> ArrayView2<'_, T> {
+        let values = self.params.values();
+        let h = self.fcs1.forward(values, obs);
+        let h = self.bn1.forward(values, h, mode);
+        let h = self.relu1.forward(h);
+        let xs = self.fcs2.forward(values, h);
+        let xa = self.fca1.forward(values, action);
+        let mut sum = self.sum.prepare(xs.nrows(), xs.ncols());
+        Zip::from(&mut sum)
+            .and(&xs)
+            .and(&xa)
+            .for_each(|o, &a, &b| *o = a + b);
+        let r = self.relu2.forward(self.sum.view());
+        self.fc1.forward(values, r)
+    }
+    fn action_grad_q1(
+        &mut self,
+        _obs: ArrayView2<T>,
+        action: ArrayView2<T>,
+        d_q: ArrayView2<T>,
+    ) -> ArrayView2<'_, T> {
+        let values = self.params.values();
+        self.fc1
+            .backward(values, None, self.relu2.output(), d_q, true);
+        self.relu2.backward(self.fc1.grad_input());
+        self.fca1
+            .backward(values, None, action, self.relu2.grad_input(), true);
+        self.fca1.grad_input()
+    }
+}
+
+/// The study's configuration of each network.
+pub const OBS: usize = crate::env::constants::OBS_DIM;
+pub const ACT: usize = crate::env::constants::ACT_DIM;

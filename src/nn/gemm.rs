@@ -1,0 +1,599 @@
+//! Single-threaded matrix multiply into caller-owned memory: `C = alpha * A B + beta * C`,
+//! or `C = A B + bias` with the bias broadcast over rows (a Linear layer's forward pass).
+//!
+//! ndarray's `general_mat_mul` (matrixmultiply) allocates its packing buffers on every call;
+//! the learners' updates must allocate nothing once warm, so this packs into per-thread
+//! buffers that only ever grow. The micro-kernel is plain Rust over fixed-size arrays; `pulp`
+//! compiles it for AVX2+FMA when the CPU has them (runtime detection, no `unsafe` here) and
+//! it uses `mul_add` throughout, so every dispatch target computes the same bits. Summation
+//! runs over k in order for every output element: results do not depend on blocking.
+
+use std::cell::RefCell;
+
+use ndarray::{ArrayView1, ArrayView2, ArrayViewMut2};
+use num_traits::Float;
+
+/// What happens to the accumulated products on their way into C.
+#[derive(Debug, Clone, Copy)]
+enum Epilogue<'a, T> {
+    /// `C = alpha * AB + beta * C`; `beta == 0` never reads C (NaN in C is fine).
+    Scale { alpha: T, beta: T },
+    /// `C[i, j] = AB[i, j] + bias[j]`.
+    BiasCols(&'a [T]),
+    /// `C[i, j] = AB[i, j] + bias[i]` (the bias epilogue of a transposed problem).
+    BiasRows(&'a [T]),
+}
+
+/// Element types the kernels are compiled for.
+pub trait GemmScalar: Float + Copy + Default + 'static {
+    #[doc(hidden)]
+    fn run(
+        a: ArrayView2<Self>,
+        b: ArrayView2<Self>,
+        epilogue: EpilogueArg<'_, Self>,
+        c: ArrayViewMut2<Self>,
+    );
+}
+
+/// Opaque carrier of the epilogue through [`GemmScalar::run`].
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct EpilogueArg<'a, T>(Epilogue<'a, T>);
+
+thread_local! {
+    static PACK_F32: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    static PACK_F64: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+impl GemmScalar for f32 {
+    fn run(
+        a: ArrayView2<f32>,
+        b: ArrayView2<f32>,
+        epilogue: EpilogueArg<'_, f32>,
+        c: ArrayViewMut2<f32>,
+    ) {
+        PACK_F32.with(|cell| {
+            let (pa, pb) = &mut *cell.borrow_mut();
+            oriented::<f32, 5, 16>(a, b, epilogue.0, c, pa, pb);
+        })
+    }
+}
+
+impl GemmScalar for f64 {
+    fn run(
+        a: ArrayView2<f64>,
+        b: ArrayView2<f64>,
+        epilogue: EpilogueArg<'_, f64>,
+        c: ArrayViewMut2<f64>,
+    ) {
+        PACK_F64.with(|cell| {
+            let (pa, pb) = &mut *cell.borrow_mut();
+            oriented::<f64, 4, 8>(a, b, epilogue.0, c, pa, pb);
+        })
+    }
+}
+
+fn check_shapes<T>(a: &ArrayView2<T>, b: &ArrayView2<T>, c: &ArrayViewMut2<T>) {
+    let (m, k) = a.dim();
+    let (k2, n) = b.dim();
+    assert_eq!(k, k2, "gemm: A is {m}x{k} but B is {k2}x{n}");
+    assert_eq!(
+        c.dim(),
+        (m, n),
+        "gemm: C is {:?}, expected {m}x{n}",
+        c.dim()
+    );
+}
+
+/// `C = alpha * A B + beta * C` for any strides (transposed views included).
+///
+/// # Panics
+/// When the shapes do not agree.
+pub fn gemm<T: GemmScalar>(
+    alpha: T,
+    a: ArrayView2<T>,
+    b: ArrayView2<T>,
+    beta: T,
+    c: ArrayViewMut2<T>,
+) {
+    check_shapes(&a, &b, &c);
+    T::run(a, b, EpilogueArg(Epilogue::Scale { alpha, beta }), c)
+}
+
+/// `C = A B + bias`, the bias added to every row (C's old contents are never read).
+///
+/// # Panics
+/// When the shapes do not agree or the bias is not C's width or not contiguous.
+pub fn gemm_bias<T: GemmScalar>(
+    a: ArrayView2<T>,
+    b: ArrayView2<T>,
+    bias: ArrayView1<T>,
+    c: ArrayViewMut2<T>,
+) {
+    check_shapes(&a, &b, &c);
+    assert_eq!(
+        bias.len(),
+        c.ncols(),
+        "gemm: bias has {} entries for {} columns",
+        bias.len(),
+        c.ncols()
+    );
+    let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
+    T::run(a, b, EpilogueArg(Epilogue::BiasCols(bias)), c)
+}
+
+/// Narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
+/// problem `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
+fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
+    a: ArrayView2<'_, T>,
+    b: ArrayView2<'_, T>,
+    epilogue: Epilogue<'_, T>,
+    c: ArrayViewMut2<'_, T>,
+    pa: &mut Vec<T>,
+    pb: &mut Vec<T>,
+) {
+    let arch = pulp::Arch::new();
+    let (m, n) = (a.nrows(), b.ncols());
+    if n <= DOT_MAX_N && a.as_slice().is_some() && b.t().as_slice().is_some() {
+        arch.dispatch(Dot {
+            a,
+            bt: b.reversed_axes(),
+            epilogue,
+            c,
+        });
+    } else if n < NR && n < m {
+        let transposed = match epilogue {
+            Epilogue::BiasCols(bias) => Epilogue::BiasRows(bias),
+            Epilogue::BiasRows(bias) => Epilogue::BiasCols(bias),
+            scale => scale,
+        };
+        let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
+        arch.dispatch(Gemm::<T, MR, NR> {
+            a: bt,
+            b: at,
+            epilogue: transposed,
+            c: ct,
+            pa,
+            pb,
+        });
+    } else {
+        arch.dispatch(Gemm::<T, MR, NR> {
+            a,
+            b,
+            epilogue,
+            c,
+            pa,
+            pb,
+        });
+    }
+}
+
+/// Outputs this narrow (a policy's 4 actions, a critic's 1 value) are dot products.
+const DOT_MAX_N: usize = 4;
+/// Partial sums per dot product, one vector of f32.
+const LANES: usize = 8;
+/// `C[i, j] = A[i, :] . Bt[j, :]` for row-major A and Bt: eight partial sums over k (p = l
+/// mod 8, in order, from zero, the k % 8 tail into the first lanes) added in a fixed tree.
+/// Used whenever C has at most [`DOT_MAX_N`] columns, so a layer gives the same bits
+/// whatever the batch size.
+struct Dot<'a, 'b, 'e, 'c, T> {
+    a: ArrayView2<'a, T>,
+    bt: ArrayView2<'b, T>,
+    epilogue: Epilogue<'e, T>,
+    c: ArrayViewMut2<'c, T>,
+}
+
+#[inline(always)]
+fn tree<T: GemmScalar>(l: &[T; LANES]) -> T {
+    ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7]))
+}
+
+#[inline(always)]
+fn dot_one<T: GemmScalar>(row: &[T], col: &[T]) -> T {
+    let full = row.len() - row.len() % LANES;
+    let mut lanes = [T::zero(); LANES];
+    for (x, w) in row[..full]
+        .chunks_exact(LANES)
+        .zip(col[..full].chunks_exact(LANES))
+    {
+        for l in 0..LANES {
+            lanes[l] = x[l].mul_add(w[l], lanes[l]);
+        }
+    }
+    for (l, (&x, &w)) in row[full..].iter().zip(&col[full..]).enumerate() {
+        lanes[l] = x.mul_add(w, lanes[l]);
+    }
+    tree(&lanes)
+}
+
+impl<T: GemmScalar> pulp::WithSimd for Dot<'_, '_, '_, '_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Dot {
+            a,
+            bt,
+            epilogue,
+            mut c,
+        } = self;
+        let a = a.as_slice().expect("row-major A");
+        let b = bt.as_slice().expect("row-major B^T");
+        let k = bt.ncols();
+        let (m, n) = c.dim();
+        for i in 0..m {
+            let row = &a[i * k..(i + 1) * k];
+            for j in 0..n {
+                let v = dot_one(row, &b[j * k..(j + 1) * k]);
+                let slot = &mut c[(i, j)];
+                *slot = finish(epilogue, v, *slot, i, j);
+            }
+        }
+    }
+}
+
+/// One product as a `pulp` operation: `with_simd` is always inlined into the function
+/// compiled for the detected instruction set, and so is everything below it.
+struct Gemm<'a, 'b, 'e, 'c, 'p, T, const MR: usize, const NR: usize> {
+    a: ArrayView2<'a, T>,
+    b: ArrayView2<'b, T>,
+    epilogue: Epilogue<'e, T>,
+    c: ArrayViewMut2<'c, T>,
+    pa: &'p mut Vec<T>,
+    pb: &'p mut Vec<T>,
+}
+
+impl<T: GemmScalar, const MR: usize, const NR: usize> pulp::WithSimd
+    for Gemm<'_, '_, '_, '_, '_, T, MR, NR>
+{
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        gemm_packed::<T, MR, NR>(self.a, self.b, self.epilogue, self.c, self.pa, self.pb);
+    }
+}
+
+fn grow<T: Default + Clone>(buf: &mut Vec<T>, len: usize) {
+    if buf.len() < len {
+        buf.resize(len, T::default());
+    }
+}
+
+#[inline(always)]
+fn finish<T: GemmScalar>(epilogue: Epilogue<'_, T>, v: T, old: T, i: usize, j: usize) -> T {
+    match epilogue {
+        Epilogue::Scale { alpha, beta } => {
+            if beta == T::zero() {
+                alpha * v
+            } else {
+                alpha.mul_add(v, beta * old)
+            }
+        }
+        Epilogue::BiasCols(bias) => v + bias[j],
+        Epilogue::BiasRows(bias) => v + bias[i],
+    }
+}
+
+/// Writes one row of a tile; `N` is the full tile width so that full tiles get fixed-size loops.
+#[inline(always)]
+fn store_row<T: GemmScalar, const N: usize>(
+    epilogue: Epilogue<'_, T>,
+    out: &mut [T],
+    acc: &[T; N],
+    i: usize,
+    j0: usize,
+) {
+    match epilogue {
+        Epilogue::Scale { alpha, beta } if beta == T::zero() && alpha == T::one() => {
+            if out.len() == N {
+                out.copy_from_slice(acc);
+            } else {
+                out.copy_from_slice(&acc[..out.len()]);
+            }
+        }
+        Epilogue::BiasCols(bias) if out.len() == N => {
+            let bias: &[T; N] = bias[j0..j0 + N].try_into().expect("N entries");
+            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(bias) {
+                *o = v + b;
+            }
+        }
+        _ => {
+            for (j, (o, &v)) in out.iter_mut().zip(acc).enumerate() {
+                *o = finish(epilogue, v, *o, i, j0 + j);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
+    a: ArrayView2<T>,
+    b: ArrayView2<T>,
+    epilogue: Epilogue<'_, T>,
+    mut c: ArrayViewMut2<T>,
+    pa: &mut Vec<T>,
+    pb: &mut Vec<T>,
+) {
+    let (m, k) = a.dim();
+    let n = b.ncols();
+    if m == 0 || n == 0 {
+        return;
+    }
+    let dense = c.strides() == [n as isize, 1];
+    if (k <= RANK1_MAX || m < MR) && dense && b.as_slice().is_some() {
+        rank1::<T>(a, b, epilogue, c, pb);
+        return;
+    }
+    let m_panels = m.div_ceil(MR);
+    let n_panels = n.div_ceil(NR);
+    grow(pa, m_panels * MR * k);
+    grow(pb, NR * k);
+    pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
+    let bt = b.t();
+    // B is packed one column panel at a time, just before its tiles run. (Blocking along k
+    // as well was measured slower for these sizes, k <= 600.)
+    for jp in 0..n_panels {
+        let j0 = jp * NR;
+        let nr = NR.min(n - j0);
+        pack_panel::<T, NR>(&bt, j0, &mut pb[..NR * k]);
+        let bp = &pb[..NR * k];
+        for ip in 0..m_panels {
+            let i0 = ip * MR;
+            let mr = MR.min(m - i0);
+            let mut acc = [[T::zero(); NR]; MR];
+            microkernel::<T, MR, NR>(&pa[ip * MR * k..(ip + 1) * MR * k], bp, &mut acc);
+            // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
+            if let Some(data) = c.as_slice_memory_order_mut().filter(|_| dense) {
+                for (i, row) in acc.iter().enumerate().take(mr) {
+                    let start = (i0 + i) * n + j0;
+                    store_row::<T, NR>(epilogue, &mut data[start..start + nr], row, i0 + i, j0);
+                }
+            } else {
+                for (i, row) in acc.iter().enumerate().take(mr) {
+                    for (j, &v) in row.iter().enumerate().take(nr) {
+                        let slot = &mut c[(i0 + i, j0 + j)];
+                        *slot = finish(epilogue, v, *slot, i0 + i, j0 + j);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Products this short in k, or this thin in m, are sums of rank-1 updates.
+const RANK1_MAX: usize = 4;
+
+/// `C[i, :] = sum_p A[i, p] B[p, :]` accumulated over p in order from zero, exactly as the
+/// packed kernel accumulates, so both give the same bits; for row-major B and dense C.
+#[inline(always)]
+fn rank1<T: GemmScalar>(
+    a: ArrayView2<T>,
+    b: ArrayView2<T>,
+    epilogue: Epilogue<'_, T>,
+    mut c: ArrayViewMut2<T>,
+    scratch: &mut Vec<T>,
+) {
+    let (m, k) = a.dim();
+    let n = b.ncols();
+    let b = b.as_slice().expect("row-major B");
+    grow(scratch, n);
+    let acc = &mut scratch[..n];
+    let out = c.as_slice_memory_order_mut().expect("dense C");
+    for i in 0..m {
+        acc.fill(T::zero());
+        for p in 0..k {
+            let x = a[(i, p)];
+            for (s, &w) in acc.iter_mut().zip(&b[p * n..(p + 1) * n]) {
+                *s = x.mul_add(w, *s);
+            }
+        }
+        let row = &mut out[i * n..(i + 1) * n];
+        for (j, (o, &v)) in row.iter_mut().zip(acc.iter()).enumerate() {
+            *o = finish(epilogue, v, *o, i, j);
+        }
+    }
+}
+
+/// Packs the rows of `x` (r x k) into panels of R rows, k-major inside a panel, zero-padded:
+/// `out[panel][p * R + i] = x[panel * R + i, p]`. B is packed as the rows of its transpose.
+#[inline(always)]
+fn pack<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, out: &mut [T]) {
+    let k = x.ncols();
+    for (ip, panel) in out
+        .chunks_exact_mut(R * k)
+        .take(x.nrows().div_ceil(R))
+        .enumerate()
+    {
+        pack_panel::<T, R>(x, ip * R, panel);
+    }
+}
+
+const PACK_BLOCK: usize = 64;
+
+/// Rows `i0..i0 + R` of `x` (fewer at the end, zero-padded) into one panel. Fast paths for
+/// views whose rows or whose columns are contiguous (blocks of row- or column-major data).
+#[inline(always)]
+fn pack_panel<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, i0: usize, panel: &mut [T]) {
+    let (rows, k) = x.dim();
+    let live = R.min(rows - i0);
+    if live < R {
+        panel.fill(T::zero());
+    }
+    let [row_stride, col_stride] = [x.strides()[0], x.strides()[1]];
+    if col_stride == 1 || k == 1 {
+        // A transpose: done in blocks of k so that the part of the panel being filled stays
+        // in L1 while all R rows write into it.
+        for p0 in (0..k).step_by(PACK_BLOCK) {
+            let pe = (p0 + PACK_BLOCK).min(k);
+            for i in 0..live {
+                let row = x.row(i0 + i);
+                let src = &row.as_slice().expect("contiguous row")[p0..pe];
+                for (p, &v) in (p0..pe).zip(src) {
+                    panel[p * R + i] = v;
+                }
+            }
+        }
+    } else if row_stride == 1 || rows == 1 {
+        for (p, dst) in panel.chunks_exact_mut(R).enumerate().take(k) {
+            let column = x.column(p);
+            let src = &column.as_slice().expect("contiguous column")[i0..i0 + live];
+            if live == R {
+                // Fixed-length copies compile to vector moves, not memcpy calls.
+                let src: &[T; R] = src.try_into().expect("R values");
+                dst.copy_from_slice(src);
+            } else {
+                dst[..live].copy_from_slice(src);
+            }
+        }
+    } else {
+        for i in 0..live {
+            for p in 0..k {
+                panel[p * R + i] = x[(i0 + i, p)];
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn microkernel<T: GemmScalar, const MR: usize, const NR: usize>(
+    ap: &[T],
+    bp: &[T],
+    acc: &mut [[T; NR]; MR],
+) {
+    for (a, b) in ap.chunks_exact(MR).zip(bp.chunks_exact(NR)) {
+        for i in 0..MR {
+            let ai = a[i];
+            for j in 0..NR {
+                acc[i][j] = ai.mul_add(b[j], acc[i][j]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn naive(a: &ArrayView2<f64>, b: &ArrayView2<f64>) -> Array2<f64> {
+        let (m, k) = a.dim();
+        let n = b.ncols();
+        Array2::from_shape_fn((m, n), |(i, j)| (0..k).map(|p| a[(i, p)] * b[(p, j)]).sum())
+    }
+
+    fn filled(m: usize, n: usize, seed: u64) -> Array2<f64> {
+        let mut x = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+        Array2::from_shape_fn((m, n), |_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % 2001) as f64 / 1000.0 - 1.0
+        })
+    }
+
+    #[test]
+    fn matches_naive_on_odd_shapes_and_transposes() {
+        for &(m, k, n) in &[
+            (1, 1, 1),
+            (7, 3, 5),
+            (100, 24, 600),
+            (13, 100, 17),
+            (6, 16, 16),
+            (100, 256, 4),
+            (33, 1, 65),
+            (9, 600, 20),
+            (11, 520, 3),
+        ] {
+            let a = filled(m, k, 1);
+            let b = filled(k, n, 2);
+            let expect = naive(&a.view(), &b.view());
+            let mut c = Array2::from_elem((m, n), f64::NAN);
+            gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
+            assert!(
+                c.iter()
+                    .zip(expect.iter())
+                    .all(|(x, y)| (x - y).abs() < 1e-12),
+                "{m}x{k}x{n}"
+            );
+            // Transposed operands, alpha and beta.
+            let at = a.t().to_owned();
+            let bt = b.t().to_owned();
+            let mut c2 = filled(m, n, 3);
+            let before = c2.clone();
+            gemm(0.5, at.t(), bt.t(), 2.0, c2.view_mut());
+            for ((x, y), z) in c2.iter().zip(expect.iter()).zip(before.iter()) {
+                assert!((x - (0.5 * y + 2.0 * z)).abs() < 1e-12);
+            }
+            // The bias epilogue equals the product plus the bias.
+            let bias = filled(1, n, 4).row(0).to_owned();
+            let mut c3 = Array2::from_elem((m, n), f64::NAN);
+            gemm_bias(a.view(), b.view(), bias.view(), c3.view_mut());
+            for ((x, y), j) in c3.iter().zip(expect.iter()).zip((0..m * n).map(|q| q % n)) {
+                assert!((x - (y + bias[j])).abs() < 1e-12);
+            }
+            // f32 agrees with f64 to single precision.
+            let a32 = a.mapv(|v| v as f32);
+            let b32 = b.mapv(|v| v as f32);
+            let mut c32 = Array2::<f32>::zeros((m, n));
+            gemm(1.0f32, a32.view(), b32.view(), 0.0, c32.view_mut());
+            for (x, y) in c32.iter().zip(expect.iter()) {
+                assert!(
+                    (*x as f64 - y).abs() < 1e-4 * (1.0 + k as f64),
+                    "{m}x{k}x{n}: {x} vs {y}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn every_path_agrees_and_one_row_equals_its_row_in_a_batch() {
+        for &(m, k, n) in &[
+            (100, 256, 1),
+            (100, 256, 4),
+            (1, 24, 256),
+            (100, 1, 256),
+            (4, 100, 256),
+            (100, 28, 256),
+            (2, 7, 3),
+        ] {
+            let x = filled(m, k, 11);
+            let w = filled(n, k, 12); // a Linear weight [out, in]
+            let bias = filled(1, n, 13).row(0).to_owned();
+            let expect = naive(&x.view(), &w.t());
+            let x32 = x.mapv(|v| v as f32);
+            let w32 = w.mapv(|v| v as f32);
+            let b32 = bias.mapv(|v| v as f32);
+            let mut y = Array2::<f32>::zeros((m, n));
+            gemm_bias(x32.view(), w32.t(), b32.view(), y.view_mut());
+            for ((got, want), j) in y.iter().zip(expect.iter()).zip((0..m * n).map(|q| q % n)) {
+                assert!(
+                    (*got as f64 - (want + bias[j])).abs() < 1e-4 * k as f64,
+                    "{m}x{k}x{n}"
+                );
+            }
+            // Acting on one observation gives exactly the row the batch gives.
+            let mut one = Array2::<f32>::zeros((1, n));
+            gemm_bias(
+                x32.slice(ndarray::s![m - 1..m, ..]),
+                w32.t(),
+                b32.view(),
+                one.view_mut(),
+            );
+            assert_eq!(
+                one.row(0),
+                y.row(m - 1),
+                "{m}x{k}x{n}: batch of one differs"
+            );
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "gemm: A is 2x3 but B is 4x2")]
+    fn shape_mismatch_panics_with_the_shapes() {
+        let a = Array2::<f32>::zeros((2, 3));
+        let b = Array2::<f32>::zeros((4, 2));
+        let mut c = Array2::<f32>::zeros((2, 2));
+        gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
+    }
+}

@@ -1,0 +1,295 @@
+//! All parameters of one network in one flat buffer, with their gradients beside them.
+
+use ndarray::{ArrayView1, ArrayView2, ArrayViewMut1, ArrayViewMut2};
+
+use super::Real;
+
+/// `module.leaf` as PyTorch names state_dict entries; a top-level module (empty name) gives
+/// just `leaf`.
+pub fn qualified(module: &str, leaf: &str) -> String {
+    if module.is_empty() {
+        leaf.to_string()
+    } else {
+        format!("{module}.{leaf}")
+    }
+}
+
+/// Where a named tensor lives in a [`Params`] buffer.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TensorSpec {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub offset: usize,
+}
+
+impl TensorSpec {
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn range(&self) -> std::ops::Range<usize> {
+        self.offset..self.offset + self.len()
+    }
+}
+
+/// A matrix parameter: `rows x cols` at `offset` (a Linear weight is `[out, in]`, as PyTorch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot2 {
+    pub offset: usize,
+    pub rows: usize,
+    pub cols: usize,
+}
+
+/// A vector parameter of `len` at `offset`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot1 {
+    pub offset: usize,
+    pub len: usize,
+}
+
+impl Slot2 {
+    pub fn view<'a, T>(&self, data: &'a [T]) -> ArrayView2<'a, T> {
+        ArrayView2::from_shape(
+            (self.rows, self.cols),
+            &data[self.offset..self.offset + self.rows * self.cols],
+        )
+        .expect("slot lies inside its buffer")
+    }
+
+    pub fn view_mut<'a, T>(&self, data: &'a mut [T]) -> ArrayViewMut2<'a, T> {
+        ArrayViewMut2::from_shape(
+            (self.rows, self.cols),
+            &mut data[self.offset..self.offset + self.rows * self.cols],
+        )
+        .expect("slot lies inside its buffer")
+    }
+}
+
+impl Slot1 {
+    pub fn view<'a, T>(&self, data: &'a [T]) -> ArrayView1<'a, T> {
+        ArrayView1::from(&data[self.offset..self.offset + self.len])
+    }
+
+    pub fn view_mut<'a, T>(&self, data: &'a mut [T]) -> ArrayViewMut1<'a, T> {
+        ArrayViewMut1::from(&mut data[self.offset..self.offset + self.len])
+    }
+}
+
+/// Parameter values and gradients of one network, each tensor named as PyTorch's
+/// `state_dict` would name it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params<T> {
+    values: Vec<T>,
+    grads: Vec<T>,
+    specs: Vec<TensorSpec>,
+}
+
+impl<T: Real> Default for Params<T> {
+    fn default() -> Self {
+        Params {
+            values: Vec::new(),
+            grads: Vec::new(),
+            specs: Vec::new(),
+        }
+    }
+}
+
+impl<T: Real> Params<T> {
+    pub fn new() -> Params<T> {
+        Params::default()
+    }
+
+    fn push(&mut self, name: &str, shape: Vec<usize>) -> usize {
+        assert!(
+            self.specs.iter().all(|s| s.name != name),
+            "parameter '{name}' registered twice"
+        );
+        let offset = self.values.len();
+        let len: usize = shape.iter().product();
+        self.values.resize(offset + len, T::zero());
+        self.grads.resize(offset + len, T::zero());
+        self.specs.push(TensorSpec {
+            name: name.to_string(),
+            shape,
+            offset,
+        });
+        offset
+    }
+
+    pub fn add_matrix(&mut self, name: &str, rows: usize, cols: usize) -> Slot2 {
+        Slot2 {
+            offset: self.push(name, vec![rows, cols]),
+            rows,
+            cols,
+        }
+    }
+
+    pub fn add_vector(&mut self, name: &str, len: usize) -> Slot1 {
+        Slot1 {
+            offset: self.push(name, vec![len]),
+            len,
+        }
+    }
+
+    pub fn values(&self) -> &[T] {
+        &self.values
+    }
+
+    pub fn values_mut(&mut self) -> &mut [T] {
+        &mut self.values
+    }
+
+    pub fn grads(&self) -> &[T] {
+        &self.grads
+    }
+
+    pub fn grads_mut(&mut self) -> &mut [T] {
+        &mut self.grads
+    }
+
+    /// Values for reading and gradients for writing at once (the shape of a backward pass).
+    pub fn split(&mut self) -> (&[T], &mut [T]) {
+        (&self.values, &mut self.grads)
+    }
+
+    /// Values and gradients both writable (the shape of an optimizer step).
+    pub fn split_mut(&mut self) -> (&mut [T], &mut [T]) {
+        (&mut self.values, &mut self.grads)
+    }
+
+    pub fn specs(&self) -> &[TensorSpec] {
+        &self.specs
+    }
+
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    pub fn spec(&self, name: &str) -> Option<&TensorSpec> {
+        self.specs.iter().find(|s| s.name == name)
+    }
+
+    pub fn tensor(&self, name: &str) -> Option<&[T]> {
+        self.spec(name).map(|s| &self.values[s.range()])
+    }
+
+    pub fn tensor_mut(&mut self, name: &str) -> Option<&mut [T]> {
+        let range = self.spec(name)?.range();
+        Some(&mut self.values[range])
+    }
+
+    pub fn grad(&self, name: &str) -> Option<&[T]> {
+        self.spec(name).map(|s| &self.grads[s.range()])
+    }
+
+    pub fn zero_grads(&mut self) {
+        self.grads.fill(T::zero());
+    }
+
+    /// True when both hold the same tensors (names and shapes) in the same layout.
+    pub fn same_layout(&self, other: &Params<T>) -> bool {
+        self.specs == other.specs
+    }
+
+    /// Polyak averaging, as the study writes it: `target = tau * source + (1 - tau) * target`
+    /// for every parameter (not for BatchNorm running statistics, which are buffers).
+    ///
+    /// # Panics
+    /// When the two do not have the same layout.
+    pub fn soft_update_from(&mut self, source: &Params<T>, tau: f64) {
+        assert!(
+            self.same_layout(source),
+            "soft update between networks of different shapes"
+        );
+        let tau_t = T::of(tau);
+        let keep = T::of(1.0 - tau);
+        pulp::Arch::new().dispatch(Polyak {
+            target: &mut self.values,
+            source: &source.values,
+            tau: tau_t,
+            keep,
+        });
+    }
+
+    /// Hard copy of every parameter value.
+    ///
+    /// # Panics
+    /// When the two do not have the same layout.
+    pub fn copy_from(&mut self, source: &Params<T>) {
+        assert!(
+            self.same_layout(source),
+            "copy between networks of different shapes"
+        );
+        self.values.copy_from_slice(&source.values);
+    }
+}
+
+/// `target = tau * source + keep * target`, compiled for the detected instruction set.
+struct Polyak<'a, T> {
+    target: &'a mut [T],
+    source: &'a [T],
+    tau: T,
+    keep: T,
+}
+
+impl<T: Real> pulp::WithSimd for Polyak<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (t, &s) in self.target.iter_mut().zip(self.source) {
+            *t = self.tau * s + self.keep * *t;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slots_view_their_part_of_the_buffer() {
+        let mut p = Params::<f64>::new();
+        let w = p.add_matrix("fc.weight", 2, 3);
+        let b = p.add_vector("fc.bias", 2);
+        assert_eq!(p.len(), 8);
+        p.values_mut()
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = i as f64);
+        assert_eq!(w.view(p.values())[(1, 2)], 5.0);
+        assert_eq!(b.view(p.values())[1], 7.0);
+        assert_eq!(p.tensor("fc.bias").unwrap(), &[6.0, 7.0]);
+        assert!(p.tensor("nope").is_none());
+    }
+
+    #[test]
+    fn soft_update_moves_by_tau_and_copy_equalises() {
+        let mut a = Params::<f64>::new();
+        a.add_vector("x", 3);
+        let mut b = a.clone();
+        a.values_mut().copy_from_slice(&[1.0, 2.0, 3.0]);
+        b.soft_update_from(&a, 0.25);
+        assert_eq!(b.values(), &[0.25, 0.5, 0.75]);
+        b.copy_from(&a);
+        assert_eq!(b.values(), a.values());
+    }
+
+    #[test]
+    #[should_panic(expected = "different shapes")]
+    fn soft_update_refuses_other_shapes() {
+        let mut a = Params::<f64>::new();
+        a.add_vector("x", 3);
+        let mut b = Params::<f64>::new();
+        b.add_vector("x", 4);
+        b.soft_update_from(&a, 0.5);
+    }
+}

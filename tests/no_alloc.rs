@@ -1,0 +1,85 @@
+//! Once warm, a TD3 update and a DDPG update allocate nothing: a counting global allocator
+//! watches this thread while the updates run.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use walker::learn::bench::random_batch;
+use walker::learn::study::{ddpg, td3, LearnerConfig};
+use walker::rng::Pcg64;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static WATCHING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note() {
+    if WATCHING.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    WATCHING.with(|w| w.set(true));
+    f();
+    WATCHING.with(|w| w.set(false));
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let n = allocations_during(|| {
+        let v: Vec<u64> = Vec::with_capacity(10);
+        std::hint::black_box(v);
+    });
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn warm_td3_and_ddpg_updates_allocate_nothing() {
+    let mut rng = Pcg64::for_purpose(3, 3);
+    let batch = random_batch(100, &mut rng);
+    let mut td3 = td3::<f32>(&LearnerConfig::td3(), &mut rng);
+    let mut ddpg = ddpg::<f32>(&LearnerConfig::ddpg(), &mut rng);
+    for _ in 0..4 {
+        td3.update(&batch, &mut rng);
+        ddpg.update(&batch, &mut rng);
+    }
+    let n = allocations_during(|| {
+        for _ in 0..6 {
+            std::hint::black_box(td3.update(&batch, &mut rng));
+        }
+    });
+    assert_eq!(n, 0, "TD3 updates allocated {n} times");
+    let n = allocations_during(|| {
+        for _ in 0..3 {
+            std::hint::black_box(ddpg.update(&batch, &mut rng));
+        }
+    });
+    assert_eq!(n, 0, "DDPG updates allocated {n} times");
+}
