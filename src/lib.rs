@@ -6,11 +6,13 @@
 
 #![deny(unsafe_code)]
 
+pub mod agent;
 pub mod cli;
 pub mod env;
 pub mod learn;
 pub mod nn;
 pub mod physics;
 pub mod policy;
+pub mod report;
 pub mod rng;
 pub mod stats;

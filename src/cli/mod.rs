@@ -1,9 +1,14 @@
 //! The `walker` command line.
 
+mod act;
 mod bench;
+pub mod compare;
 pub mod error;
+mod eval;
 mod output;
+mod progress;
 mod rollout;
+mod train;
 
 use std::process::ExitCode;
 
@@ -32,6 +37,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    Compare(compare::CompareArgs),
+    Train(train::TrainArgs),
+    Eval(eval::EvalArgs),
+    Act(act::ActArgs),
     Rollout(rollout::RolloutArgs),
     Bench(bench::BenchArgs),
 }
@@ -39,6 +48,10 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Compare(args) => compare::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Act(args) => act::run(&args),
         Command::Rollout(args) => rollout::run(&args),
         Command::Bench(args) => bench::run(&args),
     };

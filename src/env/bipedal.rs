@@ -60,6 +60,7 @@ pub struct BipedalWalker {
     lidar: [LidarRay; 10],
     elapsed_steps: u32,
     phase: Phase,
+    fresh_world_each_reset: bool,
 }
 
 fn mass(values: [f64; 4]) -> MassData {
@@ -113,11 +114,31 @@ impl BipedalWalker {
             lidar: [LidarRay::default(); 10],
             elapsed_steps: 0,
             phase: Phase::NeedsReset,
+            fresh_world_each_reset: false,
         })
     }
 
     pub fn hardcore(&self) -> bool {
         self.hardcore
+    }
+
+    /// Gymnasium keeps one `b2World` for the env's life, so an episode's contact order (and
+    /// so its trajectory) depends on the episodes before it. With this on, every reset
+    /// builds a fresh world instead: an episode then depends only on the generator's state,
+    /// which is what lets a training run resume from a checkpoint exactly.
+    pub fn set_fresh_world_each_reset(&mut self, on: bool) {
+        self.fresh_world_each_reset = on;
+    }
+
+    /// The course generator's state (numpy's PCG64), e.g. for a checkpoint.
+    pub fn rng_state(&self) -> Option<crate::rng::Pcg64State> {
+        self.rng.as_ref().map(Pcg64::save)
+    }
+
+    /// Continues the course generator from a saved state; the next `reset(None)` draws on.
+    pub fn restore_rng_state(&mut self, state: &crate::rng::Pcg64State) -> Result<(), String> {
+        self.rng = Some(Pcg64::restore(state)?);
+        Ok(())
     }
 
     pub fn max_episode_steps(&self) -> u32 {
@@ -186,6 +207,12 @@ impl BipedalWalker {
     /// `_destroy`, in Gymnasium's order: terrain in its (reversed) list order, hull, legs.
     /// The one world is kept, as Gymnasium keeps its `b2World`.
     fn destroy(&mut self) -> Result<(), EnvError> {
+        if self.fresh_world_each_reset {
+            self.terrain.clear();
+            self.robot = None;
+            self.world = World::new([0.0, -10.0], true)?;
+            return Ok(());
+        }
         if self.terrain.is_empty() {
             return Ok(());
         }

@@ -147,3 +147,33 @@ fn mass_data_is_box2d_2_3s() {
     assert_eq!(m[1].inertia, constants::UPPER_LEG_MASS_23[3] as f32);
     assert_eq!(m[2].inertia, constants::LOWER_LEG_MASS_23[3] as f32);
 }
+
+#[test]
+fn fresh_worlds_make_an_episode_depend_only_on_the_generator() {
+    // Episode 3 of a run, and the same episode replayed from the saved generator state in a
+    // new env, are identical when every reset builds a fresh world.
+    let play = |e: &mut BipedalWalker, seed: Option<u64>| {
+        let (mut obs, _) = e.reset(seed).unwrap();
+        let mut trace = vec![obs];
+        let mut h = Heuristic::new();
+        for _ in 0..300 {
+            let s = e.step(&h.act(&obs)).unwrap();
+            obs = s.obs;
+            trace.push(obs);
+            if s.done() {
+                break;
+            }
+        }
+        trace
+    };
+    let mut a = env(true);
+    a.set_fresh_world_each_reset(true);
+    play(&mut a, Some(9));
+    play(&mut a, None);
+    let saved = a.rng_state().unwrap();
+    let third = play(&mut a, None);
+    let mut b = env(true);
+    b.set_fresh_world_each_reset(true);
+    b.restore_rng_state(&saved).unwrap();
+    assert_eq!(play(&mut b, None), third);
+}

@@ -1,0 +1,119 @@
+//! A trained policy alone: an actor read from a checkpoint, or from a PyTorch state_dict
+//! of the study's actor classes (network widths taken from the file).
+
+use std::path::Path;
+
+use ndarray::Array2;
+
+use super::checkpoint::{self, CheckpointError};
+use super::config::{Algo, RunConfig};
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+use crate::env::{Action, Observation};
+use crate::learn::{ActorNet, DdpgActor, Td3Actor};
+use crate::nn::serialize::{Loaded, SerializeError};
+use crate::nn::state_dict::Match;
+use crate::nn::Mode;
+use crate::policy::Policy;
+use crate::rng::Pcg64;
+
+enum Net {
+    Td3(Td3Actor<f32>),
+    Ddpg(Box<DdpgActor<f32>>),
+}
+
+pub struct TrainedActor {
+    pub algo: Algo,
+    net: Net,
+    input: Array2<f32>,
+}
+
+fn width(file: &Loaded, tensor: &str) -> Result<usize, SerializeError> {
+    match file.tensor::<f32>(tensor, &[usize::MAX]) {
+        Err(SerializeError::Shape { found, .. }) if found.len() == 2 => Ok(found[0]),
+        Err(SerializeError::Shape { found, .. }) => Err(file.invalid(format!(
+            "tensor '{tensor}' has shape {found:?}, expected a matrix"
+        ))),
+        Err(e) => Err(e),
+        Ok(_) => Err(file.invalid(format!("tensor '{tensor}' has an impossible shape"))),
+    }
+}
+
+impl TrainedActor {
+    /// An actor from a safetensors state_dict (`fc1`, `fc2`, `mu` for TD3; `fc1`..`fc3`,
+    /// `bn1`, `bn2` for DDPG); `num_batches_tracked` may be absent.
+    pub fn from_file(algo: Algo, path: &Path) -> Result<TrainedActor, SerializeError> {
+        let file = Loaded::read(path)?;
+        let hidden = [width(&file, "fc1.weight")?, width(&file, "fc2.weight")?];
+        let mut rng = Pcg64::new(0, 0);
+        let net = match algo {
+            Algo::Td3 => {
+                let mut actor = Td3Actor::new(OBS_DIM, ACT_DIM, hidden, &mut rng);
+                actor.load_state_dict(&file, "", Match::Strict)?;
+                Net::Td3(actor)
+            }
+            Algo::Ddpg => {
+                let mut actor = DdpgActor::new(OBS_DIM, ACT_DIM, hidden, &mut rng);
+                actor.load_state_dict(&file, "", Match::Strict)?;
+                Net::Ddpg(Box::new(actor))
+            }
+        };
+        Ok(TrainedActor {
+            algo,
+            net,
+            input: Array2::zeros((1, OBS_DIM)),
+        })
+    }
+
+    /// The actor of a run (`DIR`, with `DIR/config.toml`) or of a checkpoint folder.
+    pub fn from_checkpoint(
+        path: &Path,
+    ) -> Result<(TrainedActor, Option<RunConfig>), CheckpointError> {
+        let dir = checkpoint::locate(path).ok_or_else(|| {
+            CheckpointError::Io(format!(
+                "{}: no checkpoint here (no state.json)",
+                path.display()
+            ))
+        })?;
+        let state = checkpoint::read_state(&dir)?;
+        let run = dir
+            .parent()
+            .map(|p| p.join("config.toml"))
+            .filter(|p| p.is_file());
+        let config = match run {
+            Some(p) => {
+                let text = std::fs::read_to_string(&p)
+                    .map_err(|e| CheckpointError::Io(format!("{}: {e}", p.display())))?;
+                Some(
+                    RunConfig::from_toml(&text, &p.display().to_string()).map_err(|e| {
+                        CheckpointError::Invalid {
+                            file: p.display().to_string(),
+                            reason: e.to_string(),
+                        }
+                    })?,
+                )
+            }
+            None => None,
+        };
+        let actor = TrainedActor::from_file(state.algo, &dir.join("actor.safetensors"))?;
+        Ok((actor, config))
+    }
+
+    pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        self.input
+            .row_mut(0)
+            .as_slice_mut()
+            .expect("row-major")
+            .copy_from_slice(obs);
+        let out = match &mut self.net {
+            Net::Td3(a) => a.forward(self.input.view(), Mode::Eval).to_owned(),
+            Net::Ddpg(a) => a.forward(self.input.view(), Mode::Eval).to_owned(),
+        };
+        std::array::from_fn(|j| out[(0, j)])
+    }
+}
+
+impl Policy for TrainedActor {
+    fn act(&mut self, obs: &Observation) -> Action {
+        self.act_f32(obs).map(|a| a as f64)
+    }
+}

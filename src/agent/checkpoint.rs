@@ -1,0 +1,192 @@
+//! Checkpoints: everything a run needs to continue exactly, written atomically.
+//!
+//! `DIR/checkpoint/` holds the four networks (`actor.safetensors` with the study's PyTorch
+//! module names, so the study's classes load it), both optimizers' moments, the replay
+//! buffer and `state.json` (counters, every generator's state, the noise state). It is
+//! written as `checkpoint.tmp/`, then swapped in with renames, so a kill at any moment
+//! leaves the previous checkpoint or the new one whole, never a mix.
+
+use std::collections::HashMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::config::{AgentConfig, Algo};
+use super::learner::{Learner, NETWORKS};
+use super::replay::Replay;
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+use crate::nn::serialize::{self, Loaded, SerializeError, TensorData};
+use crate::rng::{Pcg64, Pcg64State};
+
+pub const FORMAT: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RngStates {
+    pub env: Pcg64State,
+    pub exploration: Pcg64State,
+    pub replay: Pcg64State,
+    pub update: Pcg64State,
+}
+
+/// The counters and generator states of a run at an episode boundary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainState {
+    pub format: u32,
+    pub algo: Algo,
+    pub episode: u64,
+    pub env_steps: u64,
+    pub updates: u64,
+    pub optimizer_steps: [u64; 2],
+    pub returns: Vec<f64>,
+    pub stopped: bool,
+    pub rng: RngStates,
+    pub noise_state: [f64; ACT_DIM],
+    pub replay_capacity: usize,
+    pub replay_cursor: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{0}")]
+    Io(String),
+    #[error(transparent)]
+    Tensor(#[from] SerializeError),
+    #[error("{file}: {reason}")]
+    Invalid { file: String, reason: String },
+}
+
+fn io(path: &Path, e: std::io::Error) -> CheckpointError {
+    CheckpointError::Io(format!("{}: {e}", path.display()))
+}
+
+pub fn checkpoint_dir(run: &Path) -> PathBuf {
+    run.join("checkpoint")
+}
+
+/// Where a checkpoint is: `DIR/checkpoint`, or DIR itself when it is one; a half-finished
+/// swap (only `checkpoint.old` left) is recovered.
+pub fn locate(path: &Path) -> Option<PathBuf> {
+    if path.join("state.json").is_file() {
+        return Some(path.to_path_buf());
+    }
+    let current = checkpoint_dir(path);
+    if current.join("state.json").is_file() {
+        return Some(current);
+    }
+    let old = path.join("checkpoint.old");
+    old.join("state.json").is_file().then_some(old)
+}
+
+pub fn save(
+    run: &Path,
+    state: &TrainState,
+    learner: &Learner,
+    replay: &Replay,
+) -> Result<(), CheckpointError> {
+    let tmp = run.join("checkpoint.tmp");
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    }
+    fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    let meta = HashMap::from([("format".to_string(), "pt".to_string())]);
+    for network in NETWORKS {
+        serialize::save(
+            &tmp.join(format!("{network}.safetensors")),
+            &learner.state_dict(network),
+            &meta,
+        )?;
+    }
+    let (moments, _) = learner.optimizer_state();
+    serialize::save(&tmp.join("optimizer.safetensors"), &moments, &meta)?;
+    let (obs, actions, rewards, next_obs, dones) = replay.stored();
+    let n = replay.len();
+    let tensors = vec![
+        TensorData::new("obs", &[n, OBS_DIM], obs),
+        TensorData::new("actions", &[n, ACT_DIM], actions),
+        TensorData::new("rewards", &[n], rewards),
+        TensorData::new("next_obs", &[n, OBS_DIM], next_obs),
+        TensorData::new("dones", &[n], dones),
+    ];
+    serialize::save(&tmp.join("replay.safetensors"), &tensors, &HashMap::new())?;
+    let text = serde_json::to_string_pretty(state).expect("state serialises") + "\n";
+    serialize::write_atomic(&tmp.join("state.json"), text.as_bytes())?;
+
+    let current = checkpoint_dir(run);
+    let old = run.join("checkpoint.old");
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
+    }
+    if current.exists() {
+        fs::rename(&current, &old).map_err(|e| io(&current, e))?;
+    }
+    fs::rename(&tmp, &current).map_err(|e| io(&tmp, e))?;
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
+    }
+    Ok(())
+}
+
+pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
+    let path = dir.join("state.json");
+    let text = fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    let state: TrainState = serde_json::from_str(&text).map_err(|e| CheckpointError::Invalid {
+        file: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    if state.format != FORMAT {
+        return Err(CheckpointError::Invalid {
+            file: path.display().to_string(),
+            reason: format!(
+                "checkpoint format {} (this walker reads {FORMAT})",
+                state.format
+            ),
+        });
+    }
+    Ok(state)
+}
+
+/// Builds the learner and the replay buffer of a checkpoint. Every file is validated; on
+/// any error nothing is returned (and nothing on disk is touched).
+pub fn load(
+    dir: &Path,
+    state: &TrainState,
+    config: &AgentConfig,
+) -> Result<(Learner, Replay), CheckpointError> {
+    let mut learner = Learner::new(state.algo, config, &mut Pcg64::new(0, 0));
+    for network in NETWORKS {
+        let file = Loaded::read(&dir.join(format!("{network}.safetensors")))?;
+        learner.load_network(network, &file)?;
+    }
+    let optimizer = Loaded::read(&dir.join("optimizer.safetensors"))?;
+    learner.load_optimizer_state(&optimizer, state.optimizer_steps, state.updates)?;
+    let replay_file = Loaded::read(&dir.join("replay.safetensors"))?;
+    let len = replay_len(&replay_file)?;
+    let parts = [
+        replay_file.tensor::<f32>("obs", &[len, OBS_DIM])?,
+        replay_file.tensor::<f32>("actions", &[len, ACT_DIM])?,
+        replay_file.tensor::<f32>("rewards", &[len])?,
+        replay_file.tensor::<f32>("next_obs", &[len, OBS_DIM])?,
+        replay_file.tensor::<f32>("dones", &[len])?,
+    ];
+    let replay =
+        Replay::restore(state.replay_capacity, state.replay_cursor, parts).map_err(|reason| {
+            CheckpointError::Invalid {
+                file: replay_file.file().to_string(),
+                reason,
+            }
+        })?;
+    Ok((learner, replay))
+}
+
+fn replay_len(file: &Loaded) -> Result<usize, CheckpointError> {
+    match file.tensor::<f32>("rewards", &[usize::MAX]) {
+        Err(SerializeError::Shape { found, .. }) if found.len() == 1 => Ok(found[0]),
+        Err(e) => Err(e.into()),
+        Ok(_) => Err(CheckpointError::Invalid {
+            file: file.file().to_string(),
+            reason: "tensor 'rewards' has an impossible shape".into(),
+        }),
+    }
+}

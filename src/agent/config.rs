@@ -1,0 +1,446 @@
+//! Run configuration: presets shipped as TOML, every field overridable, validated with
+//! errors that name the field.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::learn::study::LearnerConfig;
+use crate::learn::{TargetNoise, UpdateConfig};
+use crate::nn::AdamConfig;
+
+pub const THESIS_TOML: &str = include_str!("presets/thesis.toml");
+pub const CORRECTED_TOML: &str = include_str!("presets/corrected.toml");
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    Td3,
+    Ddpg,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Td3 => "td3",
+            Algo::Ddpg => "ddpg",
+        }
+    }
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Algo {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Algo, ConfigError> {
+        match s.to_ascii_lowercase().as_str() {
+            "td3" => Ok(Algo::Td3),
+            "ddpg" => Ok(Algo::Ddpg),
+            other => Err(ConfigError(format!(
+                "unknown algorithm '{other}' (known: td3, ddpg)"
+            ))),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    Thesis,
+    Corrected,
+}
+
+impl Preset {
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Thesis => "thesis",
+            Preset::Corrected => "corrected",
+        }
+    }
+
+    fn toml(self) -> &'static str {
+        match self {
+            Preset::Thesis => THESIS_TOML,
+            Preset::Corrected => CORRECTED_TOML,
+        }
+    }
+}
+
+impl FromStr for Preset {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Preset, ConfigError> {
+        match s {
+            "thesis" => Ok(Preset::Thesis),
+            "corrected" => Ok(Preset::Corrected),
+            other => Err(ConfigError(format!(
+                "unknown preset '{other}' (known: thesis, corrected)"
+            ))),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Exploration {
+    /// `action + N(0, sigma)`, TD3's exploration.
+    Gaussian,
+    /// Ornstein-Uhlenbeck noise, DDPG's.
+    Ou,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Increments {
+    /// `random.random()`: uniform on [0, 1), the study's listing (a bug: a positive drift).
+    Uniform,
+    /// Standard normal, as Ornstein-Uhlenbeck noise is defined.
+    Normal,
+}
+
+/// Everything that decides how one agent learns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentConfig {
+    pub buffer_size: usize,
+    pub batch_size: usize,
+    pub learning_starts: usize,
+    pub gamma: f64,
+    pub tau: f64,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub critic_weight_decay: f64,
+    pub actor_hidden: [usize; 2],
+    pub critic_hidden: [usize; 2],
+    pub policy_delay: u64,
+    pub target_noise: f64,
+    pub target_noise_clip: f64,
+    pub exploration: Exploration,
+    pub exploration_sigma: f64,
+    pub ou_theta: f64,
+    pub ou_increments: Increments,
+    pub ou_reset_each_episode: bool,
+    pub clip_actions: bool,
+    pub time_limit_is_terminal: bool,
+    /// Stop when the mean of the last `stop_window` returns reaches this (0 or less: never).
+    pub stop_mean_return: f64,
+    pub stop_window: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+fn bad(field: &str, value: impl fmt::Display, why: &str) -> ConfigError {
+    ConfigError(format!("config field '{field}' = {value}: {why}"))
+}
+
+impl AgentConfig {
+    /// The preset's section for `algo`.
+    pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
+        let table: toml::Table = preset.toml().parse().expect("shipped presets parse");
+        let section = table
+            .get(algo.name())
+            .cloned()
+            .expect("shipped presets have both sections");
+        section.try_into().expect("shipped presets are complete")
+    }
+
+    /// Applies a TOML file's `[td3]` / `[ddpg]` section (or a bare table of fields) on top.
+    pub fn merge_toml(
+        &self,
+        algo: Algo,
+        text: &str,
+        source: &str,
+    ) -> Result<AgentConfig, ConfigError> {
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
+        let fields = match table.get(algo.name()) {
+            Some(toml::Value::Table(t)) => t.clone(),
+            Some(_) => return Err(ConfigError(format!("{source}: [{algo}] must be a table"))),
+            None if table.keys().any(|k| k == "td3" || k == "ddpg") => toml::Table::new(),
+            None => table,
+        };
+        let mut merged = toml::Table::try_from(self).expect("a config serialises");
+        for (key, value) in fields {
+            if !merged.contains_key(&key) {
+                return Err(ConfigError(format!(
+                    "{source}: unknown config field '{key}'"
+                )));
+            }
+            merged.insert(key, value);
+        }
+        let config: AgentConfig = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e| ConfigError(format!("{source}: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// `key=value` overrides from the command line, values in TOML syntax.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<AgentConfig, ConfigError> {
+        let mut config = self.clone();
+        for item in overrides {
+            let (key, value) = item
+                .split_once('=')
+                .ok_or_else(|| ConfigError(format!("--set '{item}': expected FIELD=VALUE")))?;
+            let key = key.trim();
+            let mut table = toml::Table::try_from(&config).expect("a config serialises");
+            if !table.contains_key(key) {
+                return Err(ConfigError(format!(
+                    "--set '{item}': unknown config field '{key}'"
+                )));
+            }
+            let parsed: toml::Value = format!("v = {}", value.trim())
+                .parse::<toml::Table>()
+                .ok()
+                .and_then(|t| t.get("v").cloned())
+                .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+            table.insert(key.to_string(), parsed);
+            config = toml::Value::Table(table)
+                .try_into()
+                .map_err(|e| ConfigError(format!("--set '{item}': {e}")))?;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let unit = |name: &str, v: f64, low_open: bool| {
+            let ok = v.is_finite() && v <= 1.0 && if low_open { v > 0.0 } else { v >= 0.0 };
+            if ok {
+                Ok(())
+            } else {
+                Err(bad(
+                    name,
+                    v,
+                    if low_open {
+                        "must lie in (0, 1]"
+                    } else {
+                        "must lie in [0, 1]"
+                    },
+                ))
+            }
+        };
+        let non_negative = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(bad(name, v, "must be a finite number >= 0"))
+            }
+        };
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(name, v, "must be a finite number > 0"))
+            }
+        };
+        if self.batch_size == 0 {
+            return Err(bad("batch_size", 0, "must be at least 1"));
+        }
+        if self.batch_size < 2 {
+            return Err(bad(
+                "batch_size",
+                self.batch_size,
+                "must be at least 2 (batch-norm needs two rows)",
+            ));
+        }
+        if self.buffer_size < self.batch_size {
+            return Err(bad(
+                "buffer_size",
+                self.buffer_size,
+                "must hold at least one batch",
+            ));
+        }
+        if self.learning_starts < self.batch_size {
+            return Err(bad(
+                "learning_starts",
+                self.learning_starts,
+                "must be at least batch_size",
+            ));
+        }
+        unit("gamma", self.gamma, false)?;
+        unit("tau", self.tau, true)?;
+        positive("actor_lr", self.actor_lr)?;
+        positive("critic_lr", self.critic_lr)?;
+        non_negative("critic_weight_decay", self.critic_weight_decay)?;
+        for (name, h) in [
+            ("actor_hidden", self.actor_hidden),
+            ("critic_hidden", self.critic_hidden),
+        ] {
+            if h.iter().any(|&w| w == 0 || w > 8192) {
+                return Err(bad(name, format!("{h:?}"), "widths must lie in 1..=8192"));
+            }
+        }
+        if self.policy_delay == 0 {
+            return Err(bad("policy_delay", 0, "must be at least 1"));
+        }
+        non_negative("target_noise", self.target_noise)?;
+        non_negative("target_noise_clip", self.target_noise_clip)?;
+        non_negative("exploration_sigma", self.exploration_sigma)?;
+        non_negative("ou_theta", self.ou_theta)?;
+        if self.stop_window == 0 {
+            return Err(bad("stop_window", 0, "must be at least 1"));
+        }
+        if !self.stop_mean_return.is_finite() {
+            return Err(bad(
+                "stop_mean_return",
+                self.stop_mean_return,
+                "must be finite",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The learning core's part of the configuration.
+    pub fn learner(&self) -> LearnerConfig {
+        let target_noise = (self.target_noise > 0.0).then_some(TargetNoise {
+            sigma: self.target_noise,
+            clip: self.target_noise_clip,
+        });
+        LearnerConfig {
+            actor_hidden: self.actor_hidden,
+            critic_hidden: self.critic_hidden,
+            update: UpdateConfig {
+                gamma: self.gamma,
+                tau: self.tau,
+                policy_delay: self.policy_delay,
+                target_noise,
+                max_action: 1.0,
+                actor_optimizer: AdamConfig::new(self.actor_lr),
+                critic_optimizer: AdamConfig::new(self.critic_lr)
+                    .with_weight_decay(self.critic_weight_decay),
+            },
+        }
+    }
+}
+
+/// One training run: what `walker train` was asked to do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub algo: Algo,
+    pub preset: Preset,
+    pub episodes: u64,
+    pub seed: u64,
+    pub hardcore: bool,
+    /// Evaluate every this many episodes (0: never during training).
+    pub eval_every: u64,
+    pub eval_episodes: u64,
+    pub checkpoint_every: u64,
+    pub physics: String,
+    pub agent: AgentConfig,
+}
+
+impl RunConfig {
+    pub fn to_toml(&self) -> String {
+        let mut text = String::from("# The effective configuration of this run (walker train).\n");
+        text.push_str(&toml::to_string_pretty(self).expect("a config serialises"));
+        text
+    }
+
+    pub fn from_toml(text: &str, source: &str) -> Result<RunConfig, ConfigError> {
+        let config: RunConfig =
+            toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))?;
+        config.agent.validate()?;
+        Ok(config)
+    }
+
+    /// Seed of the evaluation environment: a different stream from the training env's.
+    pub fn eval_seed(&self) -> u64 {
+        self.seed.wrapping_add(1_000_003)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_carry_the_study_settings() {
+        let td3 = AgentConfig::preset(Preset::Thesis, Algo::Td3);
+        assert_eq!(td3.buffer_size, 50_000);
+        assert_eq!(td3.policy_delay, 2);
+        assert!(td3.time_limit_is_terminal);
+        let ddpg = AgentConfig::preset(Preset::Thesis, Algo::Ddpg);
+        assert_eq!(ddpg.buffer_size, 1_000_000);
+        assert_eq!(ddpg.ou_increments, Increments::Uniform);
+        assert!(!ddpg.clip_actions);
+        let fixed = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
+        assert_eq!(fixed.ou_increments, Increments::Normal);
+        assert!(fixed.ou_reset_each_episode && !fixed.time_limit_is_terminal);
+        // Corrected differs from thesis only where the bugs were.
+        let mut expect = ddpg.clone();
+        expect.ou_increments = Increments::Normal;
+        expect.ou_reset_each_episode = true;
+        expect.clip_actions = true;
+        expect.time_limit_is_terminal = false;
+        assert_eq!(fixed, expect);
+        let mut t = td3.clone();
+        t.time_limit_is_terminal = false;
+        assert_eq!(AgentConfig::preset(Preset::Corrected, Algo::Td3), t);
+    }
+
+    #[test]
+    fn overrides_and_files_name_what_is_wrong() {
+        let base = AgentConfig::preset(Preset::Thesis, Algo::Td3);
+        let c = base
+            .with_overrides(&["tau=0.01".into(), "actor_hidden=[64, 64]".into()])
+            .unwrap();
+        assert_eq!(c.tau, 0.01);
+        assert_eq!(c.actor_hidden, [64, 64]);
+        let e = base
+            .with_overrides(&["taux=1".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown config field 'taux'"), "{e}");
+        let e = base
+            .with_overrides(&["tau=2".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'tau' = 2"), "{e}");
+        let e = base
+            .with_overrides(&["gamma=\"x\"".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gamma"), "{e}");
+        let e = base
+            .merge_toml(Algo::Td3, "[td3]\nbatch_size = 0\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("batch_size"), "{e}");
+        let e = base
+            .merge_toml(Algo::Td3, "[td3]\nfoo = 1\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("my.toml") && e.contains("'foo'"), "{e}");
+        let c = base
+            .merge_toml(Algo::Td3, "gamma = 0.9\n", "flat.toml")
+            .unwrap();
+        assert_eq!(c.gamma, 0.9);
+    }
+
+    #[test]
+    fn run_config_round_trips_through_toml() {
+        let run = RunConfig {
+            algo: Algo::Ddpg,
+            preset: Preset::Thesis,
+            episodes: 5,
+            seed: 3,
+            hardcore: false,
+            eval_every: 0,
+            eval_episodes: 10,
+            checkpoint_every: 1,
+            physics: "x".into(),
+            agent: AgentConfig::preset(Preset::Thesis, Algo::Ddpg),
+        };
+        let text = run.to_toml();
+        assert_eq!(RunConfig::from_toml(&text, "c").unwrap(), run);
+    }
+}

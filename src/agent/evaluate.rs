@@ -1,0 +1,59 @@
+//! Deterministic evaluation: the policy without noise on its own, separately seeded env.
+
+use serde::Serialize;
+
+use crate::env::{BipedalWalker, EnvError};
+use crate::policy::Policy;
+use crate::stats::{mean_std, population_std};
+
+/// Returns of `episodes` episodes in one env seeded once with `seed` (then `reset()`).
+pub fn returns(
+    policy: &mut dyn Policy,
+    hardcore: bool,
+    seed: u64,
+    episodes: u64,
+) -> Result<Vec<f64>, EnvError> {
+    let mut env = BipedalWalker::new(hardcore)?;
+    env.set_fresh_world_each_reset(true);
+    let mut out = Vec::with_capacity(episodes as usize);
+    for k in 0..episodes {
+        let (mut obs, _) = env.reset(if k == 0 { Some(seed) } else { None })?;
+        policy.reset();
+        let mut total = 0.0;
+        loop {
+            let step = env.step(&policy.act(&obs))?;
+            total += step.reward;
+            obs = step.obs;
+            if step.done() {
+                break;
+            }
+        }
+        out.push(total);
+    }
+    Ok(out)
+}
+
+/// The solved test's summary: solved when the mean over the episodes reaches 300.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Summary {
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+    pub episodes: u64,
+    pub solved: bool,
+}
+
+pub const SOLVED_MEAN: f64 = 300.0;
+
+pub fn summarize(returns: &[f64]) -> Summary {
+    let (mean, _) = mean_std(returns);
+    Summary {
+        mean,
+        std: population_std(returns),
+        min: returns.iter().copied().fold(f64::INFINITY, f64::min),
+        max: returns.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        episodes: returns.len() as u64,
+        solved: !returns.is_empty() && mean >= SOLVED_MEAN,
+    }
+}

@@ -1,0 +1,152 @@
+//! One learner of either algorithm behind one interface: act, update, and its state.
+
+use ndarray::Array2;
+
+use super::config::{AgentConfig, Algo};
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+use crate::learn::study::{ddpg, td3, Ddpg, Td3};
+use crate::learn::{ActorNet, Batch, CriticNet, UpdateStats};
+use crate::nn::serialize::{Loaded, SerializeError, TensorData};
+use crate::nn::state_dict::Match;
+use crate::nn::{AdamState, Mode};
+use crate::rng::Pcg64;
+
+pub enum Core {
+    Td3(Box<Td3<f32>>),
+    Ddpg(Box<Ddpg<f32>>),
+}
+
+/// Runs `$body` with `$l` bound to whichever actor-critic the learner holds.
+macro_rules! with_core {
+    ($core:expr, $l:ident => $body:expr) => {
+        match $core {
+            Core::Td3($l) => $body,
+            Core::Ddpg($l) => $body,
+        }
+    };
+}
+
+pub struct Learner {
+    pub algo: Algo,
+    pub core: Core,
+    act_input: Array2<f32>,
+}
+
+/// The four networks' files in a checkpoint, by role.
+pub const NETWORKS: [&str; 4] = ["actor", "actor_target", "critic", "critic_target"];
+
+impl Learner {
+    /// Networks initialised from `rng` (actor first, then critic), targets as copies.
+    pub fn new(algo: Algo, config: &AgentConfig, rng: &mut Pcg64) -> Learner {
+        let learner = config.learner();
+        let core = match algo {
+            Algo::Td3 => Core::Td3(Box::new(td3(&learner, rng))),
+            Algo::Ddpg => Core::Ddpg(Box::new(ddpg(&learner, rng))),
+        };
+        Learner {
+            algo,
+            core,
+            act_input: Array2::zeros((1, OBS_DIM)),
+        }
+    }
+
+    /// The deterministic action for one observation (actor in eval mode, as `act` does).
+    pub fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        self.act_input
+            .row_mut(0)
+            .as_slice_mut()
+            .expect("row-major")
+            .copy_from_slice(obs);
+        let input = self.act_input.view();
+        let out =
+            with_core!(&mut self.core, l => l.actor.forward(input, Mode::Eval).to_owned_row());
+        out
+    }
+
+    pub fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
+        with_core!(&mut self.core, l => l.update(batch, rng))
+    }
+
+    pub fn updates(&self) -> u64 {
+        with_core!(&self.core, l => l.updates)
+    }
+
+    pub fn state_dict(&self, network: &str) -> Vec<TensorData> {
+        with_core!(&self.core, l => match network {
+            "actor" => l.actor.state_dict(),
+            "actor_target" => l.actor_target.state_dict(),
+            "critic" => l.critic.state_dict(),
+            "critic_target" => l.critic_target.state_dict(),
+            other => panic!("no network '{other}'"),
+        })
+    }
+
+    pub fn load_network(&mut self, network: &str, file: &Loaded) -> Result<(), SerializeError> {
+        with_core!(&mut self.core, l => match network {
+            "actor" => l.actor.load_state_dict(file, "", Match::Strict),
+            "actor_target" => l.actor_target.load_state_dict(file, "", Match::Strict),
+            "critic" => l.critic.load_state_dict(file, "", Match::Strict),
+            "critic_target" => l.critic_target.load_state_dict(file, "", Match::Strict),
+            other => panic!("no network '{other}'"),
+        })
+    }
+
+    /// Adam moments of both optimizers as tensors named `{actor|critic}.{param}.{exp_avg|exp_avg_sq}`,
+    /// and their step counts.
+    pub fn optimizer_state(&self) -> (Vec<TensorData>, [u64; 2]) {
+        with_core!(&self.core, l => {
+            let mut out = Vec::new();
+            for (role, params, state) in [
+                ("actor", l.actor.params(), &l.actor_optimizer.state),
+                ("critic", l.critic.params(), &l.critic_optimizer.state),
+            ] {
+                for spec in params.specs() {
+                    out.push(TensorData::new(format!("{role}.{}.exp_avg", spec.name), &spec.shape, &state.exp_avg[spec.range()]));
+                    out.push(TensorData::new(format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape, &state.exp_avg_sq[spec.range()]));
+                }
+            }
+            (out, [l.actor_optimizer.state.step, l.critic_optimizer.state.step])
+        })
+    }
+
+    /// Reads both optimizers' moments; nothing changes unless all are valid.
+    pub fn load_optimizer_state(
+        &mut self,
+        file: &Loaded,
+        steps: [u64; 2],
+        updates: u64,
+    ) -> Result<(), SerializeError> {
+        with_core!(&mut self.core, l => {
+            let mut staged: Vec<AdamState<f32>> = Vec::new();
+            for (role, params, step) in [("actor", l.actor.params(), steps[0]), ("critic", l.critic.params(), steps[1])] {
+                let mut state = AdamState { step, exp_avg: vec![0.0; params.len()], exp_avg_sq: vec![0.0; params.len()] };
+                for spec in params.specs() {
+                    let m = file.tensor::<f32>(&format!("{role}.{}.exp_avg", spec.name), &spec.shape)?;
+                    let v = file.tensor::<f32>(&format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape)?;
+                    if v.iter().any(|x| x.is_nan() || *x < 0.0 || !x.is_finite()) || m.iter().any(|x| !x.is_finite()) {
+                        return Err(file.invalid(format!("tensor '{role}.{}' holds invalid optimizer moments", spec.name)));
+                    }
+                    state.exp_avg[spec.range()].copy_from_slice(&m);
+                    state.exp_avg_sq[spec.range()].copy_from_slice(&v);
+                }
+                staged.push(state);
+            }
+            let critic = staged.pop().expect("two states");
+            let actor = staged.pop().expect("two states");
+            l.actor_optimizer.state = actor;
+            l.critic_optimizer.state = critic;
+            l.updates = updates;
+            Ok(())
+        })
+    }
+}
+
+trait RowOut {
+    fn to_owned_row(&self) -> [f32; ACT_DIM];
+}
+
+impl RowOut for ndarray::ArrayView2<'_, f32> {
+    fn to_owned_row(&self) -> [f32; ACT_DIM] {
+        std::array::from_fn(|j| self[(0, j)])
+    }
+}

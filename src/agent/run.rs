@@ -1,0 +1,519 @@
+//! The training loop, as the listings run it: one env step, one stored transition, one
+//! update once the buffer holds more than `learning_starts`; per episode a metrics row,
+//! periodic deterministic evaluation, checkpoints, and the study's stop rule.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
+use super::config::{AgentConfig, RunConfig};
+use super::evaluate;
+use super::learner::Learner;
+use super::noise::Noise;
+use super::replay::Replay;
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+use crate::env::{BipedalWalker, EnvError};
+use crate::learn::Batch;
+use crate::policy::Policy;
+use crate::rng::Pcg64;
+
+/// Purposes of the run's generators (`Pcg64::for_purpose(seed, purpose)`).
+const NETWORK_STREAM: u64 = 1;
+const EXPLORATION_STREAM: u64 = 2;
+const REPLAY_STREAM: u64 = 3;
+const UPDATE_STREAM: u64 = 4;
+
+pub const METRICS_HEADER: &str =
+    "episode,env_steps,return,length,mean_10,mean_100,critic_loss,mean_q,actor_loss";
+pub const TIMING_HEADER: &str =
+    "episode,wall_seconds,episode_seconds,env_steps_per_s,updates_per_s";
+pub const EVAL_HEADER: &str = "episode,env_steps,mean,std,min,max,episodes";
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("{0}")]
+    BadInput(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("environment: {0}")]
+    Env(#[from] EnvError),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// What one finished episode reports to whoever watches.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeReport {
+    pub episode: u64,
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub ret: f64,
+    pub length: u64,
+    pub mean_10: f64,
+    pub mean_100: f64,
+    pub env_steps_per_s: f64,
+    pub updates_per_s: f64,
+    pub wall_seconds: f64,
+    pub eval: Option<evaluate::Summary>,
+}
+
+/// How a call to [`Trainer::run`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// All requested episodes are done.
+    Finished,
+    /// The study's stop rule fired.
+    Stopped,
+    /// Interrupted; the checkpoint after the last whole episode was written.
+    Interrupted,
+}
+
+pub struct Trainer {
+    pub config: RunConfig,
+    dir: PathBuf,
+    env: BipedalWalker,
+    learner: Learner,
+    replay: Replay,
+    noise: Noise,
+    exploration_rng: Pcg64,
+    replay_rng: Pcg64,
+    update_rng: Pcg64,
+    batch: Batch<f32>,
+    episode: u64,
+    env_steps: u64,
+    returns: Vec<f64>,
+    stopped: bool,
+    wall_before: f64,
+}
+
+fn mean_last(values: &[f64], n: usize) -> f64 {
+    let tail = &values[values.len().saturating_sub(n)..];
+    if tail.is_empty() {
+        0.0
+    } else {
+        tail.iter().sum::<f64>() / tail.len() as f64
+    }
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map(|v| format!("{v}")).unwrap_or_default()
+}
+
+impl Trainer {
+    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`.
+    pub fn create(dir: &Path, config: RunConfig, force: bool) -> Result<Trainer, TrainError> {
+        config
+            .agent
+            .validate()
+            .map_err(|e| TrainError::BadInput(e.to_string()))?;
+        if dir.exists() {
+            let empty = fs::read_dir(dir).map_err(io(dir))?.next().is_none();
+            if !empty && !force {
+                return Err(TrainError::BadInput(format!(
+                    "--out {}: the folder exists and is not empty (use --resume {0} to continue it, or --force to start over)",
+                    dir.display()
+                )));
+            }
+            if !empty {
+                for name in ["checkpoint", "checkpoint.tmp", "checkpoint.old"] {
+                    let p = dir.join(name);
+                    if p.exists() {
+                        fs::remove_dir_all(&p).map_err(io(&p))?;
+                    }
+                }
+            }
+        }
+        fs::create_dir_all(dir).map_err(io(dir))?;
+        let seed = config.seed;
+        let mut env = BipedalWalker::new(config.hardcore)?;
+        env.set_fresh_world_each_reset(true);
+        let learner = Learner::new(
+            config.algo,
+            &config.agent,
+            &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
+        );
+        let trainer = Trainer {
+            replay: Replay::new(config.agent.buffer_size),
+            noise: Noise::new(&config.agent),
+            exploration_rng: Pcg64::for_purpose(seed, EXPLORATION_STREAM),
+            replay_rng: Pcg64::for_purpose(seed, REPLAY_STREAM),
+            update_rng: Pcg64::for_purpose(seed, UPDATE_STREAM),
+            batch: Batch::zeros(config.agent.batch_size, OBS_DIM, ACT_DIM),
+            episode: 0,
+            env_steps: 0,
+            returns: Vec::new(),
+            stopped: false,
+            wall_before: 0.0,
+            dir: dir.to_path_buf(),
+            env,
+            learner,
+            config,
+        };
+        let config_path = dir.join("config.toml");
+        fs::write(&config_path, trainer.config.to_toml()).map_err(io(&config_path))?;
+        for (name, header) in [
+            ("metrics.csv", METRICS_HEADER),
+            ("timing.csv", TIMING_HEADER),
+            ("eval.csv", EVAL_HEADER),
+        ] {
+            let p = dir.join(name);
+            fs::write(&p, format!("{header}\n")).map_err(io(&p))?;
+        }
+        Ok(trainer)
+    }
+
+    /// Continues the run in `dir` from its checkpoint, up to `episodes` in total (the
+    /// configured number when None). Rows the CSV files hold past the checkpoint (written
+    /// before a kill) are dropped: they will be written again, identically.
+    pub fn resume(dir: &Path, episodes: Option<u64>) -> Result<Trainer, TrainError> {
+        let config_path = dir.join("config.toml");
+        let text = fs::read_to_string(&config_path).map_err(|e| {
+            TrainError::BadInput(format!(
+                "--resume {}: cannot read {}: {e}",
+                dir.display(),
+                config_path.display()
+            ))
+        })?;
+        let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())
+            .map_err(|e| TrainError::BadInput(e.to_string()))?;
+        let ckpt = checkpoint::locate(dir).ok_or_else(|| {
+            TrainError::BadInput(format!(
+                "--resume {}: no checkpoint in this folder",
+                dir.display()
+            ))
+        })?;
+        let state = checkpoint::read_state(&ckpt)?;
+        if state.algo != config.algo {
+            return Err(TrainError::BadInput(format!(
+                "{}: a {} checkpoint in a {} run",
+                ckpt.display(),
+                state.algo,
+                config.algo
+            )));
+        }
+        if let Some(total) = episodes {
+            if total < state.episode {
+                return Err(TrainError::BadInput(format!(
+                    "--episodes {total}: the run in {} already has {} episodes",
+                    dir.display(),
+                    state.episode
+                )));
+            }
+            config.episodes = total;
+        }
+        let (learner, replay) = checkpoint::load(&ckpt, &state, &config.agent)?;
+        let restore = |s: &crate::rng::Pcg64State| {
+            Pcg64::restore(s).map_err(|e| TrainError::BadInput(format!("{}: {e}", ckpt.display())))
+        };
+        let mut env = BipedalWalker::new(config.hardcore)?;
+        env.set_fresh_world_each_reset(true);
+        if state.episode > 0 {
+            env.restore_rng_state(&state.rng.env)
+                .map_err(|e| TrainError::BadInput(format!("{}: {e}", ckpt.display())))?;
+        }
+        let mut noise = Noise::new(&config.agent);
+        noise.state = state.noise_state;
+        let mut trainer = Trainer {
+            exploration_rng: restore(&state.rng.exploration)?,
+            replay_rng: restore(&state.rng.replay)?,
+            update_rng: restore(&state.rng.update)?,
+            batch: Batch::zeros(config.agent.batch_size, OBS_DIM, ACT_DIM),
+            episode: state.episode,
+            env_steps: state.env_steps,
+            returns: state.returns.clone(),
+            stopped: state.stopped,
+            wall_before: 0.0,
+            dir: dir.to_path_buf(),
+            env,
+            learner,
+            replay,
+            noise,
+            config,
+        };
+        trainer.wall_before = trainer.truncate_csvs()?;
+        let config_path = dir.join("config.toml");
+        fs::write(&config_path, trainer.config.to_toml()).map_err(io(&config_path))?;
+        Ok(trainer)
+    }
+
+    /// Drops CSV rows past the checkpoint; returns the wall seconds the run had used.
+    fn truncate_csvs(&self) -> Result<f64, TrainError> {
+        let mut wall = 0.0;
+        for name in ["metrics.csv", "timing.csv", "eval.csv"] {
+            let p = self.dir.join(name);
+            let text = fs::read_to_string(&p).unwrap_or_default();
+            let mut lines = text.lines();
+            let header = lines.next().unwrap_or(match name {
+                "metrics.csv" => METRICS_HEADER,
+                "timing.csv" => TIMING_HEADER,
+                _ => EVAL_HEADER,
+            });
+            let mut kept = String::from(header);
+            kept.push('\n');
+            for line in lines {
+                let fields: Vec<&str> = line.split(',').collect();
+                let width = header.split(',').count();
+                let Some(episode) = fields.first().and_then(|f| f.parse::<u64>().ok()) else {
+                    continue;
+                };
+                if fields.len() != width || episode > self.episode {
+                    continue;
+                }
+                if name == "timing.csv" {
+                    wall = fields[1].parse().unwrap_or(wall);
+                }
+                kept.push_str(line);
+                kept.push('\n');
+            }
+            crate::nn::serialize::write_atomic(&p, kept.as_bytes()).map_err(|e| {
+                TrainError::Io {
+                    path: p.display().to_string(),
+                    source: std::io::Error::other(e.to_string()),
+                }
+            })?;
+        }
+        Ok(wall)
+    }
+
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    pub fn stopped(&self) -> bool {
+        self.stopped
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn agent(&self) -> &AgentConfig {
+        &self.config.agent
+    }
+
+    fn state(&self) -> TrainState {
+        let (_, optimizer_steps) = self.learner.optimizer_state();
+        TrainState {
+            format: checkpoint::FORMAT,
+            algo: self.config.algo,
+            episode: self.episode,
+            env_steps: self.env_steps,
+            updates: self.learner.updates(),
+            optimizer_steps,
+            returns: self.returns.clone(),
+            stopped: self.stopped,
+            rng: RngStates {
+                env: self
+                    .env
+                    .rng_state()
+                    .unwrap_or_else(|| Pcg64::new(0, 0).save()),
+                exploration: self.exploration_rng.save(),
+                replay: self.replay_rng.save(),
+                update: self.update_rng.save(),
+            },
+            noise_state: self.noise.state,
+            replay_capacity: self.replay.capacity(),
+            replay_cursor: self.replay.cursor(),
+        }
+    }
+
+    pub fn save_checkpoint(&self) -> Result<(), TrainError> {
+        checkpoint::save(&self.dir, &self.state(), &self.learner, &self.replay)?;
+        Ok(())
+    }
+
+    fn append(&self, name: &str, row: &str) -> Result<(), TrainError> {
+        let p = self.dir.join(name);
+        let mut f = fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(&p)
+            .map_err(io(&p))?;
+        f.write_all(row.as_bytes()).map_err(io(&p))?;
+        f.write_all(b"\n").map_err(io(&p))
+    }
+
+    /// The current actor, deterministic, as a policy.
+    pub fn policy(&mut self) -> impl Policy + '_ {
+        LearnerPolicy(&mut self.learner)
+    }
+
+    /// Runs episodes until the configured total, the stop rule, or `interrupt` (checked
+    /// between steps; the episode under way is finished first).
+    pub fn run(
+        &mut self,
+        interrupt: &AtomicBool,
+        report: &mut dyn FnMut(&EpisodeReport),
+    ) -> Result<Outcome, TrainError> {
+        let start = Instant::now();
+        let agent = self.config.agent.clone();
+        let stop = agent.stop_mean_return > 0.0;
+        while self.episode < self.config.episodes && !self.stopped {
+            let episode_start = Instant::now();
+            let updates_before = self.learner.updates();
+            let seed = (self.episode == 0).then_some(self.config.seed);
+            let (mut obs, _) = self.env.reset(seed)?;
+            if agent.ou_reset_each_episode {
+                self.noise.reset();
+            }
+            let (mut ret, mut length) = (0.0f64, 0u64);
+            let (mut critic_loss, mut mean_q, mut actor_loss) = (0.0f64, 0.0f64, 0.0f64);
+            let (mut n_updates, mut n_actor) = (0u64, 0u64);
+            loop {
+                let deterministic = self.learner.act(&obs);
+                let noise = self.noise.sample(&mut self.exploration_rng);
+                let mut action = [0.0f64; ACT_DIM];
+                for (k, a) in action.iter_mut().enumerate() {
+                    *a = deterministic[k] as f64 + noise[k];
+                    if agent.clip_actions {
+                        *a = a.clamp(-1.0, 1.0);
+                    }
+                }
+                let step = self.env.step(&action)?;
+                let stop_bootstrap =
+                    step.terminated || (agent.time_limit_is_terminal && step.truncated);
+                let stored = action.map(|a| a as f32);
+                self.replay
+                    .push(&obs, &stored, step.reward as f32, &step.obs, stop_bootstrap);
+                if self.replay.len() > agent.learning_starts {
+                    self.replay
+                        .sample_into(&mut self.batch, &mut self.replay_rng);
+                    let stats = self.learner.update(&self.batch, &mut self.update_rng);
+                    critic_loss += stats.critic_loss;
+                    mean_q += stats.mean_q;
+                    n_updates += 1;
+                    if let Some(a) = stats.actor_loss {
+                        actor_loss += a;
+                        n_actor += 1;
+                    }
+                }
+                ret += step.reward;
+                length += 1;
+                self.env_steps += 1;
+                obs = step.obs;
+                if step.done() {
+                    break;
+                }
+            }
+            self.episode += 1;
+            self.returns.push(ret);
+            let mean_10 = mean_last(&self.returns, 10);
+            let mean_100 = mean_last(&self.returns, 100);
+            let per = |sum: f64, n: u64| (n > 0).then(|| sum / n as f64);
+            self.append(
+                "metrics.csv",
+                &format!(
+                    "{},{},{},{},{},{},{},{},{}",
+                    self.episode,
+                    self.env_steps,
+                    ret,
+                    length,
+                    mean_10,
+                    mean_100,
+                    fmt_opt(per(critic_loss, n_updates)),
+                    fmt_opt(per(mean_q, n_updates)),
+                    fmt_opt(per(actor_loss, n_actor)),
+                ),
+            )?;
+            let seconds = episode_start.elapsed().as_secs_f64();
+            let wall = self.wall_before + start.elapsed().as_secs_f64();
+            let updates = self.learner.updates() - updates_before;
+            let (steps_per_s, updates_per_s) = (length as f64 / seconds, updates as f64 / seconds);
+            self.append(
+                "timing.csv",
+                &format!(
+                    "{},{wall:.3},{seconds:.3},{steps_per_s:.1},{updates_per_s:.1}",
+                    self.episode
+                ),
+            )?;
+
+            let mut eval = None;
+            if self.config.eval_every > 0 && self.episode % self.config.eval_every == 0 {
+                let summary = self.evaluate()?;
+                self.append(
+                    "eval.csv",
+                    &format!(
+                        "{},{},{},{},{},{},{}",
+                        self.episode,
+                        self.env_steps,
+                        summary.mean,
+                        summary.std,
+                        summary.min,
+                        summary.max,
+                        summary.episodes
+                    ),
+                )?;
+                eval = Some(summary);
+            }
+            if stop && mean_last(&self.returns, agent.stop_window) >= agent.stop_mean_return {
+                self.stopped = true;
+            }
+            let last = self.episode == self.config.episodes || self.stopped;
+            let interrupted = interrupt.load(Ordering::SeqCst);
+            let every = self.config.checkpoint_every;
+            if last || interrupted || (every > 0 && self.episode % every == 0) {
+                self.save_checkpoint()?;
+            }
+            report(&EpisodeReport {
+                episode: self.episode,
+                episodes: self.config.episodes,
+                env_steps: self.env_steps,
+                ret,
+                length,
+                mean_10,
+                mean_100,
+                env_steps_per_s: steps_per_s,
+                updates_per_s,
+                wall_seconds: wall,
+                eval,
+            });
+            if interrupted && !last {
+                return Ok(Outcome::Interrupted);
+            }
+        }
+        Ok(if self.stopped {
+            Outcome::Stopped
+        } else {
+            Outcome::Finished
+        })
+    }
+
+    /// `eval_episodes` deterministic episodes on the evaluation env (its own seed).
+    pub fn evaluate(&mut self) -> Result<evaluate::Summary, TrainError> {
+        let (hardcore, seed, episodes) = (
+            self.config.hardcore,
+            self.config.eval_seed(),
+            self.config.eval_episodes,
+        );
+        let returns = evaluate::returns(
+            &mut LearnerPolicy(&mut self.learner),
+            hardcore,
+            seed,
+            episodes,
+        )?;
+        Ok(evaluate::summarize(&returns))
+    }
+}
+
+/// The learner's actor without noise.
+struct LearnerPolicy<'a>(&'a mut Learner);
+
+impl Policy for LearnerPolicy<'_> {
+    fn act(&mut self, obs: &crate::env::Observation) -> crate::env::Action {
+        self.0.act(obs).map(|a| a as f64)
+    }
+}

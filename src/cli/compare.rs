@@ -1,0 +1,248 @@
+//! `walker compare`: the study's experiment, every algorithm for every seed, then the report.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde::{Deserialize, Serialize};
+
+use super::progress::{interrupt_flag, Progress};
+use super::train::{classify, drive, RunOptions};
+use crate::agent::{Algo, Outcome, Trainer};
+use crate::bad_input;
+use crate::report;
+
+#[derive(Debug, Args)]
+#[command(
+    about = "Train every algorithm for every seed, then write report.md, curves, GIFs and summary.json",
+    after_help = "Example: walker compare ddpg td3 --episodes 500"
+)]
+pub struct CompareArgs {
+    /// Algorithms to compare (td3, ddpg).
+    #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present = "resume")]
+    algos: Vec<Algo>,
+    #[command(flatten)]
+    run: RunOptions,
+    /// Seeds: a list (0,1,2) or a count (5 means seeds 0 to 4; 0 and 1 both mean seed 0).
+    #[arg(long, default_value = "0", value_parser = parse_seeds)]
+    seeds: Seeds,
+    /// Runs trained at once (default: the number of cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    jobs: Option<u64>,
+    /// The comparison's folder (default runs/compare-PRESET); never overwritten unless --force.
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue an interrupted comparison; finished runs are not redone.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Start over in an existing --out folder.
+    #[arg(long)]
+    force: bool,
+    /// Deterministic episodes of the final solved test of each run.
+    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    test_episodes: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Seeds(pub Vec<u64>);
+
+fn parse_seeds(s: &str) -> Result<Seeds, String> {
+    if s.contains(',') {
+        let seeds = s
+            .split(',')
+            .map(|p| {
+                p.trim()
+                    .parse::<u64>()
+                    .map_err(|_| format!("'{p}' is not a seed (a non-negative integer)"))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut unique = seeds.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        if unique.len() != seeds.len() {
+            return Err(format!("'{s}' repeats a seed"));
+        }
+        Ok(Seeds(seeds))
+    } else {
+        let n: u64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{s}' is neither a seed list (0,1,2) nor a count"))?;
+        // A count of zero would run nothing; `--seeds 0` reads as the one seed 0.
+        Ok(Seeds((0..n.max(1)).collect()))
+    }
+}
+
+/// What the comparison was asked to do, kept in its folder for --resume.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComparePlan {
+    pub algos: Vec<Algo>,
+    pub seeds: Vec<u64>,
+    pub episodes: u64,
+    pub test_episodes: u64,
+    pub test_seed: u64,
+}
+
+pub fn run_dir(dir: &Path, algo: Algo, seed: u64) -> PathBuf {
+    dir.join(format!("{algo}-seed{seed}"))
+}
+
+fn read_plan(dir: &Path) -> Result<ComparePlan> {
+    let path = dir.join("compare.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        bad_input!(
+            "--resume {}: cannot read {}: {e}",
+            dir.display(),
+            path.display()
+        )
+    })?;
+    toml::from_str(&text).map_err(|e| bad_input!("{}: {e}", path.display()))
+}
+
+pub fn run(args: &CompareArgs) -> Result<()> {
+    let progress = Progress::new(args.run.quiet);
+    let interrupt = interrupt_flag();
+    let (dir, plan, fresh) = match &args.resume {
+        Some(dir) => {
+            let mut plan = read_plan(dir)?;
+            if let Some(episodes) = args.run.episodes {
+                plan.episodes = episodes;
+            }
+            (dir.clone(), plan, false)
+        }
+        None => {
+            let episodes = args
+                .run
+                .episodes
+                .ok_or_else(|| bad_input!("--episodes is required"))?;
+            let mut algos = args.algos.clone();
+            algos.dedup();
+            let dir = args.out.clone().unwrap_or_else(|| {
+                PathBuf::from(format!("runs/compare-{}", args.run.preset.name()))
+            });
+            if dir.exists() && std::fs::read_dir(&dir)?.next().is_some() && !args.force {
+                return Err(bad_input!(
+                    "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
+                    dir.display()
+                ));
+            }
+            let plan = ComparePlan {
+                algos,
+                seeds: args.seeds.0.clone(),
+                episodes,
+                test_episodes: args.test_episodes,
+                test_seed: super::eval::DEFAULT_TEST_SEED,
+            };
+            (dir, plan, true)
+        }
+    };
+    if fresh {
+        if dir.exists() && args.force {
+            std::fs::remove_dir_all(&dir).with_context(|| format!("clearing {}", dir.display()))?;
+        }
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(dir.join("compare.toml"), toml::to_string_pretty(&plan)?)?;
+    }
+
+    // One job per (algorithm, seed): a new run, a run to resume, or one already finished.
+    let mut jobs = Vec::new();
+    for &algo in &plan.algos {
+        for &seed in &plan.seeds {
+            let run = run_dir(&dir, algo, seed);
+            let trainer = if crate::agent::checkpoint::locate(&run).is_some() {
+                let trainer = Trainer::resume(&run, Some(plan.episodes)).map_err(classify)?;
+                (trainer.episode() < plan.episodes && !trainer.stopped()).then_some(trainer)
+            } else if fresh {
+                let config = args.run.run_config(algo, seed, plan.episodes)?;
+                Some(Trainer::create(&run, config, true).map_err(classify)?)
+            } else {
+                // Planned but never checkpointed: start it as it was configured.
+                let path = run.join("config.toml");
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    bad_input!(
+                        "--resume {}: run {} has no config ({}: {e})",
+                        dir.display(),
+                        run.display(),
+                        path.display()
+                    )
+                })?;
+                let mut config =
+                    crate::agent::RunConfig::from_toml(&text, &path.display().to_string())
+                        .map_err(|e| bad_input!("{e}"))?;
+                config.episodes = plan.episodes;
+                Some(Trainer::create(&run, config, true).map_err(classify)?)
+            };
+            jobs.push((algo, seed, trainer));
+        }
+    }
+    let total: u64 = jobs.iter().map(|_| plan.episodes).sum();
+    let done: u64 = jobs
+        .iter()
+        .map(|(_, _, t)| t.as_ref().map_or(plan.episodes, |t| t.episode()))
+        .sum();
+    let total_bar = progress.total(total, done);
+    let workers = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get() as u64))
+        .max(1) as usize;
+    let queue = Mutex::new(
+        jobs.into_iter()
+            .filter_map(|(a, s, t)| t.map(|t| (a, s, t)))
+            .collect::<Vec<_>>(),
+    );
+    let failures = Mutex::new(Vec::<anyhow::Error>::new());
+    let interrupted = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let next = queue.lock().expect("queue lock").pop();
+                let Some((algo, seed, mut trainer)) = next else {
+                    break;
+                };
+                let label = format!("{algo} seed {seed}");
+                let before = trainer.episode();
+                match drive(&mut trainer, &label, &progress, &interrupt) {
+                    Ok(Outcome::Interrupted) => interrupted.store(true, Ordering::SeqCst),
+                    Ok(_) => {}
+                    Err(e) => failures
+                        .lock()
+                        .expect("failure lock")
+                        .push(e.context(format!("run {label}"))),
+                }
+                if let Some(bar) = &total_bar {
+                    bar.inc(trainer.episode() - before);
+                }
+                if interrupt.load(Ordering::SeqCst) {
+                    break;
+                }
+            });
+        }
+    });
+    if let Some(bar) = &total_bar {
+        bar.finish();
+    }
+    if let Some(e) = failures
+        .into_inner()
+        .expect("failure lock")
+        .into_iter()
+        .next()
+    {
+        return Err(e);
+    }
+    if interrupted.load(Ordering::SeqCst) || interrupt.load(Ordering::SeqCst) {
+        return Err(anyhow::anyhow!(
+            "interrupted; checkpoints saved; continue with: walker compare --resume {}",
+            dir.display()
+        ));
+    }
+    progress.println("training done; solved tests, report, curves and GIFs next");
+    let log = |line: &str| progress.println(line);
+    report::write_all(&dir, &plan, &log)?;
+    if !args.run.quiet {
+        eprintln!("report: {}", dir.join("report.md").display());
+    }
+    Ok(())
+}

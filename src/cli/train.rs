@@ -1,0 +1,193 @@
+//! `walker train`: one run of TD3 or DDPG.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Result;
+use clap::Args;
+
+use super::progress::{interrupt_flag, Progress};
+use crate::agent::run::TrainError;
+use crate::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, Trainer};
+use crate::bad_input;
+use crate::cli::error::BadInput;
+
+/// Options shared by `train` and `compare`: what a run is.
+#[derive(Debug, Clone, Args)]
+pub struct RunOptions {
+    /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
+    /// limit and a fixed Ornstein-Uhlenbeck noise, everything else the same.
+    #[arg(long, default_value = "thesis", value_parser = parse_preset)]
+    pub preset: Preset,
+    /// A TOML file whose fields ([td3] / [ddpg] tables, or bare) override the preset's.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one config field, e.g. --set tau=0.01 (repeatable; after --config).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+    /// Episodes in total.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub episodes: Option<u64>,
+    /// BipedalWalkerHardcore-v3.
+    #[arg(long)]
+    pub hardcore: bool,
+    /// Deterministic evaluation every K episodes (0: only the final solved test of compare).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub eval_every: u64,
+    /// Episodes per evaluation.
+    #[arg(long, value_name = "M", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub eval_episodes: u64,
+    /// Write a checkpoint every K episodes (and always at the end).
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    pub checkpoint_every: u64,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_preset(s: &str) -> Result<Preset, String> {
+    s.parse()
+        .map_err(|e: crate::agent::config::ConfigError| e.to_string())
+}
+
+fn parse_algo(s: &str) -> Result<Algo, String> {
+    s.parse()
+        .map_err(|e: crate::agent::config::ConfigError| e.to_string())
+}
+
+impl RunOptions {
+    /// The effective configuration of one algorithm's run.
+    pub fn run_config(&self, algo: Algo, seed: u64, episodes: u64) -> Result<RunConfig> {
+        let mut agent = AgentConfig::preset(self.preset, algo);
+        if let Some(path) = &self.config {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| bad_input!("--config {}: cannot read it: {e}", path.display()))?;
+            agent = agent
+                .merge_toml(algo, &text, &format!("--config {}", path.display()))
+                .map_err(|e| bad_input!("{e}"))?;
+        }
+        let agent = agent
+            .with_overrides(&self.set)
+            .map_err(|e| bad_input!("{e}"))?;
+        Ok(RunConfig {
+            algo,
+            preset: self.preset,
+            episodes,
+            seed,
+            hardcore: self.hardcore,
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            physics: crate::physics::backend_name().to_string(),
+            agent,
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+#[command(
+    about = "Train TD3 or DDPG on BipedalWalker-v3",
+    after_help = "Example: walker train td3 --episodes 500 --seed 0 --out runs/td3"
+)]
+pub struct TrainArgs {
+    /// td3 or ddpg (may be left out with --resume).
+    #[arg(value_parser = parse_algo, required_unless_present = "resume")]
+    algo: Option<Algo>,
+    #[command(flatten)]
+    run: RunOptions,
+    /// Seed of the networks, the noise, the replay sampling and the course.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The run's folder (default runs/ALGO-PRESET-seedS); never overwritten unless --force.
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in DIR from its checkpoint up to --episodes in total.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Start over in an existing --out folder.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Library errors of a run mapped to exit codes: bad input and unusable files are 2.
+pub fn classify(e: TrainError) -> anyhow::Error {
+    match e {
+        TrainError::BadInput(msg) => anyhow::Error::new(BadInput(msg)),
+        TrainError::Checkpoint(c) => anyhow::Error::new(BadInput(c.to_string())),
+        other => anyhow::Error::new(other),
+    }
+}
+
+/// Runs one trainer to its end with progress output; returns how it ended.
+pub fn drive(
+    trainer: &mut Trainer,
+    label: &str,
+    progress: &Progress,
+    interrupt: &AtomicBool,
+) -> Result<Outcome> {
+    let bar = progress.run(label, trainer.config.episodes, trainer.episode());
+    let outcome = trainer
+        .run(interrupt, &mut |r| bar.episode(r))
+        .map_err(classify)?;
+    bar.finish(match outcome {
+        Outcome::Finished => "finished",
+        Outcome::Stopped => "stopped: the study's stop rule was met",
+        Outcome::Interrupted => "interrupted; checkpoint saved",
+    });
+    Ok(outcome)
+}
+
+pub fn default_out(algo: Algo, preset: Preset, seed: u64) -> PathBuf {
+    Path::new("runs").join(format!("{}-{}-seed{seed}", algo, preset.name()))
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let progress = Progress::new(args.run.quiet);
+    let interrupt = interrupt_flag();
+    let mut trainer = match &args.resume {
+        Some(dir) => {
+            let trainer = Trainer::resume(dir, args.run.episodes).map_err(classify)?;
+            if let Some(algo) = args.algo {
+                if algo != trainer.config.algo {
+                    return Err(bad_input!(
+                        "--resume {}: this is a {} run, not {algo}",
+                        dir.display(),
+                        trainer.config.algo
+                    ));
+                }
+            }
+            trainer
+        }
+        None => {
+            let algo = args.algo.expect("clap requires it without --resume");
+            let episodes = args
+                .run
+                .episodes
+                .ok_or_else(|| bad_input!("--episodes is required for a new run"))?;
+            let config = args.run.run_config(algo, args.seed, episodes)?;
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| default_out(algo, args.run.preset, args.seed));
+            Trainer::create(&out, config, args.force).map_err(classify)?
+        }
+    };
+    let label = format!("{} seed {}", trainer.config.algo, trainer.config.seed);
+    let outcome = drive(&mut trainer, &label, &progress, &interrupt)?;
+    if !args.run.quiet {
+        eprintln!(
+            "{}: {} episodes in {}",
+            label,
+            trainer.episode(),
+            trainer.dir().display()
+        );
+    }
+    if outcome == Outcome::Interrupted {
+        return Err(anyhow::anyhow!(
+            "interrupted after episode {}; continue with: walker train --resume {}",
+            trainer.episode(),
+            trainer.dir().display()
+        ));
+    }
+    Ok(())
+}

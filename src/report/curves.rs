@@ -1,0 +1,250 @@
+//! Learning curves in the spirit of the study's figures 6.1-6.4: score against episode and
+//! against env steps, one line per algorithm (mean over seeds of the rolling-10 return),
+//! a band from the lowest to the highest seed, and the 300 line marked. Drawn with plotters
+//! as SVG; the PNG is that SVG rasterised (resvg), so both show the same picture.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+
+use super::data::RunData;
+use super::summary::Summary;
+use crate::agent::Algo;
+
+const WIDTH: u32 = 1400;
+const HEIGHT: u32 = 520;
+
+fn color(algo: Algo) -> RGBColor {
+    match algo {
+        Algo::Td3 => RGBColor(31, 119, 180),
+        Algo::Ddpg => RGBColor(214, 39, 40),
+    }
+}
+
+/// Per algorithm: x values and (mean, low, high) of the rolling-10 return over seeds.
+struct Curve {
+    algo: Algo,
+    points: Vec<(f64, f64, f64, f64)>,
+}
+
+fn rolling(values: &[f64], n: usize) -> Vec<f64> {
+    (0..values.len())
+        .map(|i| {
+            let tail = &values[(i + 1).saturating_sub(n)..=i];
+            tail.iter().sum::<f64>() / tail.len() as f64
+        })
+        .collect()
+}
+
+fn band(columns: &[Vec<f64>]) -> (f64, f64, f64) {
+    let n = columns.len() as f64;
+    let mean = columns.iter().map(|c| c[0]).sum::<f64>() / n;
+    let low = columns.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min);
+    let high = columns
+        .iter()
+        .map(|c| c[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    (mean, low, high)
+}
+
+fn by_episode(algo: Algo, runs: &[&RunData]) -> Curve {
+    let series: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| rolling(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10))
+        .collect();
+    let len = series.iter().map(Vec::len).min().unwrap_or(0);
+    let points = (0..len)
+        .map(|i| {
+            let (m, lo, hi) = band(&series.iter().map(|s| vec![s[i]]).collect::<Vec<_>>());
+            ((i + 1) as f64, m, lo, hi)
+        })
+        .collect();
+    Curve { algo, points }
+}
+
+/// The rolling-10 return as a step function of env steps, sampled on a common grid.
+fn by_steps(algo: Algo, runs: &[&RunData]) -> Curve {
+    let max_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0);
+    let series: Vec<(Vec<u64>, Vec<f64>)> = runs
+        .iter()
+        .map(|r| {
+            let steps = r.episodes.iter().map(|e| e.env_steps).collect();
+            (
+                steps,
+                rolling(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10),
+            )
+        })
+        .collect();
+    let grid = 300;
+    let points = (1..=grid)
+        .filter_map(|g| {
+            let x = max_steps as f64 * g as f64 / grid as f64;
+            let values: Vec<Vec<f64>> = series
+                .iter()
+                .filter_map(|(steps, vals)| {
+                    let i = steps.partition_point(|&s| (s as f64) <= x);
+                    (i > 0).then(|| vec![vals[i - 1]])
+                })
+                .collect();
+            (values.len() == series.len()).then(|| {
+                let (m, lo, hi) = band(&values);
+                (x, m, lo, hi)
+            })
+        })
+        .collect();
+    Curve { algo, points }
+}
+
+fn draw<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    curves: &[Curve],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let pts = curves.iter().flat_map(|c| c.points.iter());
+    let x_max = pts.clone().map(|p| p.0).fold(1.0, f64::max);
+    let y_min = pts.clone().map(|p| p.2).fold(-150.0, f64::min).floor();
+    let y_max = pts.map(|p| p.3).fold(320.0, f64::max).ceil();
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(42)
+        .y_label_area_size(58)
+        .build_cartesian_2d(0.0..x_max, y_min..y_max)
+        .map_err(|e| anyhow!("{e:?}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("score (rolling mean of 10 episodes)")
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, 300.0), (x_max, 300.0)],
+            8,
+            5,
+            ShapeStyle::from(&BLACK).stroke_width(1),
+        ))
+        .map_err(|e| anyhow!("{e:?}"))?
+        .label("solved: 300")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+    for c in curves {
+        let col = color(c.algo);
+        let upper: Vec<(f64, f64)> = c.points.iter().map(|p| (p.0, p.3)).collect();
+        let lower: Vec<(f64, f64)> = c.points.iter().rev().map(|p| (p.0, p.2)).collect();
+        let polygon: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+        if polygon.len() > 2 {
+            chart
+                .draw_series(std::iter::once(Polygon::new(polygon, col.mix(0.18))))
+                .map_err(|e| anyhow!("{e:?}"))?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                c.points.iter().map(|p| (p.0, p.1)),
+                ShapeStyle::from(&col).stroke_width(2),
+            ))
+            .map_err(|e| anyhow!("{e:?}"))?
+            .label(c.algo.name().to_uppercase())
+            .legend(move |(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    ShapeStyle::from(&col).stroke_width(3),
+                )
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(200, 200, 200))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// The SVG text of the two panels.
+pub fn svg(summary: &Summary, runs: &[RunData]) -> Result<String> {
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, (WIDTH, HEIGHT)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+        let panels = root.split_evenly((1, 2));
+        let algos: Vec<Algo> = summary.algos.iter().map(|a| a.algo).collect();
+        let group = |algo: Algo| runs.iter().filter(|r| r.algo == algo).collect::<Vec<_>>();
+        let by_ep: Vec<Curve> = algos.iter().map(|&a| by_episode(a, &group(a))).collect();
+        let by_st: Vec<Curve> = algos.iter().map(|&a| by_steps(a, &group(a))).collect();
+        let seeds = summary.seeds.len();
+        let band = if seeds > 1 {
+            format!(" (mean of {seeds} seeds, band: min-max)")
+        } else {
+            String::new()
+        };
+        draw(
+            &panels[0],
+            &format!("Score vs episode{band}"),
+            "episode",
+            &by_ep,
+        )?;
+        draw(
+            &panels[1],
+            &format!("Score vs env steps{band}"),
+            "environment steps",
+            &by_st,
+        )?;
+        root.present().map_err(|e| anyhow!("{e:?}"))?;
+    }
+    Ok(text)
+}
+
+/// An SVG as PNG, text drawn with the system's fonts.
+pub fn rasterise(svg: &str, path: &Path) -> Result<()> {
+    let mut options = resvg::usvg::Options::default();
+    let fonts = options.fontdb_mut();
+    fonts.load_system_fonts();
+    // fontdb's generic "sans-serif" is Arial; use a sans face this machine has.
+    let sans = [
+        "DejaVu Sans",
+        "Liberation Sans",
+        "Noto Sans",
+        "FreeSans",
+        "Arial",
+    ]
+    .into_iter()
+    .find(|family| {
+        fonts
+            .faces()
+            .any(|f| f.families.iter().any(|(name, _)| name == family))
+    });
+    if let Some(family) = sans {
+        fonts.set_sans_serif_family(family);
+    }
+    let tree =
+        resvg::usvg::Tree::from_str(svg, &options).map_err(|e| anyhow!("parsing the SVG: {e}"))?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| anyhow!("empty image"))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .save_png(path)
+        .map_err(|e| anyhow!("{}: {e}", path.display()))
+}
+
+/// Writes curves.svg and curves.png; returns their paths.
+pub fn write(dir: &Path, summary: &Summary, runs: &[RunData]) -> Result<Vec<PathBuf>> {
+    let text = svg(summary, runs)?;
+    let svg_path = dir.join("curves.svg");
+    std::fs::write(&svg_path, &text)?;
+    let png_path = dir.join("curves.png");
+    rasterise(&text, &png_path)?;
+    Ok(vec![png_path, svg_path])
+}

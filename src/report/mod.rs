@@ -1,0 +1,85 @@
+//! The comparison's outputs: solved tests, `summary.json`, `report.md`, learning curves and
+//! a GIF of each algorithm's gait, all computed from the runs' own files.
+
+pub mod curves;
+pub mod data;
+pub mod render;
+mod summary;
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+pub use data::RunData;
+pub use summary::{AlgoSummary, Summary};
+
+use crate::cli::compare::{run_dir, ComparePlan};
+
+/// Everything after training: solved tests (cached per run in `solved.json`), summary.json,
+/// report.md, curves.png/svg and walk-<algo>.gif.
+pub fn write_all(dir: &Path, plan: &ComparePlan, log: &(dyn Fn(&str) + Sync)) -> Result<()> {
+    let mut runs = Vec::new();
+    for &algo in &plan.algos {
+        for &seed in &plan.seeds {
+            let run = run_dir(dir, algo, seed);
+            let data = RunData::load(&run, algo, seed)
+                .with_context(|| format!("reading run {}", run.display()))?;
+            runs.push(data);
+        }
+    }
+    // Solved tests, in parallel over runs (each is deterministic on its own).
+    let missing: Vec<usize> = (0..runs.len())
+        .filter(|&i| runs[i].solved.is_none())
+        .collect();
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .max(1);
+    let results = std::sync::Mutex::new(Vec::new());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..workers.min(missing.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(&i) = missing.get(k) else { break };
+                let run = &runs[i];
+                log(&format!(
+                    "solved test: {} seed {}, {} episodes",
+                    run.algo, run.seed, plan.test_episodes
+                ));
+                let result =
+                    data::solved_test(&run.dir, run.hardcore, plan.test_seed, plan.test_episodes);
+                results.lock().expect("results lock").push((i, result));
+            });
+        }
+    });
+    for (i, result) in results.into_inner().expect("results lock") {
+        runs[i].solved =
+            Some(result.with_context(|| format!("solved test of {}", runs[i].dir.display()))?);
+    }
+    let summary = Summary::build(plan, &runs);
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )?;
+    let curve_files = curves::write(dir, &summary, &runs).context("drawing the learning curves")?;
+    let mut gifs = Vec::new();
+    for &algo in &plan.algos {
+        let best = runs
+            .iter()
+            .filter(|r| r.algo == algo)
+            .max_by(|a, b| a.solved_mean().total_cmp(&b.solved_mean()))
+            .expect("every algorithm has runs");
+        let path = dir.join(format!("walk-{algo}.gif"));
+        log(&format!(
+            "rendering {} (seed {})",
+            path.display(),
+            best.seed
+        ));
+        render::gif_of_run(&best.dir, best.hardcore, plan.test_seed, &path)
+            .with_context(|| format!("rendering {}", path.display()))?;
+        gifs.push((algo, best.seed, path));
+    }
+    let markdown = summary.markdown(&runs, &curve_files, &gifs);
+    std::fs::write(dir.join("report.md"), markdown)?;
+    Ok(())
+}
