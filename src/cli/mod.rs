@@ -7,6 +7,7 @@ pub mod error;
 mod eval;
 mod output;
 mod progress;
+mod render;
 mod rollout;
 mod train;
 
@@ -41,6 +42,7 @@ enum Command {
     Train(train::TrainArgs),
     Eval(eval::EvalArgs),
     Act(act::ActArgs),
+    Render(render::RenderArgs),
     Rollout(rollout::RolloutArgs),
     Bench(bench::BenchArgs),
 }
@@ -52,6 +54,7 @@ pub fn main() -> ExitCode {
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Act(args) => act::run(&args),
+        Command::Render(args) => render::run(&args),
         Command::Rollout(args) => rollout::run(&args),
         Command::Bench(args) => bench::run(&args),
     };
