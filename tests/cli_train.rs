@@ -17,10 +17,13 @@ fn walker() -> Command {
 
 fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process::Output {
     let mut cmd = walker();
-    cmd.args(["train", algo, "--quiet", "--checkpoint-every", "1", "--episodes", &episodes.to_string(), "--out"])
+    cmd.args(["train", algo, "--quiet", "--episodes", &episodes.to_string(), "--out"])
         .arg(out)
         .args(SMALL)
         .args(extra);
+    if !extra.contains(&"--checkpoint-every") {
+        cmd.args(["--checkpoint-every", "1"]);
+    }
     cmd.output().unwrap()
 }
 
@@ -288,4 +291,39 @@ fn usage_errors_name_the_flag_and_exit_2() {
     let out = walker().args(["eval", "--checkpoint", "/nonexistent/run"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run"));
+}
+
+#[test]
+fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
+    let dir = tempfile::tempdir().unwrap();
+    let straight = dir.path().join("straight");
+    ok(&train("ddpg", &straight, 5, &["--checkpoint-every", "100"]));
+    let run = dir.path().join("interrupted");
+    let bin = assert_cmd::cargo::cargo_bin("walker");
+    let child = std::process::Command::new(bin)
+        .args(["train", "ddpg", "--quiet", "--checkpoint-every", "100", "--episodes", "5", "--out"])
+        .arg(&run)
+        .args(SMALL)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the first episode is under way (its metrics row appears), then interrupt.
+    let start = Instant::now();
+    while fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) < 2 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let saved = checkpointed_episode(&run);
+    if saved < 5 {
+        assert_eq!(out.status.code(), Some(1), "an interrupted run exits 1");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--resume"), "{err}");
+        assert!(saved >= 1, "the interrupt wrote a checkpoint");
+    }
+    let out = walker().args(["train", "--quiet", "--resume"]).arg(&run).output().unwrap();
+    ok(&out);
+    same(&straight, &run);
 }
