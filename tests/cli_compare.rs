@@ -9,22 +9,56 @@ fn walker() -> Command {
     Command::cargo_bin("walker").unwrap()
 }
 
-const SMALL: [&str; 6] = ["--set", "actor_hidden=[32, 32]", "--set", "critic_hidden=[32, 32]", "--set", "buffer_size=5000"];
+const SMALL: [&str; 6] = [
+    "--set",
+    "actor_hidden=[32, 32]",
+    "--set",
+    "critic_hidden=[32, 32]",
+    "--set",
+    "buffer_size=5000",
+];
 
 #[test]
 fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retraining() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cmp");
     let run = walker()
-        .args(["compare", "ddpg", "td3", "--episodes", "2", "--seeds", "0", "--test-episodes", "2", "--quiet", "--out"])
+        .args([
+            "compare",
+            "ddpg",
+            "td3",
+            "--episodes",
+            "2",
+            "--seeds",
+            "0",
+            "--test-episodes",
+            "2",
+            "--quiet",
+            "--out",
+        ])
         .arg(&out)
         .args(SMALL)
         .output()
         .unwrap();
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    for name in ["report.md", "curves.png", "curves.svg", "walk-ddpg.gif", "walk-td3.gif", "summary.json", "compare.toml"] {
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for name in [
+        "report.md",
+        "curves.png",
+        "curves.svg",
+        "walk-ddpg.gif",
+        "walk-td3.gif",
+        "summary.json",
+        "compare.toml",
+    ] {
         let p = out.join(name);
-        assert!(p.is_file() && fs::metadata(&p).unwrap().len() > 50, "{name} missing or empty");
+        assert!(
+            p.is_file() && fs::metadata(&p).unwrap().len() > 50,
+            "{name} missing or empty"
+        );
     }
     for run in ["ddpg-seed0", "td3-seed0"] {
         let metrics = fs::read_to_string(out.join(run).join("metrics.csv")).unwrap();
@@ -34,36 +68,74 @@ fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retr
     }
     assert_eq!(&fs::read(out.join("curves.png")).unwrap()[1..4], b"PNG");
     assert_eq!(&fs::read(out.join("walk-td3.gif")).unwrap()[..3], b"GIF");
-    let summary: Value = serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["algos"].as_array().unwrap().len(), 2);
     assert_eq!(summary["episodes"], 2);
     let report = fs::read_to_string(out.join("report.md")).unwrap();
-    for needle in ["| episodes to rolling-100 >= 300 |", "solved test", "curves.png", "walk-td3.gif", "## Machine", "[agent]"] {
+    for needle in [
+        "| episodes to rolling-100 >= 300 |",
+        "solved test",
+        "curves.png",
+        "walk-td3.gif",
+        "## Machine",
+        "[agent]",
+    ] {
         assert!(report.contains(needle), "report lacks {needle}");
     }
 
     // A finished comparison resumed: nothing retrained, outputs rebuilt.
     let metrics_before = fs::read(out.join("td3-seed0/metrics.csv")).unwrap();
     fs::remove_file(out.join("report.md")).unwrap();
-    let again = walker().args(["compare", "--quiet", "--resume"]).arg(&out).output().unwrap();
-    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let again = walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
     assert!(out.join("report.md").is_file());
-    assert_eq!(fs::read(out.join("td3-seed0/metrics.csv")).unwrap(), metrics_before);
+    assert_eq!(
+        fs::read(out.join("td3-seed0/metrics.csv")).unwrap(),
+        metrics_before
+    );
 
     // An existing output folder is refused and left alone.
-    let refused = walker().args(["compare", "td3", "--episodes", "1", "--quiet", "--out"]).arg(&out).output().unwrap();
+    let refused = walker()
+        .args(["compare", "td3", "--episodes", "1", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--out"));
-    assert_eq!(fs::read(out.join("td3-seed0/metrics.csv")).unwrap(), metrics_before);
+    assert_eq!(
+        fs::read(out.join("td3-seed0/metrics.csv")).unwrap(),
+        metrics_before
+    );
 }
 
 #[test]
 fn compare_refuses_bad_flags_and_unknown_algorithms() {
-    walker().args(["compare", "td3", "sac", "--episodes", "2"]).assert().code(2);
-    walker().args(["compare", "td3", "--episodes", "2", "--seeds", "a,b"]).assert().code(2);
-    walker().args(["compare", "td3", "--episodes", "2", "--bogus"]).assert().code(2);
+    walker()
+        .args(["compare", "td3", "sac", "--episodes", "2"])
+        .assert()
+        .code(2);
+    walker()
+        .args(["compare", "td3", "--episodes", "2", "--seeds", "a,b"])
+        .assert()
+        .code(2);
+    walker()
+        .args(["compare", "td3", "--episodes", "2", "--bogus"])
+        .assert()
+        .code(2);
     walker().args(["compare", "td3"]).assert().code(2);
-    let out = walker().args(["compare", "--resume", "/nonexistent/cmp"]).output().unwrap();
+    let out = walker()
+        .args(["compare", "--resume", "/nonexistent/cmp"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/cmp"));
 }
@@ -72,32 +144,93 @@ fn compare_refuses_bad_flags_and_unknown_algorithms() {
 fn render_writes_gif_png_and_frames() {
     let dir = tempfile::tempdir().unwrap();
     let gif = dir.path().join("h.gif");
-    walker().args(["render", "--policy", "heuristic", "--seed", "1", "--max-steps", "40", "--scale", "0.5", "--out"]).arg(&gif).assert().success();
+    walker()
+        .args([
+            "render",
+            "--policy",
+            "heuristic",
+            "--seed",
+            "1",
+            "--max-steps",
+            "40",
+            "--scale",
+            "0.5",
+            "--out",
+        ])
+        .arg(&gif)
+        .assert()
+        .success();
     assert_eq!(&fs::read(&gif).unwrap()[..3], b"GIF");
     let png = dir.path().join("h.png");
-    walker().args(["render", "--policy", "zero", "--hardcore", "--max-steps", "10", "--out"]).arg(&png).assert().success();
+    walker()
+        .args([
+            "render",
+            "--policy",
+            "zero",
+            "--hardcore",
+            "--max-steps",
+            "10",
+            "--out",
+        ])
+        .arg(&png)
+        .assert()
+        .success();
     assert_eq!(&fs::read(&png).unwrap()[1..4], b"PNG");
     let frames = dir.path().join("frames/");
     walker()
-        .args(["render", "--policy", "heuristic", "--max-steps", "10", "--every", "5", "--out"])
+        .args([
+            "render",
+            "--policy",
+            "heuristic",
+            "--max-steps",
+            "10",
+            "--every",
+            "5",
+            "--out",
+        ])
         .arg(format!("{}/", frames.display()))
         .assert()
         .success();
     let n = fs::read_dir(&frames).unwrap().count();
     assert_eq!(n, 3, "reset frame and every 5th of 10 steps");
     // Existing output, unknown extension, missing checkpoint.
-    walker().args(["render", "--policy", "heuristic", "--max-steps", "5", "--out"]).arg(&gif).assert().code(2);
-    walker().args(["render", "--policy", "heuristic", "--out"]).arg(dir.path().join("x.bmp")).assert().code(2);
-    walker().args(["render", "--checkpoint", "/nonexistent", "--out"]).arg(dir.path().join("y.gif")).assert().code(2);
+    walker()
+        .args([
+            "render",
+            "--policy",
+            "heuristic",
+            "--max-steps",
+            "5",
+            "--out",
+        ])
+        .arg(&gif)
+        .assert()
+        .code(2);
+    walker()
+        .args(["render", "--policy", "heuristic", "--out"])
+        .arg(dir.path().join("x.bmp"))
+        .assert()
+        .code(2);
+    walker()
+        .args(["render", "--checkpoint", "/nonexistent", "--out"])
+        .arg(dir.path().join("y.gif"))
+        .assert()
+        .code(2);
 }
 
 #[test]
 fn bench_prints_json_figures() {
-    let out = walker().args(["bench", "env", "--steps", "2000", "--json"]).output().unwrap();
+    let out = walker()
+        .args(["bench", "env", "--steps", "2000", "--json"])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["env_steps_per_s"].as_f64().unwrap() > 0.0);
-    let out = walker().args(["bench", "learner", "--updates", "4", "--json"]).output().unwrap();
+    let out = walker()
+        .args(["bench", "learner", "--updates", "4", "--json"])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in ["td3_ms_per_update", "ddpg_ms_per_update", "sgemm_gflops"] {
@@ -109,12 +242,20 @@ fn bench_prints_json_figures() {
 fn every_help_carries_an_example_and_version_names_the_physics() {
     let top = walker().arg("--help").output().unwrap();
     assert!(String::from_utf8_lossy(&top.stdout).contains("Example: walker"));
-    for sub in ["compare", "train", "eval", "act", "render", "rollout", "bench"] {
+    for sub in [
+        "compare", "train", "eval", "act", "render", "rollout", "bench",
+    ] {
         let out = walker().args([sub, "--help"]).output().unwrap();
         assert!(out.status.success(), "{sub}");
         let help = String::from_utf8_lossy(&out.stdout);
-        let example = help.lines().find(|l| l.starts_with("Example: ")).unwrap_or_default();
-        assert!(example.contains(&format!("walker {sub}")), "{sub} --help lacks an example");
+        let example = help
+            .lines()
+            .find(|l| l.starts_with("Example: "))
+            .unwrap_or_default();
+        assert!(
+            example.contains(&format!("walker {sub}")),
+            "{sub} --help lacks an example"
+        );
     }
     let v = walker().arg("--version").output().unwrap();
     let text = String::from_utf8_lossy(&v.stdout);

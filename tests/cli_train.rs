@@ -9,7 +9,14 @@ use std::time::{Duration, Instant};
 use assert_cmd::Command;
 use serde_json::Value;
 
-const SMALL: [&str; 6] = ["--set", "actor_hidden=[32, 32]", "--set", "critic_hidden=[32, 32]", "--set", "buffer_size=5000"];
+const SMALL: [&str; 6] = [
+    "--set",
+    "actor_hidden=[32, 32]",
+    "--set",
+    "critic_hidden=[32, 32]",
+    "--set",
+    "buffer_size=5000",
+];
 
 fn walker() -> Command {
     Command::cargo_bin("walker").unwrap()
@@ -17,10 +24,17 @@ fn walker() -> Command {
 
 fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process::Output {
     let mut cmd = walker();
-    cmd.args(["train", algo, "--quiet", "--episodes", &episodes.to_string(), "--out"])
-        .arg(out)
-        .args(SMALL)
-        .args(extra);
+    cmd.args([
+        "train",
+        algo,
+        "--quiet",
+        "--episodes",
+        &episodes.to_string(),
+        "--out",
+    ])
+    .arg(out)
+    .args(SMALL)
+    .args(extra);
     if !extra.contains(&"--checkpoint-every") {
         cmd.args(["--checkpoint-every", "1"]);
     }
@@ -28,7 +42,12 @@ fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process:
 }
 
 fn ok(out: &std::process::Output) {
-    assert!(out.status.success(), "status {:?}\nstderr: {}", out.status, String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "status {:?}\nstderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
@@ -36,7 +55,10 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     for name in ["metrics.csv", "eval.csv"] {
         out.push((PathBuf::from(name), fs::read(dir.join(name)).unwrap()));
     }
-    let mut ckpt: Vec<_> = fs::read_dir(dir.join("checkpoint")).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut ckpt: Vec<_> = fs::read_dir(dir.join("checkpoint"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     ckpt.sort();
     for p in ckpt {
         out.push((PathBuf::from(p.file_name().unwrap()), fs::read(&p).unwrap()));
@@ -49,7 +71,13 @@ fn same(a: &Path, b: &Path) {
     assert_eq!(fa.len(), fb.len());
     for ((na, da), (nb, db)) in fa.iter().zip(&fb) {
         assert_eq!(na, nb);
-        assert!(da == db, "{} differs between {} and {}", na.display(), a.display(), b.display());
+        assert!(
+            da == db,
+            "{} differs between {} and {}",
+            na.display(),
+            a.display(),
+            b.display()
+        );
     }
 }
 
@@ -57,21 +85,60 @@ fn same(a: &Path, b: &Path) {
 fn same_command_twice_gives_byte_identical_metrics_and_checkpoints() {
     let dir = tempfile::tempdir().unwrap();
     for algo in ["td3", "ddpg"] {
-        let (a, b) = (dir.path().join(format!("{algo}-a")), dir.path().join(format!("{algo}-b")));
-        ok(&train(algo, &a, 3, &["--eval-every", "2", "--eval-episodes", "2"]));
-        ok(&train(algo, &b, 3, &["--eval-every", "2", "--eval-episodes", "2"]));
+        let (a, b) = (
+            dir.path().join(format!("{algo}-a")),
+            dir.path().join(format!("{algo}-b")),
+        );
+        ok(&train(
+            algo,
+            &a,
+            3,
+            &["--eval-every", "2", "--eval-episodes", "2"],
+        ));
+        ok(&train(
+            algo,
+            &b,
+            3,
+            &["--eval-every", "2", "--eval-episodes", "2"],
+        ));
         same(&a, &b);
         let metrics = fs::read_to_string(a.join("metrics.csv")).unwrap();
         let lines: Vec<&str> = metrics.lines().collect();
         assert_eq!(lines.len(), 4, "{metrics}");
         assert!(lines[0].starts_with("episode,env_steps,return,length,mean_10,mean_100"));
-        for name in ["actor", "actor_target", "critic", "critic_target", "optimizer", "replay"] {
-            assert!(a.join("checkpoint").join(format!("{name}.safetensors")).is_file());
+        for name in [
+            "actor",
+            "actor_target",
+            "critic",
+            "critic_target",
+            "optimizer",
+            "replay",
+        ] {
+            assert!(a
+                .join("checkpoint")
+                .join(format!("{name}.safetensors"))
+                .is_file());
         }
         let config = fs::read_to_string(a.join("config.toml")).unwrap();
-        assert!(config.contains("actor_hidden = [\n    32,") || config.contains("actor_hidden = [32, 32]"), "{config}");
-        assert!(fs::read_to_string(a.join("timing.csv")).unwrap().lines().count() == 4);
-        assert!(fs::read_to_string(a.join("eval.csv")).unwrap().lines().count() == 2);
+        assert!(
+            config.contains("actor_hidden = [\n    32,")
+                || config.contains("actor_hidden = [32, 32]"),
+            "{config}"
+        );
+        assert!(
+            fs::read_to_string(a.join("timing.csv"))
+                .unwrap()
+                .lines()
+                .count()
+                == 4
+        );
+        assert!(
+            fs::read_to_string(a.join("eval.csv"))
+                .unwrap()
+                .lines()
+                .count()
+                == 2
+        );
     }
 }
 
@@ -83,7 +150,11 @@ fn resumed_runs_equal_uninterrupted_ones() {
         let split = dir.path().join(format!("{algo}-split"));
         ok(&train(algo, &straight, 4, &[]));
         ok(&train(algo, &split, 2, &[]));
-        let out = walker().args(["train", "--quiet", "--episodes", "4", "--resume"]).arg(&split).output().unwrap();
+        let out = walker()
+            .args(["train", "--quiet", "--episodes", "4", "--resume"])
+            .arg(&split)
+            .output()
+            .unwrap();
         ok(&out);
         same(&straight, &split);
     }
@@ -105,7 +176,16 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
     let killed = dir.path().join("killed");
     let bin = assert_cmd::cargo::cargo_bin("walker");
     let mut child = std::process::Command::new(bin)
-        .args(["train", "td3", "--quiet", "--checkpoint-every", "1", "--episodes", "6", "--out"])
+        .args([
+            "train",
+            "td3",
+            "--quiet",
+            "--checkpoint-every",
+            "1",
+            "--episodes",
+            "6",
+            "--out",
+        ])
         .arg(&killed)
         .args(SMALL)
         .stdout(Stdio::null())
@@ -118,8 +198,15 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
     }
     let _ = child.kill();
     let _ = child.wait();
-    assert!(checkpointed_episode(&killed) >= 2, "the run never checkpointed");
-    let out = walker().args(["train", "--quiet", "--resume"]).arg(&killed).output().unwrap();
+    assert!(
+        checkpointed_episode(&killed) >= 2,
+        "the run never checkpointed"
+    );
+    let out = walker()
+        .args(["train", "--quiet", "--resume"])
+        .arg(&killed)
+        .output()
+        .unwrap();
     ok(&out);
     same(&straight, &killed);
 }
@@ -129,7 +216,11 @@ fn eval_and_act_work_on_a_run() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("td3");
     ok(&train("td3", &run, 2, &[]));
-    let out = walker().args(["eval", "--episodes", "3", "--json", "--checkpoint"]).arg(&run).output().unwrap();
+    let out = walker()
+        .args(["eval", "--episodes", "3", "--json", "--checkpoint"])
+        .arg(&run)
+        .output()
+        .unwrap();
     ok(&out);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in ["mean", "std", "min", "max", "episodes", "solved"] {
@@ -137,17 +228,34 @@ fn eval_and_act_work_on_a_run() {
     }
     assert_eq!(v["episodes"], 3);
     assert_eq!(v["solved"], false);
-    let text = walker().args(["eval", "--episodes", "2", "--checkpoint"]).arg(run.join("checkpoint")).output().unwrap();
+    let text = walker()
+        .args(["eval", "--episodes", "2", "--checkpoint"])
+        .arg(run.join("checkpoint"))
+        .output()
+        .unwrap();
     ok(&text);
     assert!(String::from_utf8_lossy(&text.stdout).contains("not solved"));
 
     let obs = "[0,0,0,0,0,0,1,0,1,0,0,1,0,1,1,1,1,1,1,1,1,1,1,1]\n\n[0.1,0,0,0,0.2,0,1,0,0,0,0,1,0,1,0.5,1,1,1,1,1,1,1,1,1]\n";
-    let out = walker().args(["act", "--checkpoint"]).arg(&run).write_stdin(obs).output().unwrap();
+    let out = walker()
+        .args(["act", "--checkpoint"])
+        .arg(&run)
+        .write_stdin(obs)
+        .output()
+        .unwrap();
     ok(&out);
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(lines.len(), 2);
     assert!(lines.iter().all(|a| a.as_array().unwrap().len() == 4));
-    let out = walker().args(["act", "--checkpoint"]).arg(&run).write_stdin("[1,2,3]\n").output().unwrap();
+    let out = walker()
+        .args(["act", "--checkpoint"])
+        .arg(&run)
+        .write_stdin("[1,2,3]\n")
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("line 1"));
 }
@@ -158,7 +266,10 @@ fn act_runs_a_pytorch_saved_actor_as_it_is() {
     let io = walker::nn::serialize::Loaded::read(&data.join("td3_actor_io.safetensors")).unwrap();
     let obs = io.tensor::<f32>("obs", &[32, 24]).unwrap();
     let expected = io.tensor::<f32>("action", &[32, 4]).unwrap();
-    let input: String = obs.chunks(24).map(|row| format!("{}\n", serde_json::to_string(row).unwrap())).collect();
+    let input: String = obs
+        .chunks(24)
+        .map(|row| format!("{}\n", serde_json::to_string(row).unwrap()))
+        .collect();
     let out = walker()
         .args(["act", "--algo", "td3", "--actor"])
         .arg(data.join("td3_actor_state.safetensors"))
@@ -183,7 +294,10 @@ fn act_runs_a_pytorch_saved_actor_as_it_is() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("ddpg_actor_state.safetensors") && err.contains("mu.weight"), "{err}");
+    assert!(
+        err.contains("ddpg_actor_state.safetensors") && err.contains("mu.weight"),
+        "{err}"
+    );
 }
 
 fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
@@ -221,25 +335,43 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
         fs::copy(&p, mixed.join("checkpoint").join(p.file_name().unwrap())).unwrap();
     }
     let before = snapshot(&mixed);
-    let out = walker().args(["train", "--quiet", "--episodes", "3", "--resume"]).arg(&mixed).output().unwrap();
-    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "3", "--resume"])
+        .arg(&mixed)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("td3 checkpoint in a ddpg run"));
     assert_eq!(snapshot(&mixed), before, "nothing on disk changed");
 
     // The same algorithm with other network sizes.
     let wide = dir.path().join("wide");
     fs::create_dir_all(wide.join("checkpoint")).unwrap();
-    let config = fs::read_to_string(td3.join("config.toml")).unwrap().replace("32", "48");
+    let config = fs::read_to_string(td3.join("config.toml"))
+        .unwrap()
+        .replace("32", "48");
     fs::write(wide.join("config.toml"), config).unwrap();
     for e in fs::read_dir(td3.join("checkpoint")).unwrap() {
         let p = e.unwrap().path();
         fs::copy(&p, wide.join("checkpoint").join(p.file_name().unwrap())).unwrap();
     }
     let before = snapshot(&wide);
-    let out = walker().args(["train", "--quiet", "--episodes", "3", "--resume"]).arg(&wide).output().unwrap();
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "3", "--resume"])
+        .arg(&wide)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("actor.safetensors") && err.contains("fc1.weight") && err.contains("[32, 24]"), "{err}");
+    assert!(
+        err.contains("actor.safetensors") && err.contains("fc1.weight") && err.contains("[32, 24]"),
+        "{err}"
+    );
     assert_eq!(snapshot(&wide), before);
 
     // Truncated and corrupted files.
@@ -247,19 +379,35 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
     let bytes = fs::read(&actor).unwrap();
     fs::write(&actor, &bytes[..bytes.len() / 2]).unwrap();
     let before = snapshot(&td3);
-    for args in [vec!["eval", "--episodes", "1", "--checkpoint"], vec!["act", "--checkpoint"]] {
-        let out = walker().args(&args).arg(&td3).write_stdin("").output().unwrap();
+    for args in [
+        vec!["eval", "--episodes", "1", "--checkpoint"],
+        vec!["act", "--checkpoint"],
+    ] {
+        let out = walker()
+            .args(&args)
+            .arg(&td3)
+            .write_stdin("")
+            .output()
+            .unwrap();
         assert_eq!(out.status.code(), Some(2));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("actor.safetensors"), "{err}");
     }
-    let out = walker().args(["train", "--quiet", "--episodes", "2", "--resume"]).arg(&td3).output().unwrap();
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "2", "--resume"])
+        .arg(&td3)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert_eq!(snapshot(&td3), before);
     fs::write(&actor, &bytes).unwrap();
     let state = td3.join("checkpoint/state.json");
     fs::write(&state, "{ not json").unwrap();
-    let out = walker().args(["eval", "--episodes", "1", "--checkpoint"]).arg(&td3).output().unwrap();
+    let out = walker()
+        .args(["eval", "--episodes", "1", "--checkpoint"])
+        .arg(&td3)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("state.json"));
 }
@@ -272,23 +420,46 @@ fn usage_errors_name_the_flag_and_exit_2() {
     let before = snapshot(&run);
     let out = train("td3", &run, 1, &[]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--out"), "existing folder");
-    assert_eq!(snapshot(&run), before, "an existing run is never overwritten");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--out"),
+        "existing folder"
+    );
+    assert_eq!(
+        snapshot(&run),
+        before,
+        "an existing run is never overwritten"
+    );
     let out = train("td3", &dir.path().join("x"), 1, &["--set", "tau=7"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("'tau' = 7"));
     let out = train("td3", &dir.path().join("y"), 1, &["--set", "nonsense=1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("'nonsense'"));
-    walker().args(["train", "sac", "--episodes", "1"]).assert().code(2);
-    walker().args(["train", "td3", "--episodes", "1", "--preset", "lazy"]).assert().code(2);
-    walker().args(["train", "td3", "--episodes", "0"]).assert().code(2);
+    walker()
+        .args(["train", "sac", "--episodes", "1"])
+        .assert()
+        .code(2);
+    walker()
+        .args(["train", "td3", "--episodes", "1", "--preset", "lazy"])
+        .assert()
+        .code(2);
+    walker()
+        .args(["train", "td3", "--episodes", "0"])
+        .assert()
+        .code(2);
     let bad_config = dir.path().join("bad.toml");
     fs::write(&bad_config, "[td3]\nbatch = 5\n").unwrap();
-    let out = walker().args(["train", "td3", "--episodes", "1", "--config"]).arg(&bad_config).output().unwrap();
+    let out = walker()
+        .args(["train", "td3", "--episodes", "1", "--config"])
+        .arg(&bad_config)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("'batch'"));
-    let out = walker().args(["eval", "--checkpoint", "/nonexistent/run"]).output().unwrap();
+    let out = walker()
+        .args(["eval", "--checkpoint", "/nonexistent/run"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run"));
 }
@@ -301,7 +472,16 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
     let run = dir.path().join("interrupted");
     let bin = assert_cmd::cargo::cargo_bin("walker");
     let child = std::process::Command::new(bin)
-        .args(["train", "ddpg", "--quiet", "--checkpoint-every", "100", "--episodes", "5", "--out"])
+        .args([
+            "train",
+            "ddpg",
+            "--quiet",
+            "--checkpoint-every",
+            "100",
+            "--episodes",
+            "5",
+            "--out",
+        ])
         .arg(&run)
         .args(SMALL)
         .stdout(Stdio::null())
@@ -310,10 +490,15 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
         .unwrap();
     // Wait until the first episode is under way (its metrics row appears), then interrupt.
     let start = Instant::now();
-    while fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) < 2 && start.elapsed() < Duration::from_secs(60) {
+    while fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) < 2
+        && start.elapsed() < Duration::from_secs(60)
+    {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(status.success());
     let out = child.wait_with_output().unwrap();
     let saved = checkpointed_episode(&run);
@@ -323,7 +508,11 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
         assert!(err.contains("--resume"), "{err}");
         assert!(saved >= 1, "the interrupt wrote a checkpoint");
     }
-    let out = walker().args(["train", "--quiet", "--resume"]).arg(&run).output().unwrap();
+    let out = walker()
+        .args(["train", "--quiet", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
     ok(&out);
     same(&straight, &run);
 }

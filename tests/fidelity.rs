@@ -6,7 +6,7 @@
 
 mod common;
 
-use walker::env::{BipedalWalker, Heuristic};
+use walker::env::BipedalWalker;
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
@@ -96,22 +96,6 @@ fn walker_mass_data_equals_box2d_2_3() {
     }
 }
 
-fn heuristic_return(seed: u64, hardcore: bool) -> (f64, usize) {
-    let mut env = BipedalWalker::new(hardcore).unwrap();
-    let (mut obs, _) = env.reset(Some(seed)).unwrap();
-    let mut policy = Heuristic::new();
-    let (mut total, mut steps) = (0.0, 0);
-    loop {
-        let s = env.step(&policy.act(&obs)).unwrap();
-        total += s.reward;
-        steps += 1;
-        obs = s.obs;
-        if s.done() {
-            return (total, steps);
-        }
-    }
-}
-
 /// Welch's statistic for the difference of two means.
 fn welch_z(a: &[f64], b: &[f64]) -> (f64, f64) {
     let (ma, sa) = common::mean_std(a);
@@ -131,7 +115,7 @@ fn heuristic_returns_match_gymnasium_within_sampling_error() {
         let theirs: Vec<f64> = rows.iter().map(|r| r.ret).collect();
         let ours: Vec<f64> = rows
             .iter()
-            .map(|r| heuristic_return(r.seed, hardcore).0)
+            .map(|r| common::heuristic_return(r.seed, hardcore).0)
             .collect();
         let (mo, so) = common::mean_std(&ours);
         let (mt, st) = common::mean_std(&theirs);

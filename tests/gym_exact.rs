@@ -6,7 +6,7 @@
 
 mod common;
 
-use walker::env::{BipedalWalker, Heuristic};
+use walker::env::BipedalWalker;
 
 #[test]
 fn backend_is_r253() {
@@ -67,19 +67,7 @@ fn heuristic_returns_equal_gymnasiums_seed_for_seed() {
     let fixtures = common::heuristic_returns();
     for (rows, hardcore) in [(&fixtures.normal, false), (&fixtures.hardcore, true)] {
         for row in rows.iter() {
-            let mut env = BipedalWalker::new(hardcore).unwrap();
-            let (mut obs, _) = env.reset(Some(row.seed)).unwrap();
-            let mut policy = Heuristic::new();
-            let (mut total, mut steps) = (0.0, 0);
-            loop {
-                let s = env.step(&policy.act(&obs)).unwrap();
-                total += s.reward;
-                steps += 1;
-                obs = s.obs;
-                if s.done() {
-                    break;
-                }
-            }
+            let (total, steps) = common::heuristic_return(row.seed, hardcore);
             assert_eq!(
                 steps, row.steps,
                 "seed {} hardcore {hardcore}: steps",
@@ -104,32 +92,64 @@ fn rollout_with_recorded_actions_reproduces_gymnasium_through_the_cli() {
         let text: Vec<String> = set
             .episodes
             .iter()
-            .map(|ep| ep.actions.iter().map(|a| format!("{} {} {} {}\n", a[0], a[1], a[2], a[3])).collect::<String>())
+            .map(|ep| {
+                ep.actions
+                    .iter()
+                    .map(|a| format!("{} {} {} {}\n", a[0], a[1], a[2], a[3]))
+                    .collect::<String>()
+            })
             .collect();
         std::fs::write(&path, text.join("\n")).unwrap();
         let mut cmd = Command::cargo_bin("walker").unwrap();
-        cmd.args(["rollout", "--json", "--seed", &set.seed.to_string(), "--actions"]).arg(&path);
+        cmd.args([
+            "rollout",
+            "--json",
+            "--seed",
+            &set.seed.to_string(),
+            "--actions",
+        ])
+        .arg(&path);
         if set.hardcore {
             cmd.arg("--hardcore");
         }
         let out = cmd.output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
         let mut i = 0;
         for (k, ep) in set.episodes.iter().enumerate() {
             let reset = &lines[i];
             for (a, b) in reset["obs"].as_array().unwrap().iter().zip(&ep.reset_obs) {
-                assert!((a.as_f64().unwrap() - *b as f64).abs() <= 1e-6, "{} episode {k} reset", set.name);
+                assert!(
+                    (a.as_f64().unwrap() - *b as f64).abs() <= 1e-6,
+                    "{} episode {k} reset",
+                    set.name
+                );
             }
             for (t, obs) in ep.obs.iter().enumerate() {
                 let line = &lines[i + 1 + t];
                 for (a, b) in line["obs"].as_array().unwrap().iter().zip(obs) {
-                    assert!((a.as_f64().unwrap() - *b as f64).abs() <= 1e-6, "{} episode {k} step {t}", set.name);
+                    assert!(
+                        (a.as_f64().unwrap() - *b as f64).abs() <= 1e-6,
+                        "{} episode {k} step {t}",
+                        set.name
+                    );
                 }
                 assert!((line["reward"].as_f64().unwrap() - ep.rewards[t]).abs() <= 1e-6);
             }
             let summary = &lines[i + 1 + ep.steps];
-            assert_eq!(summary["steps"].as_u64().unwrap() as usize, ep.steps, "{} episode {k}", set.name);
+            assert_eq!(
+                summary["steps"].as_u64().unwrap() as usize,
+                ep.steps,
+                "{} episode {k}",
+                set.name
+            );
             i += ep.steps + 2;
         }
         assert_eq!(i, lines.len());

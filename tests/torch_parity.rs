@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use ndarray::{Array2, ArrayView2};
-use walker::learn::{ActorNet, CriticNet, DdpgActor, DdpgCritic, Td3Actor, Td3Critic};
+use walker::learn::{ActorNet, CriticNet, DdpgActor, DdpgCritic, Network, Td3Actor, Td3Critic};
 use walker::nn::layers::{Relu, Tanh};
 use walker::nn::serialize::Loaded;
 use walker::nn::state_dict::{load_state_dict, Match};

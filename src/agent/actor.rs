@@ -9,7 +9,7 @@ use super::checkpoint::{self, CheckpointError};
 use super::config::{Algo, RunConfig};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{Action, Observation};
-use crate::learn::{ActorNet, DdpgActor, Td3Actor};
+use crate::learn::{ActorNet, DdpgActor, Network, Td3Actor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
 use crate::nn::Mode;

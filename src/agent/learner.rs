@@ -5,7 +5,7 @@ use ndarray::Array2;
 use super::config::{AgentConfig, Algo};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::learn::study::{ddpg, td3, Ddpg, Td3};
-use crate::learn::{ActorNet, Batch, CriticNet, UpdateStats};
+use crate::learn::{ActorNet, Batch, Network, UpdateStats};
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::Match;
 use crate::nn::{AdamState, Mode};

@@ -46,22 +46,33 @@ pub struct RenderArgs {
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     if !(0.1..=4.0).contains(&args.scale) {
-        return Err(bad_input!("--scale {}: must lie between 0.1 and 4", args.scale));
+        return Err(bad_input!(
+            "--scale {}: must lie between 0.1 and 4",
+            args.scale
+        ));
     }
     if args.out.exists() && !args.force {
         let is_empty_dir = args.out.is_dir() && std::fs::read_dir(&args.out)?.next().is_none();
         if !is_empty_dir {
-            return Err(bad_input!("--out {}: already exists (use --force to replace it)", args.out.display()));
+            return Err(bad_input!(
+                "--out {}: already exists (use --force to replace it)",
+                args.out.display()
+            ));
         }
     }
-    let (mut policy, hardcore): (Box<dyn Policy>, bool) = match (&args.checkpoint, args.policy.as_deref()) {
-        (Some(dir), _) => {
-            let (actor, config) = TrainedActor::from_checkpoint(dir).map_err(|e| bad_input!("--checkpoint {}: {e}", dir.display()))?;
-            (Box::new(actor), args.hardcore || config.is_some_and(|c| c.hardcore))
-        }
-        (None, Some("zero")) => (Box::new(ZeroPolicy), args.hardcore),
-        (None, _) => (Box::new(Heuristic::new()), args.hardcore),
-    };
+    let (mut policy, hardcore): (Box<dyn Policy>, bool) =
+        match (&args.checkpoint, args.policy.as_deref()) {
+            (Some(dir), _) => {
+                let (actor, config) = TrainedActor::from_checkpoint(dir)
+                    .map_err(|e| bad_input!("--checkpoint {}: {e}", dir.display()))?;
+                (
+                    Box::new(actor),
+                    args.hardcore || config.is_some_and(|c| c.hardcore),
+                )
+            }
+            (None, Some("zero")) => (Box::new(ZeroPolicy), args.hardcore),
+            (None, _) => (Box::new(Heuristic::new()), args.hardcore),
+        };
     let options = RenderOptions {
         every: args.every,
         max_steps: args.max_steps,
@@ -73,12 +84,30 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if text.ends_with('/') || out.is_dir() {
         write_pngs(&frames, out)?;
     } else {
-        match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-            Some("gif") => write_gif(&frames, out, crate::env::constants::FPS as f32 / args.every as f32)?,
+        match out
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("gif") => write_gif(
+                &frames,
+                out,
+                crate::env::constants::FPS as f32 / args.every as f32,
+            )?,
             Some("png") => write_png(frames.last().expect("at least the reset frame"), out)?,
-            _ => return Err(bad_input!("--out {}: give FILE.gif, FILE.png or a folder ending in /", out.display())),
+            _ => {
+                return Err(bad_input!(
+                    "--out {}: give FILE.gif, FILE.png or a folder ending in /",
+                    out.display()
+                ))
+            }
         }
     }
-    eprintln!("{}: {} frames, episode return {total:.1}", out.display(), frames.len());
+    eprintln!(
+        "{}: {} frames, episode return {total:.1}",
+        out.display(),
+        frames.len()
+    );
     Ok(())
 }

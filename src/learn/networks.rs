@@ -10,15 +10,13 @@ use crate::nn::state_dict::{load_state_dict, state_dict, Match};
 use crate::nn::{BatchNorm1d, Layer, Linear, Mode, Params, Real, RowBuf, Sequential};
 use crate::rng::Pcg64;
 
-/// A deterministic policy network `obs -> action`.
-pub trait ActorNet<T: Real>: Clone + Send {
+/// What every network offers beside its forward pass: its parameters, its batch-norm
+/// buffers, and PyTorch-named state dicts of both.
+pub trait Network<T: Real>: Clone + Send {
     fn params(&self) -> &Params<T>;
     fn params_mut(&mut self) -> &mut Params<T>;
     fn batch_norms(&self) -> Vec<&BatchNorm1d<T>>;
     fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>>;
-    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T>;
-    /// Parameter gradients (overwritten) of the last forward, given dL/daction.
-    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>);
 
     fn state_dict(&self) -> Vec<TensorData> {
         state_dict(self.params(), &self.batch_norms())
@@ -32,10 +30,8 @@ pub trait ActorNet<T: Real>: Clone + Send {
         matching: Match,
     ) -> Result<(), SerializeError> {
         let mut copy = self.clone();
-        let mut bns = copy.batch_norms_mut();
-        // The borrow of `copy` through `bns` ends before `copy.params_mut()`: stage via a
-        // second clone of the parameters.
         let mut params = self.params().clone();
+        let mut bns = copy.batch_norms_mut();
         load_state_dict(&mut params, &mut bns, file, prefix, matching)?;
         drop(bns);
         *copy.params_mut() = params;
@@ -44,13 +40,16 @@ pub trait ActorNet<T: Real>: Clone + Send {
     }
 }
 
+/// A deterministic policy network `obs -> action`.
+pub trait ActorNet<T: Real>: Network<T> {
+    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T>;
+    /// Parameter gradients (overwritten) of the last forward, given dL/daction.
+    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>);
+}
+
 /// A Q network `(obs, action) -> Q` with one or two heads (TD3's twin critics).
-pub trait CriticNet<T: Real>: Clone + Send {
+pub trait CriticNet<T: Real>: Network<T> {
     fn heads(&self) -> usize;
-    fn params(&self) -> &Params<T>;
-    fn params_mut(&mut self) -> &mut Params<T>;
-    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>>;
-    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>>;
     /// Every head; read them with [`CriticNet::q`].
     fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode);
     fn q(&self, head: usize) -> ArrayView2<'_, T>;
@@ -70,28 +69,37 @@ pub trait CriticNet<T: Real>: Clone + Send {
         action: ArrayView2<T>,
         d_q: ArrayView2<T>,
     ) -> ArrayView2<'_, T>;
-
-    fn state_dict(&self) -> Vec<TensorData> {
-        state_dict(self.params(), &self.batch_norms())
-    }
-
-    /// All or nothing: on error the network is unchanged.
-    fn load_state_dict(
-        &mut self,
-        file: &Loaded,
-        prefix: &str,
-        matching: Match,
-    ) -> Result<(), SerializeError> {
-        let mut copy = self.clone();
-        let mut params = self.params().clone();
-        let mut bns = copy.batch_norms_mut();
-        load_state_dict(&mut params, &mut bns, file, prefix, matching)?;
-        drop(bns);
-        *copy.params_mut() = params;
-        *self = copy;
-        Ok(())
-    }
 }
+
+/// `Network` for a struct with a `params` field, given how to list its batch-norms.
+macro_rules! network {
+    ($ty:ident, |$s:ident| $bns:expr, |$m:ident| $bns_mut:expr) => {
+        impl<T: Real> Network<T> for $ty<T> {
+            fn params(&self) -> &Params<T> {
+                &self.params
+            }
+            fn params_mut(&mut self) -> &mut Params<T> {
+                &mut self.params
+            }
+            fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+                let $s = self;
+                $bns
+            }
+            fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+                let $m = self;
+                $bns_mut
+            }
+        }
+    };
+}
+
+network!(Td3Actor, |_s| Vec::new(), |_m| Vec::new());
+network!(Td3Critic, |_s| Vec::new(), |_m| Vec::new());
+network!(DdpgActor, |s| s.net.batch_norms().collect(), |m| m
+    .net
+    .batch_norms_mut()
+    .collect());
+network!(DdpgCritic, |s| vec![&s.bn1], |m| vec![&mut m.bn1]);
 
 fn linear(
     layer: &Layer<impl Real>,
@@ -130,18 +138,6 @@ impl<T: Real> Td3Actor<T> {
 }
 
 impl<T: Real> ActorNet<T> for Td3Actor<T> {
-    fn params(&self) -> &Params<T> {
-        &self.params
-    }
-    fn params_mut(&mut self) -> &mut Params<T> {
-        &mut self.params
-    }
-    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
-        Vec::new()
-    }
-    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
-        Vec::new()
-    }
     fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
         self.net.forward(self.params.values(), obs, mode)
     }
@@ -201,18 +197,6 @@ impl<T: Real> Td3Critic<T> {
 impl<T: Real> CriticNet<T> for Td3Critic<T> {
     fn heads(&self) -> usize {
         2
-    }
-    fn params(&self) -> &Params<T> {
-        &self.params
-    }
-    fn params_mut(&mut self) -> &mut Params<T> {
-        &mut self.params
-    }
-    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
-        Vec::new()
-    }
-    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
-        Vec::new()
     }
     fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode) {
         self.concat(obs, action);
@@ -294,18 +278,6 @@ impl<T: Real> DdpgActor<T> {
 }
 
 impl<T: Real> ActorNet<T> for DdpgActor<T> {
-    fn params(&self) -> &Params<T> {
-        &self.params
-    }
-    fn params_mut(&mut self) -> &mut Params<T> {
-        &mut self.params
-    }
-    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
-        self.net.batch_norms().collect()
-    }
-    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
-        self.net.batch_norms_mut().collect()
-    }
     fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
         self.net.forward(self.params.values(), obs, mode)
     }
@@ -361,18 +333,6 @@ impl<T: Real> DdpgCritic<T> {
 impl<T: Real> CriticNet<T> for DdpgCritic<T> {
     fn heads(&self) -> usize {
         1
-    }
-    fn params(&self) -> &Params<T> {
-        &self.params
-    }
-    fn params_mut(&mut self) -> &mut Params<T> {
-        &mut self.params
-    }
-    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
-        vec![&self.bn1]
-    }
-    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
-        vec![&mut self.bn1]
     }
     fn forward(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>, mode: Mode) {
         self.forward_q1(obs, action, mode);

@@ -289,7 +289,10 @@ mod learning {
         let mut l = td3::<f32>(&c, &mut rng);
         let q_of_policy = |l: &mut super::super::study::Td3<f32>| {
             let a = l.actor.forward(batch.obs.view(), Mode::Eval).to_owned();
-            l.critic.forward_q1(batch.obs.view(), a.view(), Mode::Eval).mean().unwrap()
+            l.critic
+                .forward_q1(batch.obs.view(), a.view(), Mode::Eval)
+                .mean()
+                .unwrap()
         };
         let before = q_of_policy(&mut l);
         let mut last_loss = 0.0;
@@ -298,7 +301,10 @@ mod learning {
         }
         let after = q_of_policy(&mut l);
         assert!(after > before + 1e-3, "Q(s, pi(s)) {before} -> {after}");
-        assert!((last_loss + after as f64).abs() < 0.05, "actor loss is -mean Q ({last_loss} vs {after})");
+        assert!(
+            (last_loss + after as f64).abs() < 0.05,
+            "actor loss is -mean Q ({last_loss} vs {after})"
+        );
     }
 
     #[test]
@@ -308,21 +314,41 @@ mod learning {
         let mut c = small(LearnerConfig::ddpg());
         c.update.tau = 0.25;
         let mut l = ddpg::<f32>(&c, &mut rng);
-        assert_eq!(l.actor_target.params().values(), l.actor.params().values(), "targets start as copies");
+        assert_eq!(
+            l.actor_target.params().values(),
+            l.actor.params().values(),
+            "targets start as copies"
+        );
         let old_target = l.critic_target.params().values().to_vec();
         let old_actor_target = l.actor_target.params().values().to_vec();
         l.update(&batch, &mut rng);
-        for (t, (o, n)) in l.critic_target.params().values().iter().zip(old_target.iter().zip(l.critic.params().values())) {
+        for (t, (o, n)) in l
+            .critic_target
+            .params()
+            .values()
+            .iter()
+            .zip(old_target.iter().zip(l.critic.params().values()))
+        {
             assert_eq!(*t, 0.25 * n + 0.75f64 as f32 * o);
         }
-        for (t, (o, n)) in l.actor_target.params().values().iter().zip(old_actor_target.iter().zip(l.actor.params().values())) {
+        for (t, (o, n)) in l
+            .actor_target
+            .params()
+            .values()
+            .iter()
+            .zip(old_actor_target.iter().zip(l.actor.params().values()))
+        {
             assert_eq!(*t, 0.25 * n + 0.75f64 as f32 * o);
         }
         // TD3 moves its targets only on delayed (actor) updates.
         let mut t = td3::<f32>(&small(LearnerConfig::td3()), &mut rng);
         let before = t.critic_target.params().values().to_vec();
         t.update(&batch, &mut rng);
-        assert_eq!(t.critic_target.params().values(), &before[..], "first update: no policy or target step");
+        assert_eq!(
+            t.critic_target.params().values(),
+            &before[..],
+            "first update: no policy or target step"
+        );
         t.update(&batch, &mut rng);
         assert_ne!(t.critic_target.params().values(), &before[..]);
     }

@@ -85,3 +85,20 @@ pub fn episodes() -> Episodes {
 pub fn mean_std(values: &[f64]) -> (f64, f64) {
     walker::stats::mean_std(values)
 }
+
+/// One episode of Gymnasium's heuristic in a fresh env: (return, steps).
+pub fn heuristic_return(seed: u64, hardcore: bool) -> (f64, usize) {
+    let mut env = walker::env::BipedalWalker::new(hardcore).unwrap();
+    let (mut obs, _) = env.reset(Some(seed)).unwrap();
+    let mut policy = walker::env::Heuristic::new();
+    let (mut total, mut steps) = (0.0, 0);
+    loop {
+        let s = env.step(&policy.act(&obs)).unwrap();
+        total += s.reward;
+        steps += 1;
+        obs = s.obs;
+        if s.done() {
+            return (total, steps);
+        }
+    }
+}
