@@ -8,6 +8,9 @@ use anyhow::{anyhow, Context, Result};
 use crate::agent::evaluate::{self, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
 
+/// Episodes in a rolling-100 window.
+pub const FULL_WINDOW: u64 = 100;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeRow {
     pub episode: u64,
@@ -144,19 +147,27 @@ impl RunData {
         self.episodes.last().map_or(0, |e| e.env_steps)
     }
 
-    /// The first episode (and env steps) at which the rolling-100 mean reached `threshold`.
+    /// The first episode (and env steps) at which the rolling-100 mean reached `threshold`;
+    /// a mean counts once 100 episodes exist (earlier ones average fewer).
     pub fn first_reaching(&self, threshold: f64) -> Option<(u64, u64)> {
-        self.episodes
-            .iter()
+        self.full_windows()
             .find(|e| e.mean_100 >= threshold)
             .map(|e| (e.episode, e.env_steps))
     }
 
+    /// The best rolling-100 mean over full windows (the best partial one before episode 100).
     pub fn best_mean_100(&self) -> f64 {
-        self.episodes
-            .iter()
-            .map(|e| e.mean_100)
-            .fold(f64::NEG_INFINITY, f64::max)
+        let best = self.full_windows().map(|e| e.mean_100).fold(f64::NEG_INFINITY, f64::max);
+        if best.is_finite() {
+            best
+        } else {
+            self.episodes.iter().map(|e| e.mean_100).fold(f64::NEG_INFINITY, f64::max)
+        }
+    }
+
+    /// Rows whose rolling-100 mean covers a full window of 100 episodes.
+    fn full_windows(&self) -> impl Iterator<Item = &EpisodeRow> {
+        self.episodes.iter().filter(|e| e.episode >= FULL_WINDOW)
     }
 }
 

@@ -241,20 +241,39 @@ impl Summary {
                     v[1].crossings[k].episodes_mean.unwrap_or(0.0),
                 ));
             }
-            None => parts.push(format!(
-                "Not every seed of both algorithms reached even a rolling-100 mean of {:.0}.",
-                THRESHOLDS[0]
-            )),
+            None => {
+                // Say how far each got instead.
+                let reach: Vec<String> = self
+                    .algos
+                    .iter()
+                    .map(|a| match (0..THRESHOLDS.len()).rev().find(|&k| a.crossings[k].seeds_reached == seeds) {
+                        Some(k) => format!(
+                            "{} reached a rolling-100 mean of {:.0} in every seed (episode {:.0}, {:.0} env steps)",
+                            name(a),
+                            THRESHOLDS[k],
+                            a.crossings[k].episodes_mean.unwrap_or(0.0),
+                            a.crossings[k].env_steps_mean.unwrap_or(0.0)
+                        ),
+                        None => format!("{} never reached a rolling-100 mean of {:.0}", name(a), THRESHOLDS[0]),
+                    })
+                    .collect();
+                parts.push(format!("{}.", reach.join("; ")));
+            }
         }
         let test: Vec<String> = self
             .algos
             .iter()
             .map(|a| {
+                // One seed: the spread is that of its test episodes; several: over seeds.
+                let (mean, spread) = match a.seeds.as_slice() {
+                    [one] => (one.test_mean, one.test_std),
+                    _ => a.test_mean,
+                };
                 format!(
                     "{} {:.1} +- {:.1} ({} of {} seeds solved)",
                     name(a),
-                    a.test_mean.0,
-                    a.test_mean.1,
+                    mean,
+                    spread,
                     a.solved_seeds,
                     a.seeds.len()
                 )
@@ -290,6 +309,7 @@ impl Summary {
         gifs: &[(Algo, u64, PathBuf)],
     ) -> String {
         let mut md = String::new();
+        let seeds = self.seeds.len();
         let file = |p: &Path| {
             p.file_name()
                 .map(|n| n.to_string_lossy().into_owned())
@@ -307,7 +327,11 @@ impl Summary {
         if let Some(png) = curves.first() {
             md.push_str(&format!("![learning curves]({})\n\n", file(png)));
         }
-        md.push_str("## Results per algorithm (mean +- std over seeds)\n\n");
+        md.push_str(if seeds > 1 {
+            "## Results per algorithm (mean +- std over seeds)\n\nRolling-100 means count from episode 100 on.\n\n"
+        } else {
+            "## Results\n\nRolling-100 means count from episode 100 on.\n\n"
+        });
         md.push_str("| | ");
         md.push_str(
             &self
@@ -320,6 +344,13 @@ impl Summary {
         md.push_str(" |\n|---|");
         md.push_str(&"---|".repeat(self.algos.len()));
         md.push('\n');
+        let pm = |m: f64, s: f64, digits: usize| {
+            if seeds > 1 {
+                format!("{m:.digits$} +- {s:.digits$}")
+            } else {
+                format!("{m:.digits$}")
+            }
+        };
         let fmt_pm =
             |m: Option<f64>, s: Option<f64>, reached: usize, n: usize| match (opt(m), opt(s)) {
                 (Some(m), Some(s)) if n > 1 => format!("{m:.0} +- {s:.0} ({reached}/{n})"),
@@ -370,14 +401,19 @@ impl Summary {
             }
             md.push('\n');
         };
-        row(&mut md, "best rolling-100 mean", &|a| {
-            format!("{:.1} +- {:.1}", a.best_mean_100.0, a.best_mean_100.1)
+        row(&mut md, "best rolling-100 mean", &|a| pm(a.best_mean_100.0, a.best_mean_100.1, 1));
+        let test_label = if seeds > 1 {
+            format!("solved test, mean of {} deterministic episodes", self.test_episodes)
+        } else {
+            format!("solved test, mean +- std of {} deterministic episodes", self.test_episodes)
+        };
+        row(&mut md, &test_label, &|a| {
+            if seeds > 1 {
+                pm(a.test_mean.0, a.test_mean.1, 1)
+            } else {
+                format!("{:.1} +- {:.1}", a.seeds[0].test_mean, a.seeds[0].test_std)
+            }
         });
-        row(
-            &mut md,
-            &format!("solved test, {} episodes", self.test_episodes),
-            &|a| format!("{:.1} +- {:.1}", a.test_mean.0, a.test_mean.1),
-        );
         row(&mut md, "seeds solved (test mean >= 300)", &|a| {
             format!("{} / {}", a.solved_seeds, a.seeds.len())
         });
