@@ -31,13 +31,23 @@ struct Curve {
 }
 
 fn evals(runs: &[&RunData], x: impl Fn(&super::data::EvalRow) -> f64) -> Vec<(f64, f64)> {
-    let Some(first) = runs.first() else { return Vec::new() };
+    let Some(first) = runs.first() else {
+        return Vec::new();
+    };
     first
         .evals
         .iter()
         .enumerate()
         .filter_map(|(i, e)| {
-            let all: Vec<f64> = runs.iter().filter_map(|r| r.evals.get(i).filter(|o| o.episode == e.episode).map(|o| o.mean)).collect();
+            let all: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| {
+                    r.evals
+                        .get(i)
+                        .filter(|o| o.episode == e.episode)
+                        .map(|o| o.mean)
+                })
+                .collect();
             (all.len() == runs.len()).then(|| (x(e), all.iter().sum::<f64>() / all.len() as f64))
         })
         .collect()
@@ -75,7 +85,11 @@ fn by_episode(algo: Algo, runs: &[&RunData]) -> Curve {
             ((i + 1) as f64, m, lo, hi)
         })
         .collect();
-    Curve { algo, points, evals: evals(runs, |e| e.episode as f64) }
+    Curve {
+        algo,
+        points,
+        evals: evals(runs, |e| e.episode as f64),
+    }
 }
 
 /// The rolling-10 return as a step function of env steps, sampled on a common grid.
@@ -109,7 +123,11 @@ fn by_steps(algo: Algo, runs: &[&RunData]) -> Curve {
         })
         .collect();
     // Seeds take different numbers of steps per episode; mark evaluations at the mean.
-    Curve { algo, points, evals: evals(runs, |e| e.env_steps as f64) }
+    Curve {
+        algo,
+        points,
+        evals: evals(runs, |e| e.env_steps as f64),
+    }
 }
 
 fn draw<DB: DrawingBackend>(
@@ -124,8 +142,17 @@ where
     let pts = curves.iter().flat_map(|c| c.points.iter());
     let marks = curves.iter().flat_map(|c| c.evals.iter());
     let x_max = pts.clone().map(|p| p.0).fold(1.0, f64::max);
-    let y_min = pts.clone().map(|p| p.2).chain(marks.clone().map(|m| m.1)).fold(-150.0, f64::min).floor();
-    let y_max = pts.map(|p| p.3).chain(marks.map(|m| m.1)).fold(320.0, f64::max).ceil();
+    let y_min = pts
+        .clone()
+        .map(|p| p.2)
+        .chain(marks.clone().map(|m| m.1))
+        .fold(-150.0, f64::min)
+        .floor();
+    let y_max = pts
+        .map(|p| p.3)
+        .chain(marks.map(|m| m.1))
+        .fold(320.0, f64::max)
+        .ceil();
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 22))
         .margin(14)
@@ -177,10 +204,19 @@ where
             });
         if !c.evals.is_empty() {
             chart
-                .draw_series(c.evals.iter().map(|&(x, y)| Circle::new((x, y), 4, ShapeStyle::from(&col).stroke_width(2))))
+                .draw_series(
+                    c.evals.iter().map(|&(x, y)| {
+                        Circle::new((x, y), 4, ShapeStyle::from(&col).stroke_width(2))
+                    }),
+                )
                 .map_err(|e| anyhow!("{e:?}"))?
-                .label(format!("{} deterministic evaluation", c.algo.name().to_uppercase()))
-                .legend(move |(x, y)| Circle::new((x + 9, y), 4, ShapeStyle::from(&col).stroke_width(2)));
+                .label(format!(
+                    "{} deterministic evaluation",
+                    c.algo.name().to_uppercase()
+                ))
+                .legend(move |(x, y)| {
+                    Circle::new((x + 9, y), 4, ShapeStyle::from(&col).stroke_width(2))
+                });
         }
     }
     chart

@@ -157,11 +157,17 @@ impl RunData {
 
     /// The best rolling-100 mean over full windows (the best partial one before episode 100).
     pub fn best_mean_100(&self) -> f64 {
-        let best = self.full_windows().map(|e| e.mean_100).fold(f64::NEG_INFINITY, f64::max);
+        let best = self
+            .full_windows()
+            .map(|e| e.mean_100)
+            .fold(f64::NEG_INFINITY, f64::max);
         if best.is_finite() {
             best
         } else {
-            self.episodes.iter().map(|e| e.mean_100).fold(f64::NEG_INFINITY, f64::max)
+            self.episodes
+                .iter()
+                .map(|e| e.mean_100)
+                .fold(f64::NEG_INFINITY, f64::max)
         }
     }
 

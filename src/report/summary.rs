@@ -401,11 +401,19 @@ impl Summary {
             }
             md.push('\n');
         };
-        row(&mut md, "best rolling-100 mean", &|a| pm(a.best_mean_100.0, a.best_mean_100.1, 1));
+        row(&mut md, "best rolling-100 mean", &|a| {
+            pm(a.best_mean_100.0, a.best_mean_100.1, 1)
+        });
         let test_label = if seeds > 1 {
-            format!("solved test, mean of {} deterministic episodes", self.test_episodes)
+            format!(
+                "solved test, mean of {} deterministic episodes",
+                self.test_episodes
+            )
         } else {
-            format!("solved test, mean +- std of {} deterministic episodes", self.test_episodes)
+            format!(
+                "solved test, mean +- std of {} deterministic episodes",
+                self.test_episodes
+            )
         };
         row(&mut md, &test_label, &|a| {
             if seeds > 1 {
