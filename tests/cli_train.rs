@@ -516,3 +516,24 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
     ok(&out);
     same(&straight, &run);
 }
+
+#[test]
+fn max_env_steps_bounds_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("bounded");
+    ok(&train("td3", &run, 50, &["--max-env-steps", "300"]));
+    let metrics = fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<u64>> = metrics
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(2).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let last = rows.last().unwrap();
+    assert!(last[1] >= 300, "{metrics}");
+    assert!(rows.len() < 50);
+    assert!(
+        rows[rows.len() - 2][1] < 300,
+        "stops after the episode that reaches the bound"
+    );
+    assert_eq!(checkpointed_episode(&run), last[0]);
+}

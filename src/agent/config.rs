@@ -334,6 +334,9 @@ pub struct RunConfig {
     pub eval_every: u64,
     pub eval_episodes: u64,
     pub checkpoint_every: u64,
+    /// Stop after the episode in which the run's env steps reach this (0: no bound).
+    #[serde(default)]
+    pub max_env_steps: u64,
     pub physics: String,
     pub agent: AgentConfig,
 }
@@ -437,6 +440,7 @@ mod tests {
             eval_every: 0,
             eval_episodes: 10,
             checkpoint_every: 1,
+            max_env_steps: 0,
             physics: "x".into(),
             agent: AgentConfig::preset(Preset::Thesis, Algo::Ddpg),
         };

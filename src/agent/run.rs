@@ -362,7 +362,9 @@ impl Trainer {
         let start = Instant::now();
         let agent = self.config.agent.clone();
         let stop = agent.stop_mean_return > 0.0;
-        while self.episode < self.config.episodes && !self.stopped {
+        let bound = self.config.max_env_steps;
+        let within_bound = |steps: u64| bound == 0 || steps < bound;
+        while self.episode < self.config.episodes && !self.stopped && within_bound(self.env_steps) {
             let episode_start = Instant::now();
             let updates_before = self.learner.updates();
             let seed = (self.episode == 0).then_some(self.config.seed);
@@ -462,7 +464,9 @@ impl Trainer {
             if stop && mean_last(&self.returns, agent.stop_window) >= agent.stop_mean_return {
                 self.stopped = true;
             }
-            let last = self.episode == self.config.episodes || self.stopped;
+            let last = self.episode == self.config.episodes
+                || self.stopped
+                || !within_bound(self.env_steps);
             let interrupted = interrupt.load(Ordering::SeqCst);
             let every = self.config.checkpoint_every;
             if last || interrupted || (every > 0 && self.episode % every == 0) {

@@ -40,6 +40,9 @@ pub struct RunOptions {
     /// Write a checkpoint every K episodes (and always at the end).
     #[arg(long, value_name = "K", default_value_t = 10)]
     pub checkpoint_every: u64,
+    /// Also stop after the episode in which the env steps reach N.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub max_env_steps: u64,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -78,6 +81,7 @@ impl RunOptions {
             eval_every: self.eval_every,
             eval_episodes: self.eval_episodes,
             checkpoint_every: self.checkpoint_every,
+            max_env_steps: self.max_env_steps,
             physics: crate::physics::backend_name().to_string(),
             agent,
         })
