@@ -1,13 +1,11 @@
 //! `walker compare`, `render`, `bench` and the help texts through the binary.
 
+mod common;
+
 use std::fs;
 
-use assert_cmd::Command;
+use common::cli::{refused, walker};
 use serde_json::Value;
-
-fn walker() -> Command {
-    Command::cargo_bin("walker").unwrap()
-}
 
 const SMALL: [&str; 6] = [
     "--set",
@@ -104,13 +102,12 @@ fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retr
     );
 
     // An existing output folder is refused and left alone.
-    let refused = walker()
+    let again = walker()
         .args(["compare", "td3", "--episodes", "1", "--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("--out"));
+    refused(&again, "--out");
     assert_eq!(
         fs::read(out.join("td3-seed0/metrics.csv")).unwrap(),
         metrics_before
@@ -136,8 +133,7 @@ fn compare_refuses_bad_flags_and_unknown_algorithms() {
         .args(["compare", "--resume", "/nonexistent/cmp"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/cmp"));
+    refused(&out, "/nonexistent/cmp");
 }
 
 #[test]

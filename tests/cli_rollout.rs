@@ -2,12 +2,8 @@
 
 mod common;
 
-use assert_cmd::Command;
+use common::cli::{refused, walker};
 use serde_json::Value;
-
-fn walker() -> Command {
-    Command::cargo_bin("walker").unwrap()
-}
 
 fn json_lines(out: &[u8]) -> Vec<Value> {
     String::from_utf8_lossy(out)
@@ -155,13 +151,10 @@ fn human_summary_and_bad_input() {
         .arg(&path)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.txt:2"), "{err}");
+    refused(&out, "bad.txt:2");
     let out = walker()
         .args(["rollout", "--seed", "1", "--actions", "/nonexistent/a.txt"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--actions /nonexistent/a.txt"));
+    refused(&out, "--actions /nonexistent/a.txt");
 }

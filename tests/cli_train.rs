@@ -1,12 +1,14 @@
 //! `walker train`, `eval` and `act` through the binary: reproducibility, resume (also after
 //! a kill), and refusal of bad input without touching what is on disk.
 
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use assert_cmd::Command;
+use common::cli::{refused, walker};
 use serde_json::Value;
 
 const SMALL: [&str; 6] = [
@@ -17,10 +19,6 @@ const SMALL: [&str; 6] = [
     "--set",
     "buffer_size=5000",
 ];
-
-fn walker() -> Command {
-    Command::cargo_bin("walker").unwrap()
-}
 
 fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process::Output {
     let mut cmd = walker();
@@ -256,8 +254,7 @@ fn eval_and_act_work_on_a_run() {
         .write_stdin("[1,2,3]\n")
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("line 1"));
+    refused(&out, "line 1");
 }
 
 #[test]
@@ -292,12 +289,8 @@ fn act_runs_a_pytorch_saved_actor_as_it_is() {
         .write_stdin("")
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("ddpg_actor_state.safetensors") && err.contains("mu.weight"),
-        "{err}"
-    );
+    let err = refused(&out, "ddpg_actor_state.safetensors");
+    assert!(err.contains("mu.weight"), "{err}");
 }
 
 fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
@@ -340,13 +333,7 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
         .arg(&mixed)
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("td3 checkpoint in a ddpg run"));
+    refused(&out, "td3 checkpoint in a ddpg run");
     assert_eq!(snapshot(&mixed), before, "nothing on disk changed");
 
     // The same algorithm with other network sizes.
@@ -366,10 +353,9 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
         .arg(&wide)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused(&out, "actor.safetensors");
     assert!(
-        err.contains("actor.safetensors") && err.contains("fc1.weight") && err.contains("[32, 24]"),
+        err.contains("fc1.weight") && err.contains("[32, 24]"),
         "{err}"
     );
     assert_eq!(snapshot(&wide), before);
@@ -389,16 +375,14 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
             .write_stdin("")
             .output()
             .unwrap();
-        assert_eq!(out.status.code(), Some(2));
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("actor.safetensors"), "{err}");
+        refused(&out, "actor.safetensors");
     }
     let out = walker()
         .args(["train", "--quiet", "--episodes", "2", "--resume"])
         .arg(&td3)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    refused(&out, "actor.safetensors");
     assert_eq!(snapshot(&td3), before);
     fs::write(&actor, &bytes).unwrap();
     let state = td3.join("checkpoint/state.json");
@@ -408,8 +392,7 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
         .arg(&td3)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("state.json"));
+    refused(&out, "state.json");
 }
 
 #[test]
@@ -419,22 +402,16 @@ fn usage_errors_name_the_flag_and_exit_2() {
     ok(&train("td3", &run, 1, &[]));
     let before = snapshot(&run);
     let out = train("td3", &run, 1, &[]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("--out"),
-        "existing folder"
-    );
+    refused(&out, "--out");
     assert_eq!(
         snapshot(&run),
         before,
         "an existing run is never overwritten"
     );
     let out = train("td3", &dir.path().join("x"), 1, &["--set", "tau=7"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("'tau' = 7"));
+    refused(&out, "'tau' = 7");
     let out = train("td3", &dir.path().join("y"), 1, &["--set", "nonsense=1"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("'nonsense'"));
+    refused(&out, "'nonsense'");
     walker()
         .args(["train", "sac", "--episodes", "1"])
         .assert()
@@ -454,14 +431,12 @@ fn usage_errors_name_the_flag_and_exit_2() {
         .arg(&bad_config)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("'batch'"));
+    refused(&out, "'batch'");
     let out = walker()
         .args(["eval", "--checkpoint", "/nonexistent/run"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run"));
+    refused(&out, "/nonexistent/run");
 }
 
 #[test]

@@ -5,8 +5,8 @@
 use std::path::PathBuf;
 
 use ndarray::{Array2, ArrayView2};
-use walker::learn::{ActorNet, CriticNet, DdpgActor, DdpgCritic, Network, Td3Actor, Td3Critic};
-use walker::nn::layers::{Relu, Tanh};
+use walker::learn::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, Td3Critic};
+use walker::nn::layers::{Activation, Pointwise, ReluFn, TanhFn};
 use walker::nn::serialize::Loaded;
 use walker::nn::state_dict::{load_state_dict, Match};
 use walker::nn::{Adam, AdamConfig, BatchNorm1d, Linear, Mode, Params};
@@ -153,39 +153,28 @@ fn linear_matches_pytorch_with_adam_l2_and_adamw() {
     }
 }
 
+fn check_activation<F: Pointwise>(name: &str) {
+    let file = fixture(name);
+    let x = matrix(&file, "in.x");
+    let g = matrix(&file, "grad_out.y");
+    let mut layer = Activation::<f32, F>::default();
+    close(
+        &format!("{name} y"),
+        layer.forward(x.view()).iter().copied(),
+        &vector(&file, "out.y"),
+    );
+    layer.backward(g.view());
+    close(
+        &format!("{name} dx"),
+        layer.grad_input().iter().copied(),
+        &vector(&file, "grad_in.x"),
+    );
+}
+
 #[test]
 fn relu_and_tanh_match_pytorch() {
-    let file = fixture("relu");
-    let x = matrix(&file, "in.x");
-    let g = matrix(&file, "grad_out.y");
-    let mut relu = Relu::<f32>::default();
-    close(
-        "relu y",
-        relu.forward(x.view()).iter().copied(),
-        &vector(&file, "out.y"),
-    );
-    relu.backward(g.view());
-    close(
-        "relu dx",
-        relu.grad_input().iter().copied(),
-        &vector(&file, "grad_in.x"),
-    );
-
-    let file = fixture("tanh");
-    let x = matrix(&file, "in.x");
-    let g = matrix(&file, "grad_out.y");
-    let mut tanh = Tanh::<f32>::default();
-    close(
-        "tanh y",
-        tanh.forward(x.view()).iter().copied(),
-        &vector(&file, "out.y"),
-    );
-    tanh.backward(g.view());
-    close(
-        "tanh dx",
-        tanh.grad_input().iter().copied(),
-        &vector(&file, "grad_in.x"),
-    );
+    check_activation::<ReluFn>("relu");
+    check_activation::<TanhFn>("tanh");
 }
 
 #[test]
@@ -322,10 +311,13 @@ fn check_critic<C: CriticNet<f32>>(name: &str, mut critic: C, heads: &[&str]) {
 #[test]
 fn study_networks_match_pytorch() {
     let mut rng = Pcg64::for_purpose(0, 0);
-    check_actor("td3_actor", Td3Actor::<f32>::new(24, 4, [32, 24], &mut rng));
+    check_actor(
+        "td3_actor",
+        SequentialActor::<f32>::td3(24, 4, [32, 24], &mut rng),
+    );
     check_actor(
         "ddpg_actor",
-        DdpgActor::<f32>::new(24, 4, [60, 30], &mut rng),
+        SequentialActor::<f32>::ddpg(24, 4, [60, 30], &mut rng),
     );
     check_critic(
         "td3_critic",
@@ -351,11 +343,11 @@ fn pytorch_saved_actors_give_pytorchs_actions() {
         let obs = matrix(&io, "obs");
         let expected = vector(&io, "action");
         let actions = if state.starts_with("td3") {
-            let mut actor = Td3Actor::<f32>::new(24, 4, [256, 256], &mut rng);
+            let mut actor = SequentialActor::<f32>::td3(24, 4, [256, 256], &mut rng);
             actor.load_state_dict(&file, "", Match::Strict).unwrap();
             actor.forward(obs.view(), mode).to_owned()
         } else {
-            let mut actor = DdpgActor::<f32>::new(24, 4, [600, 300], &mut rng);
+            let mut actor = SequentialActor::<f32>::ddpg(24, 4, [600, 300], &mut rng);
             actor.load_state_dict(&file, "", Match::Strict).unwrap();
             assert!(actor.batch_norms()[0].num_batches_tracked > 0);
             actor.forward(obs.view(), mode).to_owned()
@@ -368,7 +360,7 @@ fn pytorch_saved_actors_give_pytorchs_actions() {
 fn loading_the_wrong_network_names_the_tensor_and_changes_nothing() {
     let mut rng = Pcg64::for_purpose(0, 2);
     let file = fixture("td3_actor_state");
-    let mut ddpg = DdpgActor::<f32>::new(24, 4, [600, 300], &mut rng);
+    let mut ddpg = SequentialActor::<f32>::ddpg(24, 4, [600, 300], &mut rng);
     let before = ddpg.params().clone();
     let err = ddpg
         .load_state_dict(&file, "", Match::Strict)
@@ -379,7 +371,7 @@ fn loading_the_wrong_network_names_the_tensor_and_changes_nothing() {
         "{err}"
     );
     assert_eq!(ddpg.params(), &before);
-    let mut small = Td3Actor::<f32>::new(24, 4, [64, 64], &mut rng);
+    let mut small = SequentialActor::<f32>::td3(24, 4, [64, 64], &mut rng);
     let err = small
         .load_state_dict(&file, "", Match::Strict)
         .unwrap_err()
@@ -389,7 +381,7 @@ fn loading_the_wrong_network_names_the_tensor_and_changes_nothing() {
         "{err}"
     );
     let ddpg_file = fixture("ddpg_actor_state");
-    let mut td3 = Td3Actor::<f32>::new(24, 4, [600, 300], &mut rng);
+    let mut td3 = SequentialActor::<f32>::td3(24, 4, [600, 300], &mut rng);
     let err = td3
         .load_state_dict(&ddpg_file, "", Match::Strict)
         .unwrap_err()

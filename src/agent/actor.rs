@@ -9,21 +9,16 @@ use super::checkpoint::{self, CheckpointError};
 use super::config::{Algo, RunConfig};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{Action, Observation};
-use crate::learn::{ActorNet, DdpgActor, Network, Td3Actor};
+use crate::learn::{ActorNet, Network, SequentialActor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
 use crate::nn::Mode;
 use crate::policy::Policy;
 use crate::rng::Pcg64;
 
-enum Net {
-    Td3(Td3Actor<f32>),
-    Ddpg(Box<DdpgActor<f32>>),
-}
-
 pub struct TrainedActor {
     pub algo: Algo,
-    net: Net,
+    net: SequentialActor<f32>,
     input: Array2<f32>,
 }
 
@@ -45,18 +40,11 @@ impl TrainedActor {
         let file = Loaded::read(path)?;
         let hidden = [width(&file, "fc1.weight")?, width(&file, "fc2.weight")?];
         let mut rng = Pcg64::new(0, 0);
-        let net = match algo {
-            Algo::Td3 => {
-                let mut actor = Td3Actor::new(OBS_DIM, ACT_DIM, hidden, &mut rng);
-                actor.load_state_dict(&file, "", Match::Strict)?;
-                Net::Td3(actor)
-            }
-            Algo::Ddpg => {
-                let mut actor = DdpgActor::new(OBS_DIM, ACT_DIM, hidden, &mut rng);
-                actor.load_state_dict(&file, "", Match::Strict)?;
-                Net::Ddpg(Box::new(actor))
-            }
+        let mut net = match algo {
+            Algo::Td3 => SequentialActor::td3(OBS_DIM, ACT_DIM, hidden, &mut rng),
+            Algo::Ddpg => SequentialActor::ddpg(OBS_DIM, ACT_DIM, hidden, &mut rng),
         };
+        net.load_state_dict(&file, "", Match::Strict)?;
         Ok(TrainedActor {
             algo,
             net,
@@ -104,10 +92,7 @@ impl TrainedActor {
             .as_slice_mut()
             .expect("row-major")
             .copy_from_slice(obs);
-        let out = match &mut self.net {
-            Net::Td3(a) => a.forward(self.input.view(), Mode::Eval).to_owned(),
-            Net::Ddpg(a) => a.forward(self.input.view(), Mode::Eval).to_owned(),
-        };
+        let out = self.net.forward(self.input.view(), Mode::Eval).to_owned();
         std::array::from_fn(|j| out[(0, j)])
     }
 }

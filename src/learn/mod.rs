@@ -8,7 +8,7 @@ pub mod study;
 pub mod update;
 
 pub use batch::Batch;
-pub use networks::{ActorNet, CriticNet, DdpgActor, DdpgCritic, Network, Td3Actor, Td3Critic};
+pub use networks::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, Td3Critic};
 pub use update::{ActorCritic, TargetNoise, UpdateConfig, UpdateStats};
 
 #[cfg(test)]

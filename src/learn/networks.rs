@@ -93,12 +93,11 @@ macro_rules! network {
     };
 }
 
-network!(Td3Actor, |_s| Vec::new(), |_m| Vec::new());
-network!(Td3Critic, |_s| Vec::new(), |_m| Vec::new());
-network!(DdpgActor, |s| s.net.batch_norms().collect(), |m| m
+network!(SequentialActor, |s| s.net.batch_norms().collect(), |m| m
     .net
     .batch_norms_mut()
     .collect());
+network!(Td3Critic, |_s| Vec::new(), |_m| Vec::new());
 network!(DdpgCritic, |s| vec![&s.bn1], |m| vec![&mut m.bn1]);
 
 fn linear(
@@ -110,16 +109,18 @@ fn linear(
     }
 }
 
-/// TD3 actor: `obs -> 256 -> ReLU -> 256 -> ReLU -> action -> tanh` (modules fc1, fc2, mu).
-/// Xavier-normal weights, biases 0.01 (the listing's `init_weights`); max_action is 1.
+/// Both study actors are one layer stack over their parameters; they differ in layers and
+/// initialisation, so each has its own constructor.
 #[derive(Debug, Clone)]
-pub struct Td3Actor<T> {
+pub struct SequentialActor<T> {
     params: Params<T>,
     net: Sequential<T>,
 }
 
-impl<T: Real> Td3Actor<T> {
-    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Actor<T> {
+impl<T: Real> SequentialActor<T> {
+    /// TD3 actor: `obs -> 256 -> ReLU -> 256 -> ReLU -> action -> tanh` (modules fc1, fc2, mu).
+    /// Xavier-normal weights, biases 0.01 (the listing's `init_weights`); max_action is 1.
+    pub fn td3(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> SequentialActor<T> {
         let mut params = Params::new();
         let net = Sequential::new(vec![
             Layer::linear(&mut params, "fc1", obs, hidden[0]),
@@ -133,11 +134,37 @@ impl<T: Real> Td3Actor<T> {
             xavier_normal(&mut params, w, rng);
             slot1_constant(&mut params, b, 0.01);
         }
-        Td3Actor { params, net }
+        SequentialActor { params, net }
+    }
+    /// DDPG actor (listing 8.3): `obs -> fc1 600 -> bn1 -> ReLU -> fc2 300 -> bn2 -> ReLU ->
+    /// fc3 -> tanh`. PyTorch's default init, then fc2.weight U(+-1.5e-3), fc3.weight U(+-3e-3).
+    pub fn ddpg(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> SequentialActor<T> {
+        let mut params = Params::new();
+        let fc1 = Linear::new(&mut params, "fc1", obs, hidden[0]);
+        let fc2 = Linear::new(&mut params, "fc2", hidden[0], hidden[1]);
+        let fc3 = Linear::new(&mut params, "fc3", hidden[1], act);
+        let bn1 = BatchNorm1d::new(&mut params, "bn1", hidden[0]);
+        let bn2 = BatchNorm1d::new(&mut params, "bn2", hidden[1]);
+        for l in [&fc1, &fc2, &fc3] {
+            torch_linear_default(&mut params, l.weight, l.bias, rng);
+        }
+        slot2_uniform(&mut params, fc2.weight, -1.5e-3, 1.5e-3, rng);
+        slot2_uniform(&mut params, fc3.weight, -3e-3, 3e-3, rng);
+        let net = Sequential::new(vec![
+            Layer::Linear(fc1),
+            Layer::BatchNorm(Box::new(bn1)),
+            Layer::relu(),
+            Layer::Linear(fc2),
+            Layer::BatchNorm(Box::new(bn2)),
+            Layer::relu(),
+            Layer::Linear(fc3),
+            Layer::tanh(),
+        ]);
+        SequentialActor { params, net }
     }
 }
 
-impl<T: Real> ActorNet<T> for Td3Actor<T> {
+impl<T: Real> ActorNet<T> for SequentialActor<T> {
     fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
         self.net.forward(self.params.values(), obs, mode)
     }
@@ -239,51 +266,6 @@ impl<T: Real> CriticNet<T> for Td3Critic<T> {
             .backward(self.params.values(), None, self.input.view(), d_q, true)
             .expect("input gradient requested");
         grad.slice_move(s![.., obs_dim..])
-    }
-}
-
-/// DDPG actor (listing 8.3): `obs -> fc1 600 -> bn1 -> ReLU -> fc2 300 -> bn2 -> ReLU ->
-/// fc3 -> tanh`. PyTorch's default init, then fc2.weight U(+-1.5e-3), fc3.weight U(+-3e-3).
-#[derive(Debug, Clone)]
-pub struct DdpgActor<T> {
-    params: Params<T>,
-    net: Sequential<T>,
-}
-
-impl<T: Real> DdpgActor<T> {
-    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> DdpgActor<T> {
-        let mut params = Params::new();
-        let fc1 = Linear::new(&mut params, "fc1", obs, hidden[0]);
-        let fc2 = Linear::new(&mut params, "fc2", hidden[0], hidden[1]);
-        let fc3 = Linear::new(&mut params, "fc3", hidden[1], act);
-        let bn1 = BatchNorm1d::new(&mut params, "bn1", hidden[0]);
-        let bn2 = BatchNorm1d::new(&mut params, "bn2", hidden[1]);
-        for l in [&fc1, &fc2, &fc3] {
-            torch_linear_default(&mut params, l.weight, l.bias, rng);
-        }
-        slot2_uniform(&mut params, fc2.weight, -1.5e-3, 1.5e-3, rng);
-        slot2_uniform(&mut params, fc3.weight, -3e-3, 3e-3, rng);
-        let net = Sequential::new(vec![
-            Layer::Linear(fc1),
-            Layer::BatchNorm(Box::new(bn1)),
-            Layer::relu(),
-            Layer::Linear(fc2),
-            Layer::BatchNorm(Box::new(bn2)),
-            Layer::relu(),
-            Layer::Linear(fc3),
-            Layer::tanh(),
-        ]);
-        DdpgActor { params, net }
-    }
-}
-
-impl<T: Real> ActorNet<T> for DdpgActor<T> {
-    fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {
-        self.net.forward(self.params.values(), obs, mode)
-    }
-    fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>) {
-        let (values, grads) = self.params.split();
-        self.net.backward(values, Some(grads), obs, d_action, false);
     }
 }
 

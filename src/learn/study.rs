@@ -2,13 +2,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::networks::{DdpgActor, DdpgCritic, Td3Actor, Td3Critic, ACT, OBS};
+use super::networks::{DdpgCritic, SequentialActor, Td3Critic, ACT, OBS};
 use super::update::{ActorCritic, TargetNoise, UpdateConfig};
 use crate::nn::{AdamConfig, Real};
 use crate::rng::Pcg64;
 
-pub type Td3<T> = ActorCritic<T, Td3Actor<T>, Td3Critic<T>>;
-pub type Ddpg<T> = ActorCritic<T, DdpgActor<T>, DdpgCritic<T>>;
+pub type Td3<T> = ActorCritic<T, SequentialActor<T>, Td3Critic<T>>;
+pub type Ddpg<T> = ActorCritic<T, SequentialActor<T>, DdpgCritic<T>>;
 
 /// Network sizes and update hyperparameters of one learner.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -61,7 +61,7 @@ impl LearnerConfig {
 
 /// Builds TD3's networks (actor first, then critic) from one generator.
 pub fn td3<T: Real>(config: &LearnerConfig, rng: &mut Pcg64) -> Td3<T> {
-    let actor = Td3Actor::new(OBS, ACT, config.actor_hidden, rng);
+    let actor = SequentialActor::td3(OBS, ACT, config.actor_hidden, rng);
     let critic = Td3Critic::new(OBS, ACT, config.critic_hidden, rng);
     ActorCritic::new(config.update, actor, critic)
 }
@@ -69,7 +69,7 @@ pub fn td3<T: Real>(config: &LearnerConfig, rng: &mut Pcg64) -> Td3<T> {
 /// Builds DDPG's networks. The listing seeds each network with the same seed, so the
 /// targets start equal to their networks; here they are copies.
 pub fn ddpg<T: Real>(config: &LearnerConfig, rng: &mut Pcg64) -> Ddpg<T> {
-    let actor = DdpgActor::new(OBS, ACT, config.actor_hidden, rng);
+    let actor = SequentialActor::ddpg(OBS, ACT, config.actor_hidden, rng);
     let critic = DdpgCritic::new(OBS, ACT, config.critic_hidden, rng);
     ActorCritic::new(config.update, actor, critic)
 }

@@ -113,7 +113,7 @@ fn spread<N>(
 fn td3_networks_small_and_full_size() {
     let mut rng = Pcg64::for_purpose(6, 0);
     let actor = spread(
-        Td3Actor::<f64>::new(OBS, ACT, [7, 5], &mut rng),
+        SequentialActor::<f64>::td3(OBS, ACT, [7, 5], &mut rng),
         |n| n.params_mut(),
         &mut rng,
     );
@@ -126,7 +126,7 @@ fn td3_networks_small_and_full_size() {
     check_critic("td3 critic small", critic, 6, None);
     check_actor(
         "td3 actor",
-        Td3Actor::<f64>::new(OBS, ACT, [256, 256], &mut rng),
+        SequentialActor::<f64>::td3(OBS, ACT, [256, 256], &mut rng),
         8,
         Some(300),
     );
@@ -142,7 +142,7 @@ fn td3_networks_small_and_full_size() {
 fn ddpg_networks_small_and_full_size() {
     let mut rng = Pcg64::for_purpose(6, 1);
     let actor = spread(
-        DdpgActor::<f64>::new(OBS, ACT, [7, 5], &mut rng),
+        SequentialActor::<f64>::ddpg(OBS, ACT, [7, 5], &mut rng),
         |n| n.params_mut(),
         &mut rng,
     );
@@ -155,7 +155,7 @@ fn ddpg_networks_small_and_full_size() {
     check_critic("ddpg critic small", critic, 6, None);
     check_actor(
         "ddpg actor",
-        DdpgActor::<f64>::new(OBS, ACT, [600, 300], &mut rng),
+        SequentialActor::<f64>::ddpg(OBS, ACT, [600, 300], &mut rng),
         8,
         Some(300),
     );
@@ -176,7 +176,7 @@ fn study_parameter_names_and_shapes() {
             .map(|s| (s.name.clone(), s.shape.clone()))
             .collect::<Vec<_>>()
     };
-    let a = Td3Actor::<f32>::new(OBS, ACT, [256, 256], &mut rng);
+    let a = SequentialActor::<f32>::td3(OBS, ACT, [256, 256], &mut rng);
     assert_eq!(
         names(a.params()),
         vec![
@@ -211,7 +211,7 @@ fn study_parameter_names_and_shapes() {
         .unwrap()
         .iter()
         .all(|w| w.abs() <= 3e-3));
-    let d = DdpgActor::<f32>::new(OBS, ACT, [600, 300], &mut rng);
+    let d = SequentialActor::<f32>::ddpg(OBS, ACT, [600, 300], &mut rng);
     assert!(d
         .params()
         .tensor("fc2.weight")

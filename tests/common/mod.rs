@@ -1,7 +1,9 @@
-//! Loading the Gymnasium fixtures written by scripts/gym_fixtures.py.
+//! Loading the Gymnasium fixtures written by scripts/gym_fixtures.py; `cli` for the binary's tests.
 #![allow(dead_code)]
 
 use serde::Deserialize;
+
+pub mod cli;
 
 #[derive(Deserialize)]
 pub struct Courses {

@@ -1,31 +1,76 @@
 //! Element-wise activations; backward uses the cached output.
 
+use std::marker::PhantomData;
+
 use ndarray::{ArrayView2, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::Real;
 
-#[derive(Debug, Clone)]
-pub struct Relu<T> {
-    out: RowBuf<T>,
-    grad_in: RowBuf<T>,
+/// An element-wise function whose derivative can be written from its output, so backward
+/// needs only what forward cached.
+pub trait Pointwise: std::fmt::Debug + Clone {
+    fn value<T: Real>(x: T) -> T;
+    /// dL/dx from the output `y` and dL/dy.
+    fn grad<T: Real>(y: T, dy: T) -> T;
 }
 
-impl<T: Real> Default for Relu<T> {
-    fn default() -> Self {
-        Relu {
-            out: RowBuf::default(),
-            grad_in: RowBuf::default(),
+#[derive(Debug, Clone)]
+pub struct ReluFn;
+
+impl Pointwise for ReluFn {
+    fn value<T: Real>(x: T) -> T {
+        if x > T::zero() {
+            x
+        } else {
+            T::zero()
+        }
+    }
+    fn grad<T: Real>(y: T, dy: T) -> T {
+        if y > T::zero() {
+            dy
+        } else {
+            T::zero()
         }
     }
 }
 
-impl<T: Real> Relu<T> {
+#[derive(Debug, Clone)]
+pub struct TanhFn;
+
+impl Pointwise for TanhFn {
+    fn value<T: Real>(x: T) -> T {
+        x.tanh()
+    }
+    fn grad<T: Real>(y: T, dy: T) -> T {
+        dy * (T::one() - y * y)
+    }
+}
+
+pub type Relu<T> = Activation<T, ReluFn>;
+pub type Tanh<T> = Activation<T, TanhFn>;
+
+#[derive(Debug, Clone)]
+pub struct Activation<T, F> {
+    out: RowBuf<T>,
+    grad_in: RowBuf<T>,
+    function: PhantomData<F>,
+}
+
+impl<T: Real, F: Pointwise> Default for Activation<T, F> {
+    fn default() -> Self {
+        Activation {
+            out: RowBuf::default(),
+            grad_in: RowBuf::default(),
+            function: PhantomData,
+        }
+    }
+}
+
+impl<T: Real, F: Pointwise> Activation<T, F> {
     pub fn forward(&mut self, x: ArrayView2<T>) -> ArrayView2<'_, T> {
         let out = self.out.prepare(x.nrows(), x.ncols());
-        Zip::from(out)
-            .and(&x)
-            .for_each(|o, &v| *o = if v > T::zero() { v } else { T::zero() });
+        Zip::from(out).and(&x).for_each(|o, &v| *o = F::value(v));
         self.out.view()
     }
 
@@ -42,45 +87,6 @@ impl<T: Real> Relu<T> {
         Zip::from(dx)
             .and(&dy)
             .and(&self.out.view())
-            .for_each(|d, &g, &y| *d = if y > T::zero() { g } else { T::zero() });
-    }
-}
-
-#[derive(Debug, Clone)]
-pub struct Tanh<T> {
-    out: RowBuf<T>,
-    grad_in: RowBuf<T>,
-}
-
-impl<T: Real> Default for Tanh<T> {
-    fn default() -> Self {
-        Tanh {
-            out: RowBuf::default(),
-            grad_in: RowBuf::default(),
-        }
-    }
-}
-
-impl<T: Real> Tanh<T> {
-    pub fn forward(&mut self, x: ArrayView2<T>) -> ArrayView2<'_, T> {
-        let out = self.out.prepare(x.nrows(), x.ncols());
-        Zip::from(out).and(&x).for_each(|o, &v| *o = v.tanh());
-        self.out.view()
-    }
-
-    pub fn output(&self) -> ArrayView2<'_, T> {
-        self.out.view()
-    }
-
-    pub fn grad_input(&self) -> ArrayView2<'_, T> {
-        self.grad_in.view()
-    }
-
-    pub fn backward(&mut self, dy: ArrayView2<T>) {
-        let dx = self.grad_in.prepare(dy.nrows(), dy.ncols());
-        Zip::from(dx)
-            .and(&dy)
-            .and(&self.out.view())
-            .for_each(|d, &g, &y| *d = g * (T::one() - y * y));
+            .for_each(|d, &g, &y| *d = F::grad(y, g));
     }
 }

@@ -5,7 +5,7 @@ mod activation;
 mod batchnorm;
 mod linear;
 
-pub use activation::{Relu, Tanh};
+pub use activation::{Activation, Pointwise, Relu, ReluFn, Tanh, TanhFn};
 pub use batchnorm::BatchNorm1d;
 pub use linear::Linear;
 
