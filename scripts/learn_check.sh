@@ -2,7 +2,7 @@
 # Does learning work? Trains TD3 (corrected preset) for a bounded number of env steps and
 # checks that its deterministic evaluation return rises well above the untrained policy's.
 #   bash scripts/learn_check.sh [ENV_STEPS (default 200000)] [MARGIN (default 100)]
-# About 30 minutes on this project's 2-core machine; not part of CI. Measured: untrained -93.4,
+# About 20 minutes on this project's 2-core machine; not part of CI. Measured: untrained -93.4,
 # best evaluation 210.2 (at 191,683 env steps).
 set -euo pipefail
 cd "$(dirname "$0")/.."
