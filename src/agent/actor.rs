@@ -87,14 +87,24 @@ impl TrainedActor {
     }
 
     pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        self.input
-            .row_mut(0)
-            .as_slice_mut()
-            .expect("row-major")
-            .copy_from_slice(obs);
-        let out = self.net.forward(self.input.view(), Mode::Eval).to_owned();
-        std::array::from_fn(|j| out[(0, j)])
+        deterministic_action(&mut self.net, &mut self.input, obs)
     }
+}
+
+/// One observation through `actor` in eval mode (running statistics), via the one-row
+/// `input` kept by the caller so that acting allocates nothing.
+pub(super) fn deterministic_action<A: ActorNet<f32>>(
+    actor: &mut A,
+    input: &mut Array2<f32>,
+    obs: &[f32; OBS_DIM],
+) -> [f32; ACT_DIM] {
+    input
+        .row_mut(0)
+        .as_slice_mut()
+        .expect("row-major")
+        .copy_from_slice(obs);
+    let out = actor.forward(input.view(), Mode::Eval);
+    std::array::from_fn(|j| out[(0, j)])
 }
 
 impl Policy for TrainedActor {

@@ -2,13 +2,14 @@
 
 use ndarray::Array2;
 
+use super::actor::deterministic_action;
 use super::config::{AgentConfig, Algo};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::learn::study::{ddpg, td3, Ddpg, Td3};
-use crate::learn::{ActorNet, Batch, Network, UpdateStats};
+use crate::learn::{Batch, Network, UpdateStats};
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::Match;
-use crate::nn::{AdamState, Mode};
+use crate::nn::AdamState;
 use crate::rng::Pcg64;
 
 pub enum Core {
@@ -52,15 +53,8 @@ impl Learner {
 
     /// The deterministic action for one observation (actor in eval mode, as `act` does).
     pub fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        self.act_input
-            .row_mut(0)
-            .as_slice_mut()
-            .expect("row-major")
-            .copy_from_slice(obs);
-        let input = self.act_input.view();
-        let out =
-            with_core!(&mut self.core, l => l.actor.forward(input, Mode::Eval).to_owned_row());
-        out
+        let input = &mut self.act_input;
+        with_core!(&mut self.core, l => deterministic_action(&mut l.actor, input, obs))
     }
 
     pub fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
@@ -138,15 +132,5 @@ impl Learner {
             l.updates = updates;
             Ok(())
         })
-    }
-}
-
-trait RowOut {
-    fn to_owned_row(&self) -> [f32; ACT_DIM];
-}
-
-impl RowOut for ndarray::ArrayView2<'_, f32> {
-    fn to_owned_row(&self) -> [f32; ACT_DIM] {
-        std::array::from_fn(|j| self[(0, j)])
     }
 }
