@@ -1,5 +1,6 @@
 //! The study's networks against central differences in f64: parameter gradients of actors
-//! and critics (batch-norm in train mode), and dQ/daction, on small and full-size networks.
+//! and critics (batch-norm in train mode), and dQ/daction, on small and full-size networks;
+//! a second backward overwrites the gradients instead of adding to them.
 
 use ndarray::{Array2, ArrayView2};
 
@@ -31,6 +32,12 @@ fn check_actor<A: ActorNet<f64>>(name: &str, mut actor: A, batch: usize, sample:
     actor.forward(obs.view(), Mode::Train);
     actor.backward(obs.view(), r.view());
     let analytic = actor.params().grads().to_vec();
+    actor.backward(obs.view(), r.view());
+    assert_eq!(
+        actor.params().grads(),
+        &analytic[..],
+        "{name}: gradients accumulated"
+    );
     let indices = sample.map(|n| sample_indices(analytic.len(), n, &mut rng));
     let num = numeric(fresh.params().values(), indices.as_deref(), |v| {
         let mut a = fresh.clone();
@@ -67,6 +74,12 @@ fn check_critic<C: CriticNet<f64>>(name: &str, mut critic: C, batch: usize, samp
     let views: Vec<ArrayView2<f64>> = rs.iter().map(|r| r.view()).collect();
     critic.backward(obs.view(), act.view(), &views);
     let analytic = critic.params().grads().to_vec();
+    critic.backward(obs.view(), act.view(), &views);
+    assert_eq!(
+        critic.params().grads(),
+        &analytic[..],
+        "{name}: gradients accumulated"
+    );
     let indices = sample.map(|n| sample_indices(analytic.len(), n, &mut rng));
     let loss = |c: &mut C, o: ArrayView2<f64>, a: ArrayView2<f64>| {
         c.forward(o, a, Mode::Train);

@@ -181,17 +181,8 @@ impl<T: Real> Params<T> {
         self.spec(name).map(|s| &self.values[s.range()])
     }
 
-    pub fn tensor_mut(&mut self, name: &str) -> Option<&mut [T]> {
-        let range = self.spec(name)?.range();
-        Some(&mut self.values[range])
-    }
-
     pub fn grad(&self, name: &str) -> Option<&[T]> {
         self.spec(name).map(|s| &self.grads[s.range()])
-    }
-
-    pub fn zero_grads(&mut self) {
-        self.grads.fill(T::zero());
     }
 
     /// True when both hold the same tensors (names and shapes) in the same layout.

@@ -19,10 +19,6 @@ impl<T: Real> Layer<T> {
         Layer::Linear(Linear::new(params, name, inputs, outputs))
     }
 
-    pub fn batch_norm(params: &mut Params<T>, name: &str, features: usize) -> Layer<T> {
-        Layer::BatchNorm(Box::new(BatchNorm1d::new(params, name, features)))
-    }
-
     pub fn relu() -> Layer<T> {
         Layer::Relu(Relu::default())
     }

@@ -771,6 +771,7 @@ mod tests {
             state.position[1]
         );
         assert_eq!(world.body_count(), 2);
+        assert!(world.contact_count() >= 1, "the resting box has no contact");
     }
 
     #[test]
@@ -808,9 +809,44 @@ mod tests {
         // The slot is reused, but the old handle stays stale.
         let c = falling_box(&mut world, 6.0);
         assert_eq!(c.index, a.index);
-        assert!(world.body_state(a).is_err());
-        assert!(world.body_state(c).is_ok());
-        assert!(world.body_state(b).is_ok());
+        assert!(!world.is_alive(a));
+        assert!(world.is_alive(c));
+        assert!(world.is_alive(b));
+    }
+
+    #[test]
+    fn a_destroyed_joint_is_stale_and_its_bodies_live_on() {
+        let mut world = World::new([0.0, -10.0], true).unwrap();
+        let a = falling_box(&mut world, 2.0);
+        let b = falling_box(&mut world, 4.0);
+        let def = RevoluteDef {
+            body_a: a,
+            body_b: b,
+            local_anchor_a: [0.0, 1.0],
+            local_anchor_b: [0.0, -1.0],
+            reference_angle: 0.0,
+            limit: None,
+            motor: None,
+            collide_connected: false,
+        };
+        let joint = world.create_revolute(&def).unwrap();
+        world.destroy_joint(joint).unwrap();
+        assert_eq!(world.joint_count(), 0);
+        assert!(matches!(
+            world.joint_angle(joint),
+            Err(PhysicsError::StaleHandle { kind: "joint", .. })
+        ));
+        assert!(world.destroy_joint(joint).is_err());
+        assert!(world.is_alive(a) && world.is_alive(b));
+        // The slot is reused; the old handle stays stale, the new one works, and destroying
+        // a body later retires only the joint that is still attached.
+        let again = world.create_revolute(&def).unwrap();
+        assert_eq!(again.index, joint.index);
+        assert!(world.joint_angle(joint).is_err());
+        assert!(world.joint_angle(again).is_ok());
+        world.destroy_body(b).unwrap();
+        assert!(world.joint_angle(again).is_err());
+        assert_eq!(world.joint_count(), 0);
     }
 
     #[test]
