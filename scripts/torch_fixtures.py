@@ -12,6 +12,16 @@ Each file holds: `param.<name>` (initial state_dict entries, buffers included), 
 `grad.<name>` (parameter gradients), `grad_in.<x>` (input gradients), `step1.<name>` and
 `step2.<name>` (parameters after one and two Adam steps of the same forward/backward), and
 `after.<buffer>` (BatchNorm running statistics after the first forward).
+
+`td3_update` and `ddpg_update` are whole learner updates, two consecutive calls each, batch
+100 with mixed `done` flags, as the listings' `train`/`learn` methods compute them (TD3's
+target smoothing noise drawn here with `randn` and stored, so both sides use the same draws):
+`init.<net>.<name>` for the four networks (targets set apart from their networks, so that a
+target read from the wrong network shows), `b<k>.<obs|action|reward|next_obs|done>` and
+`b<k>.z` for call k, then after each call every network's state dict `after<k>.<net>.<name>`,
+both optimizers' moments `adam<k>.<actor|critic>.<name>.<exp_avg|exp_avg_sq>` and the losses
+`loss<k>.<critic|mean_q|actor>`. The soft-update rate is larger than the study's (metadata
+`tau`) so that a wrong soft update moves the targets by more than the tolerance.
 """
 import copy
 import os
@@ -159,6 +169,145 @@ def record(name, module, inputs, out_names, lr, weight_decay=0.0, decoupled=Fals
     print(f"wrote {name}.safetensors ({len(data)} tensors)")
 
 
+# --- whole updates ------------------------------------------------------------------------
+
+def soft_update(local, target, tau):
+    for t, l in zip(target.parameters(), local.parameters()):
+        t.data.copy_(tau * l.data + (1.0 - tau) * t.data)
+
+
+def set_apart(target, scale, g):
+    with torch.no_grad():
+        for p in target.parameters():
+            p.add_(scale * torch.randn(p.shape, generator=g))
+
+
+def update_batch(g, n=100):
+    return {
+        "obs": torch.randn(n, 24, generator=g),
+        "action": torch.rand(n, 4, generator=g) * 2 - 1,
+        "reward": torch.randn(n, 1, generator=g),
+        "next_obs": torch.randn(n, 24, generator=g),
+        # Mixed flags: about a third of the transitions stop bootstrapping.
+        "done": (torch.rand(n, 1, generator=g) < 0.35).float(),
+        "z": torch.randn(n, 4, generator=g),
+    }
+
+
+def record_networks(data, tag, nets, opts):
+    for role, net in nets.items():
+        for k, v in net.state_dict().items():
+            data[f"{tag}.{role}.{k}"] = v.detach().clone()
+    for role, (net, opt) in opts.items():
+        for k, p in net.named_parameters():
+            st = opt.state[p]
+            data[f"adam{tag[5:]}.{role}.{k}.exp_avg"] = st["exp_avg"].detach().clone()
+            data[f"adam{tag[5:]}.{role}.{k}.exp_avg_sq"] = st["exp_avg_sq"].detach().clone()
+
+
+def td3_update():
+    """Listing 8.13's `train`, two iterations: the first updates the critics alone, the
+    second also the actor (through Q1) and both targets."""
+    g = torch.Generator().manual_seed(11)
+    torch.manual_seed(11)
+    gamma, tau, policy_noise, noise_clip, delay, lr = 0.99, 0.3, 0.2, 0.5, 2, 1e-3
+    actor, critic = Td3Actor(24, 4, fc1=32, fc2=24), Td3Critic(24, 4, fc1=32, fc2=24)
+    td3_init(actor)
+    td3_init(critic)
+    actor_t, critic_t = copy.deepcopy(actor), copy.deepcopy(critic)
+    set_apart(actor_t, 0.05, g)
+    set_apart(critic_t, 0.05, g)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=lr)
+    c_opt = torch.optim.Adam(critic.parameters(), lr=lr)
+    nets = {"actor": actor, "actor_target": actor_t, "critic": critic, "critic_target": critic_t}
+    data = {}
+    record_networks(data, "init", nets, {})
+    for it in (1, 2):
+        b = update_batch(g)
+        for k, v in b.items():
+            data[f"b{it}.{k}"] = v.clone()
+        with torch.no_grad():
+            noise = (b["z"] * policy_noise).clamp(-noise_clip, noise_clip)
+            next_action = (actor_t(b["next_obs"]) + noise).clamp(-1.0, 1.0)
+            tq1, tq2 = critic_t(b["next_obs"], next_action)
+            target_q = b["reward"] + (1.0 - b["done"]) * gamma * torch.min(tq1, tq2)
+        q1, q2 = critic(b["obs"], b["action"])
+        critic_loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
+        c_opt.zero_grad()
+        critic_loss.backward()
+        c_opt.step()
+        data[f"loss{it}.critic"] = critic_loss.detach().reshape(1)
+        data[f"loss{it}.mean_q"] = q1.detach().mean().reshape(1)
+        if it % delay == 0:
+            actor_loss = -critic(b["obs"], actor(b["obs"]))[0].mean()
+            a_opt.zero_grad()
+            actor_loss.backward()
+            a_opt.step()
+            soft_update(critic, critic_t, tau)
+            soft_update(actor, actor_t, tau)
+            data[f"loss{it}.actor"] = actor_loss.detach().reshape(1)
+        opts = {"critic": (critic, c_opt)}
+        if it % delay == 0:
+            opts["actor"] = (actor, a_opt)
+        record_networks(data, f"after{it}", nets, opts)
+    save_file({k: v.contiguous() for k, v in data.items()}, os.path.join(OUT, "td3_update.safetensors"),
+              metadata={"gamma": repr(gamma), "tau": repr(tau), "policy_noise": repr(policy_noise),
+                        "noise_clip": repr(noise_clip), "policy_delay": str(delay), "actor_lr": repr(lr),
+                        "critic_lr": repr(lr), "critic_weight_decay": "0.0", "hidden": "32,24",
+                        "torch": torch.__version__})
+    print(f"wrote td3_update.safetensors ({len(data)} tensors)")
+
+
+def ddpg_update():
+    """Listing 8.5's `learn`, two calls: critic with L2 weight decay, actor, both soft updates;
+    every network in train mode (the listing never calls eval() on the targets), so each
+    forward moves the batch-norm running statistics."""
+    g = torch.Generator().manual_seed(12)
+    torch.manual_seed(12)
+    gamma, tau, actor_lr, critic_lr, wd = 0.99, 0.2, 1e-4, 1e-3, 0.001
+    actor, critic = DdpgActor(24, 4, 60, 30), DdpgCritic(24, 4, 60, 30, 30)
+    actor_t, critic_t = DdpgActor(24, 4, 60, 30), DdpgCritic(24, 4, 60, 30, 30)
+    actor_t.load_state_dict(actor.state_dict())
+    critic_t.load_state_dict(critic.state_dict())
+    set_apart(actor_t, 0.05, g)
+    set_apart(critic_t, 0.05, g)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=actor_lr)
+    c_opt = torch.optim.Adam(critic.parameters(), lr=critic_lr, weight_decay=wd)
+    nets = {"actor": actor, "actor_target": actor_t, "critic": critic, "critic_target": critic_t}
+    for n in nets.values():
+        n.train()
+    data = {}
+    record_networks(data, "init", nets, {})
+    for it in (1, 2):
+        b = update_batch(g)
+        for k, v in b.items():
+            data[f"b{it}.{k}"] = v.clone()
+        actions_next = actor_t(b["next_obs"])
+        q_targets_next = critic_t(b["next_obs"], actions_next).detach()
+        q_targets = b["reward"] + gamma * q_targets_next * (1 - b["done"])
+        q_expected = critic(b["obs"], b["action"])
+        critic_loss = F.mse_loss(q_expected, q_targets)
+        c_opt.zero_grad()
+        critic_loss.backward()
+        c_opt.step()
+        actions_pred = actor(b["obs"])
+        actor_loss = -critic(b["obs"], actions_pred).mean()
+        a_opt.zero_grad()
+        actor_loss.backward()
+        a_opt.step()
+        soft_update(critic, critic_t, tau)
+        soft_update(actor, actor_t, tau)
+        data[f"loss{it}.critic"] = critic_loss.detach().reshape(1)
+        data[f"loss{it}.mean_q"] = q_expected.detach().mean().reshape(1)
+        data[f"loss{it}.actor"] = actor_loss.detach().reshape(1)
+        record_networks(data, f"after{it}", nets, {"actor": (actor, a_opt), "critic": (critic, c_opt)})
+    save_file({k: v.contiguous() for k, v in data.items()}, os.path.join(OUT, "ddpg_update.safetensors"),
+              metadata={"gamma": repr(gamma), "tau": repr(tau), "policy_noise": "0.0", "noise_clip": "0.0",
+                        "policy_delay": "1", "actor_lr": repr(actor_lr), "critic_lr": repr(critic_lr),
+                        "critic_weight_decay": repr(wd), "hidden": "60,30", "torch": torch.__version__})
+    print(f"wrote ddpg_update.safetensors ({len(data)} tensors)")
+
+
 class Act(nn.Module):
     def __init__(self, f):
         super().__init__()
@@ -222,6 +371,8 @@ def main():
     with torch.no_grad():
         save_file({"obs": probe, "action": ddpg(probe)}, os.path.join(OUT, "ddpg_actor_io.safetensors"))
     print("wrote td3/ddpg actor state dicts and their actions")
+    td3_update()
+    ddpg_update()
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 //! outputs, gradients and two Adam steps of every layer and of the study's four networks,
 //! within 1e-5 (relative above 1), and a PyTorch-saved TD3 actor giving PyTorch's actions.
 
-use std::path::PathBuf;
+mod common;
 
+use common::torch::{close, fixture, matrix, vector, TOL};
 use ndarray::{Array2, ArrayView2};
 use walker::learn::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, Td3Critic};
 use walker::nn::layers::{Activation, Pointwise, ReluFn, TanhFn};
@@ -11,48 +12,6 @@ use walker::nn::serialize::Loaded;
 use walker::nn::state_dict::{load_state_dict, Match};
 use walker::nn::{Adam, AdamConfig, BatchNorm1d, Linear, Mode, Params};
 use walker::rng::Pcg64;
-
-const TOL: f32 = 1e-5;
-
-fn fixture(name: &str) -> Loaded {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/torch")
-        .join(format!("{name}.safetensors"));
-    Loaded::read(&path).unwrap_or_else(|e| panic!("{e} (run scripts/torch_fixtures.py)"))
-}
-
-fn shape_of(file: &Loaded, name: &str) -> Vec<usize> {
-    // The fixtures are f32; ask with a wrong shape to learn the right one from the error.
-    match file.tensor::<f32>(name, &[usize::MAX]) {
-        Err(walker::nn::serialize::SerializeError::Shape { found, .. }) => found,
-        other => panic!("{name}: {other:?}"),
-    }
-}
-
-fn matrix(file: &Loaded, name: &str) -> Array2<f32> {
-    let shape = shape_of(file, name);
-    let data = file.tensor::<f32>(name, &shape).unwrap();
-    let (rows, cols) = match shape.as_slice() {
-        [r, c] => (*r, *c),
-        [n] => (1, *n),
-        other => panic!("{name}: shape {other:?}"),
-    };
-    Array2::from_shape_vec((rows, cols), data).unwrap()
-}
-
-fn vector(file: &Loaded, name: &str) -> Vec<f32> {
-    let shape = shape_of(file, name);
-    file.tensor::<f32>(name, &shape).unwrap()
-}
-
-fn close(what: &str, ours: impl IntoIterator<Item = f32>, theirs: &[f32]) {
-    let ours: Vec<f32> = ours.into_iter().collect();
-    assert_eq!(ours.len(), theirs.len(), "{what}: length");
-    for (i, (a, b)) in ours.iter().zip(theirs).enumerate() {
-        let tol = TOL * b.abs().max(1.0);
-        assert!((a - b).abs() <= tol, "{what}[{i}]: ours {a} vs PyTorch {b}");
-    }
-}
 
 fn optimizer(file: &Loaded, params: &Params<f32>) -> Adam<f32> {
     let meta = file.metadata();
@@ -225,6 +184,30 @@ fn batch_norm_matches_pytorch_in_train_and_eval_mode() {
     }
 }
 
+/// Every batch-norm's running mean, variance and batch count after the first train-mode
+/// forward, as PyTorch left them.
+fn check_batch_norm_statistics(name: &str, file: &Loaded, bns: Vec<&BatchNorm1d<f32>>) {
+    for bn in bns {
+        for (stat, ours) in [
+            ("running_mean", &bn.running_mean),
+            ("running_var", &bn.running_var),
+        ] {
+            let key = format!("after.{}.{stat}", bn.name);
+            close(
+                &format!("{name} {key}"),
+                ours.iter().copied(),
+                &vector(file, &key),
+            );
+        }
+        let key = format!("after.{}.num_batches_tracked", bn.name);
+        assert_eq!(
+            file.optional_i64(&key).unwrap(),
+            Some(bn.num_batches_tracked as i64),
+            "{name} {key}"
+        );
+    }
+}
+
 fn check_actor<A: ActorNet<f32>>(name: &str, mut actor: A) {
     let file = fixture(name);
     actor
@@ -243,14 +226,7 @@ fn check_actor<A: ActorNet<f32>>(name: &str, mut actor: A) {
                 &vector(&file, "out.action"),
             );
             check_grads_and_steps(name, &file, actor.params(), 0);
-            for bn in actor.batch_norms() {
-                let key = format!("after.{}.running_var", bn.name);
-                close(
-                    &format!("{name} {key}"),
-                    bn.running_var.iter().copied(),
-                    &vector(&file, &key),
-                );
-            }
+            check_batch_norm_statistics(name, &file, actor.batch_norms());
         }
         adam.step(actor.params_mut());
         check_grads_and_steps(name, &file, actor.params(), step);
@@ -290,6 +266,7 @@ fn check_critic<C: CriticNet<f32>>(name: &str, mut critic: C, heads: &[&str]) {
     for step in 1..=2 {
         critic.forward(obs.view(), act.view(), Mode::Train);
         if step == 1 {
+            check_batch_norm_statistics(name, &file, critic.batch_norms());
             for (h, head) in heads.iter().enumerate() {
                 close(
                     &format!("{name} {head}"),

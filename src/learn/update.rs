@@ -53,6 +53,8 @@ pub struct ActorCritic<T, A, C> {
     /// Critic updates done so far (the listing's `total_it`).
     pub updates: u64,
     next_action: Array2<T>,
+    /// Standard-normal draws of the target smoothing noise, one per next action element.
+    target_z: Array2<T>,
     target_q: Array2<T>,
     d_q: [Array2<T>; 2],
     d_actor_q: Array2<T>,
@@ -75,6 +77,7 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
             critic_optimizer,
             updates: 0,
             next_action: Array2::zeros((0, 0)),
+            target_z: Array2::zeros((0, 0)),
             target_q: Array2::zeros((0, 1)),
             d_q: [Array2::zeros((0, 1)), Array2::zeros((0, 1))],
             d_actor_q: Array2::zeros((0, 1)),
@@ -85,6 +88,7 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
     fn size_buffers(&mut self, batch: usize, act: usize) {
         if self.target_q.nrows() != batch || self.next_action.ncols() != act {
             self.next_action = Array2::zeros((batch, act));
+            self.target_z = Array2::zeros((batch, act));
             self.target_q = Array2::zeros((batch, 1));
             self.d_q = [Array2::zeros((batch, 1)), Array2::zeros((batch, 1))];
             self.d_actor_q = Array2::from_elem((batch, 1), T::of(-1.0 / batch as f64));
@@ -93,12 +97,32 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
     }
 
     /// One critic update, and on every `policy_delay`-th call an actor update and soft
-    /// updates of both targets. Noise for target smoothing comes from `rng`.
+    /// updates of both targets. Noise for target smoothing comes from `rng`, drawn row by
+    /// row (the order the batch's next actions are stored in).
     pub fn update(&mut self, batch: &Batch<T>, rng: &mut Pcg64) -> UpdateStats {
+        self.size_buffers(batch.len(), batch.actions.ncols());
+        if self.config.target_noise.is_some() {
+            for z in self.target_z.iter_mut() {
+                let draw: f64 = StandardNormal.sample(rng);
+                *z = T::of(draw);
+            }
+        }
+        self.update_drawn(batch)
+    }
+
+    /// The same update with the target smoothing noise's standard-normal draws given
+    /// (`[batch, action]`, ignored without target smoothing): PyTorch's `randn`, in the
+    /// parity tests.
+    pub fn update_with_noise(&mut self, batch: &Batch<T>, z: ArrayView2<T>) -> UpdateStats {
+        self.size_buffers(batch.len(), batch.actions.ncols());
+        self.target_z.assign(&z);
+        self.update_drawn(batch)
+    }
+
+    fn update_drawn(&mut self, batch: &Batch<T>) -> UpdateStats {
         let c = self.config;
         let n = batch.len();
         let heads = self.critic.heads();
-        self.size_buffers(n, batch.actions.ncols());
         self.updates += 1;
 
         // Targets: y = r + gamma * (1 - done) * min_h Q'_h(s', pi'(s') + noise).
@@ -109,11 +133,12 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
         );
         if let Some(noise) = c.target_noise {
             let (sigma, clip, max) = (T::of(noise.sigma), T::of(noise.clip), T::of(c.max_action));
-            for a in self.next_action.iter_mut() {
-                let z: f64 = StandardNormal.sample(rng);
-                let eps = (T::of(z) * sigma).max(-clip).min(clip);
-                *a = (*a + eps).max(-max).min(max);
-            }
+            Zip::from(&mut self.next_action)
+                .and(&self.target_z)
+                .for_each(|a, &z| {
+                    let eps = (z * sigma).max(-clip).min(clip);
+                    *a = (*a + eps).max(-max).min(max);
+                });
         }
         self.critic_target
             .forward(batch.next_obs.view(), self.next_action.view(), Mode::Train);

@@ -216,6 +216,16 @@ impl Loaded {
         self.tensors().tensor(name).is_ok()
     }
 
+    /// The shape of tensor `name`, whatever its dtype.
+    pub fn shape(&self, name: &str) -> Result<Vec<usize>, SerializeError> {
+        let tensors = self.tensors();
+        let view = tensors.tensor(name).map_err(|_| SerializeError::Missing {
+            file: self.file.clone(),
+            tensor: name.to_string(),
+        })?;
+        Ok(view.shape().to_vec())
+    }
+
     /// The tensor `name`, which must have dtype `T` and exactly `shape`.
     pub fn tensor<T: Dtype>(&self, name: &str, shape: &[usize]) -> Result<Vec<T>, SerializeError> {
         let tensors = self.tensors();

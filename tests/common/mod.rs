@@ -4,6 +4,7 @@
 use serde::Deserialize;
 
 pub mod cli;
+pub mod torch;
 
 #[derive(Deserialize)]
 pub struct Courses {
