@@ -521,3 +521,7 @@ impl Policy for LearnerPolicy<'_> {
         self.0.act(obs).map(|a| a as f64)
     }
 }
+
+#[cfg(test)]
+#[path = "run_tests.rs"]
+mod tests;

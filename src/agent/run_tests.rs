@@ -1,0 +1,158 @@
+//! The presets' defining behaviours inside the training loop, read back from what the loop
+//! stored: how a time-limit truncation is flagged, how DDPG's exploration noise runs across
+//! episodes, and whether stored actions are clipped.
+
+use std::sync::atomic::AtomicBool;
+
+use super::*;
+use crate::agent::config::{Algo, Preset};
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+
+/// Episodes end at this many steps, so the time limit is reached within a test.
+const TIME_LIMIT: u32 = 40;
+
+fn config(algo: Algo, preset: Preset, episodes: u64) -> RunConfig {
+    RunConfig {
+        algo,
+        preset,
+        episodes,
+        seed: 3,
+        hardcore: false,
+        eval_every: 0,
+        eval_episodes: 1,
+        checkpoint_every: 0,
+        max_env_steps: 0,
+        physics: crate::physics::backend_name().to_string(),
+        agent: AgentConfig::preset(preset, algo),
+    }
+}
+
+/// A trainer whose env truncates after [`TIME_LIMIT`] steps.
+fn trainer(dir: &Path, config: RunConfig) -> Trainer {
+    let mut t = Trainer::create(dir, config, false).unwrap();
+    t.env = BipedalWalker::with_time_limit(false, TIME_LIMIT).unwrap();
+    t.env.set_fresh_world_each_reset(true);
+    t
+}
+
+fn run(t: &mut Trainer) {
+    t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+}
+
+/// Each episode's length, from metrics.csv (reading it from the done flags under test
+/// would be circular).
+fn episode_lengths(dir: &Path) -> Vec<usize> {
+    fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_truncation_is_terminal_under_thesis_and_bootstrapped_under_corrected() {
+    for (preset, flag) in [(Preset::Thesis, 1.0), (Preset::Corrected, 0.0)] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut t = trainer(dir.path(), config(Algo::Td3, preset, 3));
+        run(&mut t);
+        let lengths = episode_lengths(dir.path());
+        let (_, _, rewards, _, dones) = t.replay.stored();
+        assert_eq!(dones.len(), lengths.iter().sum::<usize>());
+        let mut truncations = 0;
+        let mut start = 0;
+        for &len in &lengths {
+            let last = start + len - 1;
+            assert!(
+                dones[start..last].iter().all(|&d| d == 0.0),
+                "{preset:?}: a mid-episode transition stops bootstrapping"
+            );
+            // An episode that ran to the limit without the fall penalty was truncated.
+            if len == TIME_LIMIT as usize && rewards[last] > -50.0 {
+                truncations += 1;
+                assert_eq!(dones[last], flag, "{preset:?}: truncated transition");
+            } else {
+                assert_eq!(dones[last], 1.0, "{preset:?}: terminal transition");
+            }
+            start += len;
+        }
+        assert!(
+            truncations >= 2,
+            "{preset:?}: only {truncations} truncations to check"
+        );
+    }
+}
+
+/// DDPG with a noise large enough that exploration pushes actions past [-1, 1], and no
+/// updates, so the deterministic part of every stored action is the untrained actor's.
+fn ddpg_noise_run(preset: Preset) -> (Trainer, tempfile::TempDir, RunConfig) {
+    let mut c = config(Algo::Ddpg, preset, 3);
+    c.agent.buffer_size = 1000;
+    c.agent.learning_starts = 1000;
+    c.agent.exploration_sigma = 2.0;
+    let dir = tempfile::tempdir().unwrap();
+    let mut t = trainer(dir.path(), c.clone());
+    run(&mut t);
+    (t, dir, c)
+}
+
+#[test]
+fn ddpg_noise_carries_over_under_thesis_and_resets_under_corrected() {
+    for preset in [Preset::Thesis, Preset::Corrected] {
+        let (mut t, dir, c) = ddpg_noise_run(preset);
+        let lengths = episode_lengths(dir.path());
+        assert_eq!(lengths.len(), 3);
+        // The noise the loop should have drawn, from a replica of its generator, with the
+        // Ornstein-Uhlenbeck process reset at episode starts only under `corrected`.
+        let mut rng = Pcg64::for_purpose(c.seed, EXPLORATION_STREAM);
+        let mut replica = Noise::new(&c.agent);
+        let mut expected = Vec::new();
+        for &len in &lengths {
+            if c.agent.ou_reset_each_episode {
+                replica.reset();
+            }
+            for _ in 0..len {
+                expected.push(replica.sample(&mut rng));
+            }
+        }
+        let stored = t.replay.stored();
+        let (obs, actions) = (stored.0.to_vec(), stored.1.to_vec());
+        let (mut outside, mut checked) = (0, 0);
+        for (i, noise) in expected.iter().enumerate() {
+            let o: [f32; OBS_DIM] = obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into().unwrap();
+            let det = t.learner.act(&o);
+            for k in 0..ACT_DIM {
+                let mut a = det[k] as f64 + noise[k];
+                if c.agent.clip_actions {
+                    a = a.clamp(-1.0, 1.0);
+                }
+                let got = actions[i * ACT_DIM + k];
+                assert_eq!(got, a as f32, "{preset:?}: transition {i} action {k}");
+                outside += usize::from(got.abs() > 1.0);
+                checked += 1;
+            }
+        }
+        if preset == Preset::Thesis {
+            assert!(
+                outside > checked / 4,
+                "thesis stores unclipped actions ({outside} of {checked} outside [-1, 1])"
+            );
+        } else {
+            assert_eq!(outside, 0, "corrected stores clipped actions");
+        }
+    }
+}
+
+#[test]
+fn ddpg_thesis_noise_at_an_episode_start_continues_the_last_state() {
+    // Directly: the state after episode 1 is where episode 2's process starts, under
+    // thesis, and mu under corrected. The replica test above covers the values; this one
+    // makes sure the carried-over state is not near mu by accident.
+    let (t, _dir, _) = ddpg_noise_run(Preset::Thesis);
+    let drift: f64 = t.noise.state.iter().map(|x| x.abs()).sum::<f64>() / ACT_DIM as f64;
+    assert!(
+        drift > 1.0,
+        "thesis OU state after 3 episodes {:?}",
+        t.noise.state
+    );
+}
