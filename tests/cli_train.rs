@@ -168,9 +168,10 @@ fn checkpointed_episode(dir: &Path) -> u64 {
 
 #[test]
 fn a_run_killed_mid_episode_resumes_to_the_same_result() {
+    const EPISODES: u64 = 12;
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
-    ok(&train("td3", &straight, 6, &[]));
+    ok(&train("td3", &straight, EPISODES as u32, &[]));
     let killed = dir.path().join("killed");
     let bin = assert_cmd::cargo::cargo_bin("walker");
     let mut child = std::process::Command::new(bin)
@@ -181,7 +182,7 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
             "--checkpoint-every",
             "1",
             "--episodes",
-            "6",
+            &EPISODES.to_string(),
             "--out",
         ])
         .arg(&killed)
@@ -194,11 +195,14 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
     while checkpointed_episode(&killed) < 2 && start.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let _ = child.kill();
-    let _ = child.wait();
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    let at_kill = checkpointed_episode(&killed);
+    // SIGKILL, not a finished run: no exit code, and episodes were still to come.
+    assert_eq!(status.code(), None, "the run ended before the kill: {status:?}");
     assert!(
-        checkpointed_episode(&killed) >= 2,
-        "the run never checkpointed"
+        (2..EPISODES).contains(&at_kill),
+        "killed with {at_kill} of {EPISODES} episodes checkpointed"
     );
     let out = walker()
         .args(["train", "--quiet", "--resume"])
@@ -207,6 +211,31 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
         .unwrap();
     ok(&out);
     same(&straight, &killed);
+}
+
+#[test]
+fn a_swap_cut_short_recovers_from_checkpoint_old() {
+    // A kill between moving the checkpoint aside and moving the new one into place leaves
+    // `checkpoint.old` and a partial `checkpoint.tmp`: resume continues from the old one,
+    // and the run ends as if nothing had happened.
+    let dir = tempfile::tempdir().unwrap();
+    let straight = dir.path().join("straight");
+    let cut = dir.path().join("cut");
+    ok(&train("td3", &straight, 4, &[]));
+    ok(&train("td3", &cut, 2, &[]));
+    fs::rename(cut.join("checkpoint"), cut.join("checkpoint.old")).unwrap();
+    fs::create_dir(cut.join("checkpoint.tmp")).unwrap();
+    fs::write(cut.join("checkpoint.tmp/actor.safetensors"), b"half a file").unwrap();
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "4", "--resume"])
+        .arg(&cut)
+        .output()
+        .unwrap();
+    ok(&out);
+    same(&straight, &cut);
+    for leftover in ["checkpoint.old", "checkpoint.tmp"] {
+        assert!(!cut.join(leftover).exists(), "{leftover} left behind");
+    }
 }
 
 #[test]
@@ -441,29 +470,26 @@ fn usage_errors_name_the_flag_and_exit_2() {
 
 #[test]
 fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
+    // Long enough that the interrupt always lands with episodes to go.
+    const EPISODES: u64 = 12;
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
-    ok(&train("ddpg", &straight, 5, &["--checkpoint-every", "100"]));
+    let n = EPISODES.to_string();
+    let every = ["--checkpoint-every", "100"];
+    ok(&train("ddpg", &straight, EPISODES as u32, &every));
     let run = dir.path().join("interrupted");
     let bin = assert_cmd::cargo::cargo_bin("walker");
     let child = std::process::Command::new(bin)
-        .args([
-            "train",
-            "ddpg",
-            "--quiet",
-            "--checkpoint-every",
-            "100",
-            "--episodes",
-            "5",
-            "--out",
-        ])
+        .args(["train", "ddpg", "--quiet", "--episodes", &n])
+        .args(every)
+        .arg("--out")
         .arg(&run)
         .args(SMALL)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until the first episode is under way (its metrics row appears), then interrupt.
+    // Wait until the first episode is done (its metrics row appears), then interrupt.
     let start = Instant::now();
     while fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) < 2
         && start.elapsed() < Duration::from_secs(60)
@@ -477,12 +503,14 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
     assert!(status.success());
     let out = child.wait_with_output().unwrap();
     let saved = checkpointed_episode(&run);
-    if saved < 5 {
-        assert_eq!(out.status.code(), Some(1), "an interrupted run exits 1");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("--resume"), "{err}");
-        assert!(saved >= 1, "the interrupt wrote a checkpoint");
-    }
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "an interrupted run exits 1: {err}");
+    assert!(err.contains("--resume"), "{err}");
+    // The checkpoint interval is 100: only the interrupt can have written this one.
+    assert!(
+        (1..EPISODES).contains(&saved),
+        "interrupted with {saved} of {EPISODES} episodes checkpointed"
+    );
     let out = walker()
         .args(["train", "--quiet", "--resume"])
         .arg(&run)

@@ -113,12 +113,15 @@ pub fn save(
     let text = serde_json::to_string_pretty(state).expect("state serialises") + "\n";
     serialize::write_atomic(&tmp.join("state.json"), text.as_bytes())?;
 
+    // The swap: current -> old, tmp -> current, drop old. At every point a kill leaves a
+    // whole checkpoint that `locate` finds. A run recovered from `checkpoint.old` has no
+    // current one: its old one must stay until the new one is in place.
     let current = checkpoint_dir(run);
     let old = run.join("checkpoint.old");
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
-    }
     if current.exists() {
+        if old.exists() {
+            fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
+        }
         fs::rename(&current, &old).map_err(|e| io(&current, e))?;
     }
     fs::rename(&tmp, &current).map_err(|e| io(&tmp, e))?;

@@ -492,6 +492,46 @@ mod tests {
         })
     }
 
+    /// Checks an f32 product against the exact one of the same (f32-rounded) operands, plus
+    /// a bias. A sum of k rounded terms errs by about sqrt(k) * eps * sum |a b| (the
+    /// worst case is k * eps); `2 sqrt(k) eps sum |a b|` leaves room for that and is still
+    /// far below any one term of these operands, so a kernel that drops, repeats or
+    /// misplaces a term cannot pass. Returns the largest error in units of that bound.
+    fn check_f32(
+        what: &str,
+        got: &Array2<f32>,
+        a: &Array2<f32>,
+        b: ArrayView2<f32>,
+        bias: Option<&ndarray::Array1<f32>>,
+    ) -> f64 {
+        let (m, k) = a.dim();
+        let n = b.ncols();
+        let mut worst = 0.0f64;
+        for i in 0..m {
+            for j in 0..n {
+                let (mut exact, mut magnitude) = (0.0f64, 0.0f64);
+                for p in 0..k {
+                    let t = a[(i, p)] as f64 * b[(p, j)] as f64;
+                    exact += t;
+                    magnitude += t.abs();
+                }
+                if let Some(bias) = bias {
+                    exact += bias[j] as f64;
+                    magnitude += (bias[j] as f64).abs();
+                }
+                let bound = 2.0 * (k as f64).sqrt() * f32::EPSILON as f64 * magnitude;
+                let err = (got[(i, j)] as f64 - exact).abs();
+                assert!(
+                    err <= bound,
+                    "{what} [{i},{j}]: {} vs exact {exact} (error {err:.3e} > {bound:.3e})",
+                    got[(i, j)]
+                );
+                worst = worst.max(err / bound.max(f64::MIN_POSITIVE));
+            }
+        }
+        worst
+    }
+
     #[test]
     fn matches_naive_on_odd_shapes_and_transposes() {
         for &(m, k, n) in &[
@@ -537,12 +577,8 @@ mod tests {
             let b32 = b.mapv(|v| v as f32);
             let mut c32 = Array2::<f32>::zeros((m, n));
             gemm(1.0f32, a32.view(), b32.view(), 0.0, c32.view_mut());
-            for (x, y) in c32.iter().zip(expect.iter()) {
-                assert!(
-                    (*x as f64 - y).abs() < 1e-4 * (1.0 + k as f64),
-                    "{m}x{k}x{n}: {x} vs {y}"
-                );
-            }
+            let worst = check_f32(&format!("{m}x{k}x{n}"), &c32, &a32, b32.view(), None);
+            eprintln!("{m}x{k}x{n}: f32 error at most {worst:.3} of its bound");
         }
     }
 
@@ -560,18 +596,12 @@ mod tests {
             let x = filled(m, k, 11);
             let w = filled(n, k, 12); // a Linear weight [out, in]
             let bias = filled(1, n, 13).row(0).to_owned();
-            let expect = naive(&x.view(), &w.t());
             let x32 = x.mapv(|v| v as f32);
             let w32 = w.mapv(|v| v as f32);
             let b32 = bias.mapv(|v| v as f32);
             let mut y = Array2::<f32>::zeros((m, n));
             gemm_bias(x32.view(), w32.t(), b32.view(), y.view_mut());
-            for ((got, want), j) in y.iter().zip(expect.iter()).zip((0..m * n).map(|q| q % n)) {
-                assert!(
-                    (*got as f64 - (want + bias[j])).abs() < 1e-4 * k as f64,
-                    "{m}x{k}x{n}"
-                );
-            }
+            check_f32(&format!("{m}x{k}x{n} bias"), &y, &x32, w32.t(), Some(&b32));
             // Acting on one observation gives exactly the row the batch gives.
             let mut one = Array2::<f32>::zeros((1, n));
             gemm_bias(
