@@ -6,7 +6,8 @@ Needs `pip install "gymnasium[box2d]"` (Gymnasium 1.x, pybox2d 2.3.10, NumPy 2).
 * courses.json    for a handful of seeds, normal and hardcore: terrain, obstacle fixtures (as
                   Box2D stores them, creation order), clouds, initial force, reset observation,
                   and the walker's mass data; each in a fresh env.
-* heuristic.json  the heuristic's return and length for seeds 0..99, normal and hardcore, each
+* heuristic.json  the heuristic's return, length and whether it fell (the -100 of a hull
+                  contact or leaving the course), for seeds 0..199, normal and hardcore, each
                   in a fresh env, run like Gymnasium's demo loop (first action zero).
 * episodes.json   whole recorded episodes (actions, observations, rewards, termination), with
                   random and heuristic actions, normal and hardcore: single episodes in a fresh
@@ -24,7 +25,7 @@ from gymnasium.envs.box2d.bipedal_walker import BipedalWalkerHeuristics
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "data", "gym")
 COURSE_SEEDS = [0, 1, 2, 3, 7, 42]
-HEURISTIC_SEEDS = range(100)
+HEURISTIC_SEEDS = range(200)
 
 
 def make(hardcore):
@@ -106,7 +107,8 @@ def heuristic_returns(hardcore):
     for seed in HEURISTIC_SEEDS:
         env = make(hardcore)
         rec = run_episode(env, "heuristic", seed, None)
-        rows.append({"seed": seed, "return": rec["return"], "steps": rec["steps"]})
+        fell = rec["terminated"] and rec["rewards"][-1] == -100.0
+        rows.append({"seed": seed, "return": rec["return"], "steps": rec["steps"], "fell": fell})
         env.close()
     return rows
 

@@ -83,3 +83,6 @@ pub fn write_all(dir: &Path, plan: &ComparePlan, log: &(dyn Fn(&str) + Sync)) ->
     std::fs::write(dir.join("report.md"), markdown)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

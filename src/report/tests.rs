@@ -1,0 +1,194 @@
+//! The report's computations on synthetic runs whose answers are known by construction:
+//! rolling-100 crossings (full windows only), their means and spreads over seeds, solved
+//! counts, best means and the verdict built from them.
+
+use std::path::PathBuf;
+
+use super::data::{EpisodeRow, RunData};
+use super::summary::THRESHOLDS;
+use super::Summary;
+use crate::agent::evaluate;
+use crate::agent::{AgentConfig, Algo, Preset, RunConfig};
+use crate::cli::compare::ComparePlan;
+
+/// Episodes of 10 env steps each; returns: 400 for episodes 1-5 (a partial window that must
+/// not count as crossing anything), -150 up to `switch`, 250 after it.
+fn returns(episodes: u64, switch: u64) -> Vec<f64> {
+    (1..=episodes)
+        .map(|e| match e {
+            1..=5 => 400.0,
+            e if e <= switch => -150.0,
+            _ => 250.0,
+        })
+        .collect()
+}
+
+fn rolling(values: &[f64], upto: usize, window: usize) -> f64 {
+    let tail = &values[upto.saturating_sub(window)..upto];
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> RunData {
+    let rets = returns(episodes, switch);
+    let rows = (1..=episodes as usize)
+        .map(|e| EpisodeRow {
+            episode: e as u64,
+            env_steps: 10 * e as u64,
+            ret: rets[e - 1],
+            length: 10,
+            mean_10: rolling(&rets, e, 10),
+            mean_100: rolling(&rets, e, 100),
+        })
+        .collect();
+    RunData {
+        dir: PathBuf::from(format!("{algo}-seed{seed}")),
+        algo,
+        seed,
+        hardcore: false,
+        config: RunConfig {
+            algo,
+            preset: Preset::Thesis,
+            episodes,
+            seed,
+            hardcore: false,
+            eval_every: 0,
+            eval_episodes: 10,
+            checkpoint_every: 10,
+            max_env_steps: 0,
+            physics: "test".into(),
+            agent: AgentConfig::preset(Preset::Thesis, algo),
+        },
+        episodes: rows,
+        evals: Vec::new(),
+        wall_seconds: 100.0,
+        updates: 1000,
+        solved: Some(evaluate::Summary {
+            mean: test_mean,
+            std: 5.0,
+            min: test_mean - 10.0,
+            max: test_mean + 10.0,
+            episodes: 100,
+            solved: test_mean >= evaluate::SOLVED_MEAN,
+        }),
+    }
+}
+
+/// With the switch to 250 after episode `s`, a full window at episode `s + j` holds j
+/// episodes of 250 and 100 - j of -150: its mean is -150 + 4 j. So -100 is first reached at
+/// j = 13, 0 at 38, 100 at 63, 200 at 88, 250 at 100, and 300 never.
+const FIRST_J: [Option<u64>; 6] = [Some(13), Some(38), Some(63), Some(88), Some(100), None];
+
+#[test]
+fn first_reaching_counts_full_windows_only() {
+    assert_eq!(THRESHOLDS, [-100.0, 0.0, 100.0, 200.0, 250.0, 300.0]);
+    let r = run(Algo::Td3, 0, 300, 150, 0.0);
+    // The partial windows of episodes 1-5 average 400: above every threshold, not counted.
+    assert!(r.episodes[0].mean_100 >= 300.0);
+    for (&t, j) in THRESHOLDS.iter().zip(FIRST_J) {
+        let want = j.map(|j| (150 + j, 10 * (150 + j)));
+        assert_eq!(r.first_reaching(t), want, "threshold {t}");
+    }
+    // The best full-window mean: 250, once 100 episodes of 250 fill the window.
+    assert_eq!(r.best_mean_100(), 250.0);
+    // A run shorter than one window reports its best partial mean instead.
+    assert_eq!(run(Algo::Td3, 0, 50, 40, 0.0).best_mean_100(), 400.0);
+    assert_eq!(run(Algo::Td3, 0, 50, 40, 0.0).first_reaching(-1000.0), None);
+}
+
+fn plan(algos: Vec<Algo>, seeds: Vec<u64>) -> ComparePlan {
+    ComparePlan {
+        algos,
+        seeds,
+        episodes: 300,
+        test_episodes: 100,
+        test_seed: 1000,
+    }
+}
+
+#[test]
+fn crossings_means_spreads_and_solved_counts_over_seeds() {
+    // TD3 switches at 150, 160, 170 (crossings 10 episodes apart); DDPG never improves.
+    let mut runs: Vec<RunData> = [(0, 150, 310.0), (1, 160, 305.0), (2, 170, 280.0)]
+        .into_iter()
+        .map(|(seed, switch, test)| run(Algo::Td3, seed, 300, switch, test))
+        .collect();
+    for seed in 0..3 {
+        runs.push(run(Algo::Ddpg, seed, 300, 300, -120.0 + seed as f64));
+    }
+    let s = Summary::build(&plan(vec![Algo::Ddpg, Algo::Td3], vec![0, 1, 2]), &runs);
+    let td3 = s.algos.iter().find(|a| a.algo == Algo::Td3).unwrap();
+    let ddpg = s.algos.iter().find(|a| a.algo == Algo::Ddpg).unwrap();
+    for (k, j) in FIRST_J.iter().enumerate() {
+        let c = &td3.crossings[k];
+        match j {
+            Some(j) => {
+                // Episodes 150 + j, 160 + j, 170 + j: mean 160 + j, sample std 10.
+                assert_eq!(c.seeds_reached, 3);
+                assert_eq!(c.episodes_mean, Some(160.0 + *j as f64));
+                assert!((c.episodes_std.unwrap() - 10.0).abs() < 1e-12);
+                assert_eq!(c.env_steps_mean, Some(10.0 * (160.0 + *j as f64)));
+                assert!((c.env_steps_std.unwrap() - 100.0).abs() < 1e-9);
+            }
+            None => {
+                assert_eq!(c.seeds_reached, 0);
+                assert_eq!((c.episodes_mean, c.env_steps_mean), (None, None));
+            }
+        }
+    }
+    // DDPG's windows hold -150 only (after episode 105): no threshold is reached.
+    assert!(ddpg.crossings.iter().all(|c| c.seeds_reached == 0));
+    assert_eq!(td3.solved_seeds, 2);
+    assert_eq!(ddpg.solved_seeds, 0);
+    let (m, sd) = td3.test_mean;
+    assert!((m - 298.333_333_333_333_3).abs() < 1e-9);
+    let want_sd = {
+        let d = [310.0 - m, 305.0 - m, 280.0 - m];
+        (d.iter().map(|x| x * x).sum::<f64>() / 2.0).sqrt()
+    };
+    assert!((sd - want_sd).abs() < 1e-9);
+    assert_eq!(td3.best_mean_100.0, 250.0);
+    assert_eq!(td3.seeds[1].reached[0], Some((173, 1730)));
+    // The verdict is built from these numbers.
+    let v = &s.verdict;
+    assert!(
+        v.contains("TD3 reached the higher rolling-100 mean (250.0 against"),
+        "{v}"
+    );
+    assert!(
+        v.contains(
+            "TD3 reached a rolling-100 mean of 250 in every seed (episode 260, 2600 env steps)"
+        ),
+        "{v}"
+    );
+    assert!(
+        v.contains("DDPG never reached a rolling-100 mean of -100"),
+        "{v}"
+    );
+    assert!(v.contains("TD3 298.3 +- 16.1 (2 of 3 seeds solved)"), "{v}");
+    assert!(
+        v.contains("DDPG -119.0 +- 1.0 (0 of 3 seeds solved)"),
+        "{v}"
+    );
+    assert!(v.contains("DDPG was the more consistent"), "{v}");
+}
+
+#[test]
+fn when_both_cross_the_verdict_compares_env_steps_at_the_highest_common_threshold() {
+    let runs = vec![
+        run(Algo::Td3, 0, 300, 150, 310.0),
+        run(Algo::Ddpg, 0, 300, 190, 250.0),
+    ];
+    let s = Summary::build(&plan(vec![Algo::Ddpg, Algo::Td3], vec![0]), &runs);
+    let v = &s.verdict;
+    // Both reach 250 (TD3 at 250, DDPG at 290): TD3 first, in env steps.
+    assert!(
+        v.contains("Both reached a rolling-100 mean of 250 in every seed; TD3 got there first (2500 env steps, episode 250, against 2900 steps, episode 290)"),
+        "{v}"
+    );
+    // One seed: the spread shown is that of the test episodes, and the caveat is said.
+    assert!(v.contains("TD3 310.0 +- 5.0 (1 of 1 seeds solved)"), "{v}");
+    assert!(
+        v.contains("With one seed, reliability across seeds is not measured"),
+        "{v}"
+    );
+}
