@@ -199,7 +199,11 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
     let status = child.wait().unwrap();
     let at_kill = checkpointed_episode(&killed);
     // SIGKILL, not a finished run: no exit code, and episodes were still to come.
-    assert_eq!(status.code(), None, "the run ended before the kill: {status:?}");
+    assert_eq!(
+        status.code(),
+        None,
+        "the run ended before the kill: {status:?}"
+    );
     assert!(
         (2..EPISODES).contains(&at_kill),
         "killed with {at_kill} of {EPISODES} episodes checkpointed"
@@ -504,7 +508,11 @@ fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
     let out = child.wait_with_output().unwrap();
     let saved = checkpointed_episode(&run);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "an interrupted run exits 1: {err}");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "an interrupted run exits 1: {err}"
+    );
     assert!(err.contains("--resume"), "{err}");
     // The checkpoint interval is 100: only the interrupt can have written this one.
     assert!(
