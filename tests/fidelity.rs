@@ -2,7 +2,8 @@
 //!
 //! Exact on every backend: course, obstacles, clouds, initial push. Close: the reset
 //! observation (Box2D 2.4.1 and 2.3 differ slightly even at rest). Statistical: the
-//! heuristic's returns, since on 2.4.1 trajectories diverge from Gymnasium's after a few steps.
+//! heuristic's returns, episode lengths and falls, seed for seed, since on 2.4.1 trajectories
+//! diverge from Gymnasium's after a few steps (on r253 they must be equal).
 
 mod common;
 
@@ -96,38 +97,147 @@ fn walker_mass_data_equals_box2d_2_3() {
     }
 }
 
-/// Welch's statistic for the difference of two means.
-fn welch_z(a: &[f64], b: &[f64]) -> (f64, f64) {
-    let (ma, sa) = common::mean_std(a);
-    let (mb, sb) = common::mean_std(b);
-    let se = (sa * sa / a.len() as f64 + sb * sb / b.len() as f64).sqrt();
-    ((ma - mb) / se, se)
+/// A paired comparison over the same seeds: the mean of `ours - theirs`, its standard
+/// error, and that mean in standard errors.
+struct Paired {
+    mean: f64,
+    se: f64,
+    z: f64,
+}
+
+fn paired(ours: &[f64], theirs: &[f64]) -> Paired {
+    let d: Vec<f64> = ours.iter().zip(theirs).map(|(a, b)| a - b).collect();
+    let (mean, sd) = common::mean_std(&d);
+    let se = sd / (d.len() as f64).sqrt();
+    let z = if se > 0.0 { mean / se } else { 0.0 };
+    Paired { mean, se, z }
+}
+
+/// McNemar's statistic for paired yes/no outcomes: of the seeds where exactly one side
+/// fell, how far the split is from even, in standard errors.
+fn mcnemar(ours: &[bool], theirs: &[bool]) -> (usize, usize, f64) {
+    let only_ours = ours.iter().zip(theirs).filter(|(a, b)| **a && !**b).count();
+    let only_theirs = ours.iter().zip(theirs).filter(|(a, b)| !**a && **b).count();
+    let n = (only_ours + only_theirs) as f64;
+    let z = if n > 0.0 {
+        (only_ours as f64 - only_theirs as f64) / n.sqrt()
+    } else {
+        0.0
+    };
+    (only_ours, only_theirs, z)
+}
+
+/// The rule every mode is held to, on the same 200 seeds as Gymnasium (a course is the
+/// same on both sides, so each seed is a pair):
+/// * return, episode length and falls each within 3 standard errors of Gymnasium's, paired
+///   per seed (returns and lengths: the standard error of the per-seed differences, which
+///   measures how much the same course can come out differently on two physics; falls:
+///   McNemar's test on the seeds where only one side fell);
+/// * equivalence on the return, the quantity the study reports: the 95% interval of the
+///   mean difference within 0.3 of the spread of Gymnasium's own returns over the courses
+///   (an effect that small is below Cohen's "small", 0.2-0.5 standard deviations).
+///
+/// Returns why it fails, or None.
+fn fidelity_rule(
+    ours: &[common::EpisodeReturn],
+    theirs: &[common::EpisodeReturn],
+) -> Option<String> {
+    let col = |rows: &[common::EpisodeReturn], f: fn(&common::EpisodeReturn) -> f64| {
+        rows.iter().map(f).collect::<Vec<f64>>()
+    };
+    let ret = paired(&col(ours, |r| r.ret), &col(theirs, |r| r.ret));
+    let len = paired(
+        &col(ours, |r| r.steps as f64),
+        &col(theirs, |r| r.steps as f64),
+    );
+    let fell = |rows: &[common::EpisodeReturn]| rows.iter().map(|r| r.fell).collect::<Vec<_>>();
+    let (only_ours, only_theirs, fall_z) = mcnemar(&fell(ours), &fell(theirs));
+    let (_, spread) = common::mean_std(&col(theirs, |r| r.ret));
+    let margin = 0.3 * spread;
+    let mut why = Vec::new();
+    if ret.z.abs() > 3.0 {
+        why.push(format!(
+            "return differs by {:.1} (z = {:.2})",
+            ret.mean, ret.z
+        ));
+    }
+    if ret.mean.abs() + 1.96 * ret.se > margin {
+        why.push(format!(
+            "return difference {:.1} +- {:.1} (95%) reaches past {margin:.1} = 0.3 x Gymnasium's spread",
+            ret.mean,
+            1.96 * ret.se
+        ));
+    }
+    if len.z.abs() > 3.0 {
+        why.push(format!(
+            "episode length differs by {:.0} steps (z = {:.2})",
+            len.mean, len.z
+        ));
+    }
+    if fall_z.abs() > 3.0 {
+        why.push(format!(
+            "falls: {only_ours} seeds fell only here, {only_theirs} only in Gymnasium (z = {fall_z:.2})"
+        ));
+    }
+    (!why.is_empty()).then(|| why.join("; "))
+}
+
+fn describe(name: &str, ours: &[common::EpisodeReturn], theirs: &[common::EpisodeReturn]) {
+    let rets = |rows: &[common::EpisodeReturn]| rows.iter().map(|r| r.ret).collect::<Vec<_>>();
+    let falls = |rows: &[common::EpisodeReturn]| rows.iter().filter(|r| r.fell).count();
+    let ret = paired(&rets(ours), &rets(theirs));
+    let len = paired(
+        &ours.iter().map(|r| r.steps as f64).collect::<Vec<_>>(),
+        &theirs.iter().map(|r| r.steps as f64).collect::<Vec<_>>(),
+    );
+    let (mo, so) = common::mean_std(&rets(ours));
+    let (mt, st) = common::mean_std(&rets(theirs));
+    println!(
+        "heuristic {name}, {} seeds: ours {mo:.1} +- {so:.1}, Gymnasium {mt:.1} +- {st:.1}; paired return difference {:.1} (se {:.1}, z {:.2}); length {:.0} (se {:.0}, z {:.2}); falls {} vs {}",
+        ours.len(), ret.mean, ret.se, ret.z, len.mean, len.se, len.z, falls(ours), falls(theirs)
+    );
 }
 
 #[test]
-fn heuristic_returns_match_gymnasium_within_sampling_error() {
+fn heuristic_episodes_match_gymnasium_seed_for_seed_within_sampling_error() {
     let fixtures = common::heuristic_returns();
-    for (name, rows, hardcore, bound) in [
-        ("normal", &fixtures.normal, false, 3.0),
-        // Reported; hardcore on 2.4.1 is known to run a few standard errors lower.
-        ("hardcore", &fixtures.hardcore, true, 6.0),
+    for (name, theirs, hardcore) in [
+        ("normal", &fixtures.normal, false),
+        ("hardcore", &fixtures.hardcore, true),
     ] {
-        let theirs: Vec<f64> = rows.iter().map(|r| r.ret).collect();
-        let ours: Vec<f64> = rows
+        assert_eq!(theirs.len(), 200, "{name}: the fixture's seeds");
+        let ours: Vec<common::EpisodeReturn> = theirs
             .iter()
-            .map(|r| common::heuristic_return(r.seed, hardcore).0)
+            .map(|r| common::heuristic_episode(r.seed, hardcore, 1.0))
             .collect();
-        let (mo, so) = common::mean_std(&ours);
-        let (mt, st) = common::mean_std(&theirs);
-        let (z, se) = welch_z(&ours, &theirs);
-        println!("heuristic {name}: ours {mo:.1} +- {so:.1}, Gymnasium {mt:.1} +- {st:.1}, z = {z:.2} (se {se:.1})");
+        describe(name, &ours, theirs);
         if walker::physics::GYM_EXACT {
+            // Gymnasium's own physics: every episode is the same episode.
+            for (o, t) in ours.iter().zip(theirs.iter()) {
+                assert_eq!(
+                    (o.ret, o.steps, o.fell),
+                    (t.ret, t.steps, t.fell),
+                    "{name} seed {}",
+                    t.seed
+                );
+            }
             continue;
         }
+        if let Some(why) = fidelity_rule(&ours, theirs) {
+            panic!("{name}: {why}");
+        }
+        // The rule has power: a walker whose motors are 10% weaker fails it, in either mode.
+        let weaker: Vec<common::EpisodeReturn> = theirs
+            .iter()
+            .map(|r| common::heuristic_episode(r.seed, hardcore, 0.9))
+            .collect();
+        describe(&format!("{name}, motors 10% weaker"), &weaker, theirs);
+        let why = fidelity_rule(&weaker, theirs);
         assert!(
-            z.abs() < bound,
-            "{name}: heuristic mean {mo:.1} vs Gymnasium {mt:.1}, z = {z:.2}"
+            why.is_some(),
+            "{name}: a walker with motors 10% weaker passes the rule"
         );
+        println!("{name}, motors 10% weaker: rejected: {}", why.unwrap());
     }
 }
 

@@ -36,6 +36,8 @@ pub struct EpisodeReturn {
     #[serde(rename = "return")]
     pub ret: f64,
     pub steps: usize,
+    /// Ended by the -100 of a hull contact or of leaving the course.
+    pub fell: bool,
 }
 
 #[derive(Deserialize)]
@@ -91,17 +93,30 @@ pub fn mean_std(values: &[f64]) -> (f64, f64) {
 
 /// One episode of Gymnasium's heuristic in a fresh env: (return, steps).
 pub fn heuristic_return(seed: u64, hardcore: bool) -> (f64, usize) {
+    let e = heuristic_episode(seed, hardcore, 1.0);
+    (e.ret, e.steps)
+}
+
+/// One episode of Gymnasium's heuristic in a fresh env, its action magnitudes scaled by
+/// `strength` (the motors' torque is 80 |a|: 0.8 is a walker with motors 20% weaker).
+pub fn heuristic_episode(seed: u64, hardcore: bool, strength: f64) -> EpisodeReturn {
     let mut env = walker::env::BipedalWalker::new(hardcore).unwrap();
     let (mut obs, _) = env.reset(Some(seed)).unwrap();
     let mut policy = walker::env::Heuristic::new();
     let (mut total, mut steps) = (0.0, 0);
     loop {
-        let s = env.step(&policy.act(&obs)).unwrap();
+        let a = policy.act(&obs).map(|a| a * strength);
+        let s = env.step(&a).unwrap();
         total += s.reward;
         steps += 1;
         obs = s.obs;
         if s.done() {
-            return (total, steps);
+            return EpisodeReturn {
+                seed,
+                ret: total,
+                steps,
+                fell: s.terminated && s.reward == -100.0,
+            };
         }
     }
 }
