@@ -9,6 +9,7 @@
 pub mod agent;
 pub mod cli;
 pub mod env;
+pub mod files;
 pub mod learn;
 pub mod nn;
 pub mod physics;

@@ -4,17 +4,92 @@ mod common;
 
 use std::fs;
 
-use common::cli::{refused, walker};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::cli::{checkpointed_episode, ok, refused, walker, SMALL};
 use serde_json::Value;
 
-const SMALL: [&str; 6] = [
-    "--set",
-    "actor_hidden=[32, 32]",
-    "--set",
-    "critic_hidden=[32, 32]",
-    "--set",
-    "buffer_size=5000",
-];
+#[test]
+fn an_interrupt_during_the_solved_test_stops_promptly_and_resume_finishes_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    // A solved test long enough to be under way when the interrupt comes.
+    let child = Command::new(assert_cmd::cargo::cargo_bin("walker"))
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "1",
+            "--test-episodes",
+            "20000",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .args(SMALL)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let run = out.join("td3-seed0");
+    let start = Instant::now();
+    while checkpointed_episode(&run) < 1 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let sent = Instant::now();
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let result = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        sent.elapsed() < Duration::from_secs(10),
+        "took {:?} to stop",
+        sent.elapsed()
+    );
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(err.contains("walker compare --resume"), "{err}");
+    assert!(!run.join("solved.json").exists() && !out.join("report.md").exists());
+    // --resume runs the test; its length is cut in the plan only to keep this test quick.
+    let plan = out.join("compare.toml");
+    let text = fs::read_to_string(&plan)
+        .unwrap()
+        .replace("test_episodes = 20000", "test_episodes = 2");
+    fs::write(&plan, text).unwrap();
+    let resumed = walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    ok(&resumed);
+    assert!(run.join("solved.json").exists() && out.join("report.md").exists());
+}
+
+#[test]
+fn resume_with_episodes_updates_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    let base = ["--test-episodes", "1", "--quiet"];
+    ok(&walker()
+        .args(["compare", "td3", "--episodes", "1", "--out"])
+        .arg(&out)
+        .args(base)
+        .args(SMALL)
+        .output()
+        .unwrap());
+    ok(&walker()
+        .args(["compare", "--quiet", "--episodes", "2", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap());
+    let plan = fs::read_to_string(out.join("compare.toml")).unwrap();
+    assert!(plan.contains("episodes = 2"), "{plan}");
+    assert_eq!(checkpointed_episode(&out.join("td3-seed0")), 2);
+}
 
 #[test]
 fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retraining() {

@@ -4,80 +4,12 @@
 mod common;
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::cli::{refused, walker};
+use common::cli::{checkpointed_episode, ok, refused, same, snapshot, train, walker, SMALL};
 use serde_json::Value;
-
-const SMALL: [&str; 6] = [
-    "--set",
-    "actor_hidden=[32, 32]",
-    "--set",
-    "critic_hidden=[32, 32]",
-    "--set",
-    "buffer_size=5000",
-];
-
-fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process::Output {
-    let mut cmd = walker();
-    cmd.args([
-        "train",
-        algo,
-        "--quiet",
-        "--episodes",
-        &episodes.to_string(),
-        "--out",
-    ])
-    .arg(out)
-    .args(SMALL)
-    .args(extra);
-    if !extra.contains(&"--checkpoint-every") {
-        cmd.args(["--checkpoint-every", "1"]);
-    }
-    cmd.output().unwrap()
-}
-
-fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "status {:?}\nstderr: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    for name in ["metrics.csv", "eval.csv"] {
-        out.push((PathBuf::from(name), fs::read(dir.join(name)).unwrap()));
-    }
-    let mut ckpt: Vec<_> = fs::read_dir(dir.join("checkpoint"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    ckpt.sort();
-    for p in ckpt {
-        out.push((PathBuf::from(p.file_name().unwrap()), fs::read(&p).unwrap()));
-    }
-    out
-}
-
-fn same(a: &Path, b: &Path) {
-    let (fa, fb) = (files(a), files(b));
-    assert_eq!(fa.len(), fb.len());
-    for ((na, da), (nb, db)) in fa.iter().zip(&fb) {
-        assert_eq!(na, nb);
-        assert!(
-            da == db,
-            "{} differs between {} and {}",
-            na.display(),
-            a.display(),
-            b.display()
-        );
-    }
-}
 
 #[test]
 fn same_command_twice_gives_byte_identical_metrics_and_checkpoints() {
@@ -156,14 +88,6 @@ fn resumed_runs_equal_uninterrupted_ones() {
         ok(&out);
         same(&straight, &split);
     }
-}
-
-fn checkpointed_episode(dir: &Path) -> u64 {
-    fs::read_to_string(dir.join("checkpoint/state.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .and_then(|v| v["episode"].as_u64())
-        .unwrap_or(0)
 }
 
 #[test]
@@ -324,23 +248,6 @@ fn act_runs_a_pytorch_saved_actor_as_it_is() {
         .unwrap();
     let err = refused(&out, "ddpg_actor_state.safetensors");
     assert!(err.contains("mu.weight"), "{err}");
-}
-
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut all = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                all.push((p.clone(), fs::read(&p).unwrap()));
-            }
-        }
-    }
-    all.sort();
-    all
 }
 
 #[test]

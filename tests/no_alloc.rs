@@ -5,8 +5,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
-use walker::learn::study::{ddpg, td3, LearnerConfig};
+use walker::learn::study::{ddpg, td3};
 use walker::rng::Pcg64;
 
 struct Counting;
@@ -64,8 +65,9 @@ fn the_counter_sees_allocations() {
 fn warm_td3_and_ddpg_updates_allocate_nothing() {
     let mut rng = Pcg64::for_purpose(3, 3);
     let batch = random_batch(100, &mut rng);
-    let mut td3 = td3::<f32>(&LearnerConfig::td3(), &mut rng);
-    let mut ddpg = ddpg::<f32>(&LearnerConfig::ddpg(), &mut rng);
+    let preset = |algo| AgentConfig::preset(Preset::Thesis, algo).learner();
+    let mut td3 = td3::<f32>(&preset(Algo::Td3), &mut rng);
+    let mut ddpg = ddpg::<f32>(&preset(Algo::Ddpg), &mut rng);
     for _ in 0..4 {
         td3.update(&batch, &mut rng);
         ddpg.update(&batch, &mut rng);

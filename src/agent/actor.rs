@@ -12,7 +12,6 @@ use crate::env::{Action, Observation};
 use crate::learn::{ActorNet, Network, SequentialActor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
-use crate::nn::Mode;
 use crate::policy::Policy;
 use crate::rng::Pcg64;
 
@@ -22,14 +21,13 @@ pub struct TrainedActor {
     input: Array2<f32>,
 }
 
+/// The output width of a Linear weight `[out, in]`.
 fn width(file: &Loaded, tensor: &str) -> Result<usize, SerializeError> {
-    match file.tensor::<f32>(tensor, &[usize::MAX]) {
-        Err(SerializeError::Shape { found, .. }) if found.len() == 2 => Ok(found[0]),
-        Err(SerializeError::Shape { found, .. }) => Err(file.invalid(format!(
+    match file.shape(tensor)?.as_slice() {
+        [out, _] => Ok(*out),
+        found => Err(file.invalid(format!(
             "tensor '{tensor}' has shape {found:?}, expected a matrix"
         ))),
-        Err(e) => Err(e),
-        Ok(_) => Err(file.invalid(format!("tensor '{tensor}' has an impossible shape"))),
     }
 }
 
@@ -56,12 +54,8 @@ impl TrainedActor {
     pub fn from_checkpoint(
         path: &Path,
     ) -> Result<(TrainedActor, Option<RunConfig>), CheckpointError> {
-        let dir = checkpoint::locate(path).ok_or_else(|| {
-            CheckpointError::Io(format!(
-                "{}: no checkpoint here (no state.json)",
-                path.display()
-            ))
-        })?;
+        let dir =
+            checkpoint::locate(path).ok_or_else(|| CheckpointError::Missing(path.to_path_buf()))?;
         let state = checkpoint::read_state(&dir)?;
         let run = dir
             .parent()
@@ -69,16 +63,11 @@ impl TrainedActor {
             .filter(|p| p.is_file());
         let config = match run {
             Some(p) => {
-                let text = std::fs::read_to_string(&p)
-                    .map_err(|e| CheckpointError::Io(format!("{}: {e}", p.display())))?;
-                Some(
-                    RunConfig::from_toml(&text, &p.display().to_string()).map_err(|e| {
-                        CheckpointError::Invalid {
-                            file: p.display().to_string(),
-                            reason: e.to_string(),
-                        }
-                    })?,
-                )
+                let text = std::fs::read_to_string(&p).map_err(|source| CheckpointError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                Some(RunConfig::from_toml(&text, &p.display().to_string())?)
             }
             None => None,
         };
@@ -87,24 +76,10 @@ impl TrainedActor {
     }
 
     pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        deterministic_action(&mut self.net, &mut self.input, obs)
+        let mut action = [0.0; ACT_DIM];
+        self.net.act_one(&mut self.input, obs, &mut action);
+        action
     }
-}
-
-/// One observation through `actor` in eval mode (running statistics), via the one-row
-/// `input` kept by the caller so that acting allocates nothing.
-pub(super) fn deterministic_action<A: ActorNet<f32>>(
-    actor: &mut A,
-    input: &mut Array2<f32>,
-    obs: &[f32; OBS_DIM],
-) -> [f32; ACT_DIM] {
-    input
-        .row_mut(0)
-        .as_slice_mut()
-        .expect("row-major")
-        .copy_from_slice(obs);
-    let out = actor.forward(input.view(), Mode::Eval);
-    std::array::from_fn(|j| out[(0, j)])
 }
 
 impl Policy for TrainedActor {

@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::config::{AgentConfig, Algo};
-use super::learner::{Learner, NETWORKS};
-use super::replay::Replay;
+use super::config::{AgentConfig, Algo, ConfigError};
+use super::learner::{Learner, Role};
+use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::nn::serialize::{self, Loaded, SerializeError, TensorData};
 use crate::rng::{Pcg64, Pcg64State};
@@ -47,18 +47,37 @@ pub struct TrainState {
     pub replay_cursor: usize,
 }
 
+/// Why a checkpoint cannot be written or read. Display names the file once; the
+/// underlying error is the source.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("{0}")]
-    Io(String),
+    #[error("{}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: no checkpoint here (no state.json)", .0.display())]
+    Missing(PathBuf),
     #[error(transparent)]
     Tensor(#[from] SerializeError),
     #[error("{file}: {reason}")]
     Invalid { file: String, reason: String },
+    #[error("{file}")]
+    Replay {
+        file: String,
+        #[source]
+        source: ReplayError,
+    },
+    #[error(transparent)]
+    Config(#[from] ConfigError),
 }
 
-fn io(path: &Path, e: std::io::Error) -> CheckpointError {
-    CheckpointError::Io(format!("{}: {e}", path.display()))
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 pub fn checkpoint_dir(run: &Path) -> PathBuf {
@@ -79,6 +98,9 @@ pub fn locate(path: &Path) -> Option<PathBuf> {
     old.join("state.json").is_file().then_some(old)
 }
 
+/// Writes the checkpoint aside (`checkpoint.tmp`) and swaps it in. On error the partial
+/// `checkpoint.tmp` is removed (a full disk stays no fuller) and the last checkpoint is
+/// untouched.
 pub fn save(
     run: &Path,
     state: &TrainState,
@@ -86,15 +108,44 @@ pub fn save(
     replay: &Replay,
 ) -> Result<(), CheckpointError> {
     let tmp = run.join("checkpoint.tmp");
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    let written = write_aside(&tmp, state, learner, replay);
+    if written.is_err() {
+        let _ = fs::remove_dir_all(&tmp);
+        return written;
     }
-    fs::create_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    // The swap: current -> old, tmp -> current, drop old. At every point a kill leaves a
+    // whole checkpoint that `locate` finds. A run recovered from `checkpoint.old` has no
+    // current one: its old one must stay until the new one is in place.
+    let current = checkpoint_dir(run);
+    let old = run.join("checkpoint.old");
+    if current.exists() {
+        if old.exists() {
+            fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        fs::rename(&current, &old).map_err(io(&current))?;
+    }
+    fs::rename(&tmp, &current).map_err(io(&tmp))?;
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(io(&old))?;
+    }
+    Ok(())
+}
+
+fn write_aside(
+    tmp: &Path,
+    state: &TrainState,
+    learner: &Learner,
+    replay: &Replay,
+) -> Result<(), CheckpointError> {
+    if tmp.exists() {
+        fs::remove_dir_all(tmp).map_err(io(tmp))?;
+    }
+    fs::create_dir_all(tmp).map_err(io(tmp))?;
     let meta = HashMap::from([("format".to_string(), "pt".to_string())]);
-    for network in NETWORKS {
+    for role in Role::ALL {
         serialize::save(
-            &tmp.join(format!("{network}.safetensors")),
-            &learner.state_dict(network),
+            &tmp.join(role.file_name()),
+            &learner.state_dict(role),
             &meta,
         )?;
     }
@@ -112,28 +163,12 @@ pub fn save(
     serialize::save(&tmp.join("replay.safetensors"), &tensors, &HashMap::new())?;
     let text = serde_json::to_string_pretty(state).expect("state serialises") + "\n";
     serialize::write_atomic(&tmp.join("state.json"), text.as_bytes())?;
-
-    // The swap: current -> old, tmp -> current, drop old. At every point a kill leaves a
-    // whole checkpoint that `locate` finds. A run recovered from `checkpoint.old` has no
-    // current one: its old one must stay until the new one is in place.
-    let current = checkpoint_dir(run);
-    let old = run.join("checkpoint.old");
-    if current.exists() {
-        if old.exists() {
-            fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
-        }
-        fs::rename(&current, &old).map_err(|e| io(&current, e))?;
-    }
-    fs::rename(&tmp, &current).map_err(|e| io(&tmp, e))?;
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| io(&old, e))?;
-    }
     Ok(())
 }
 
 pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     let path = dir.join("state.json");
-    let text = fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    let text = fs::read_to_string(&path).map_err(io(&path))?;
     let state: TrainState = serde_json::from_str(&text).map_err(|e| CheckpointError::Invalid {
         file: path.display().to_string(),
         reason: e.to_string(),
@@ -158,9 +193,9 @@ pub fn load(
     config: &AgentConfig,
 ) -> Result<(Learner, Replay), CheckpointError> {
     let mut learner = Learner::new(state.algo, config, &mut Pcg64::new(0, 0));
-    for network in NETWORKS {
-        let file = Loaded::read(&dir.join(format!("{network}.safetensors")))?;
-        learner.load_network(network, &file)?;
+    for role in Role::ALL {
+        let file = Loaded::read(&dir.join(role.file_name()))?;
+        learner.load_network(role, &file)?;
     }
     let optimizer = Loaded::read(&dir.join("optimizer.safetensors"))?;
     learner.load_optimizer_state(&optimizer, state.optimizer_steps, state.updates)?;
@@ -174,22 +209,22 @@ pub fn load(
         replay_file.tensor::<f32>("dones", &[len])?,
     ];
     let replay =
-        Replay::restore(state.replay_capacity, state.replay_cursor, parts).map_err(|reason| {
-            CheckpointError::Invalid {
+        Replay::restore(state.replay_capacity, state.replay_cursor, parts).map_err(|source| {
+            CheckpointError::Replay {
                 file: replay_file.file().to_string(),
-                reason,
+                source,
             }
         })?;
     Ok((learner, replay))
 }
 
+/// Transitions in a replay file: the length of its `rewards` vector.
 fn replay_len(file: &Loaded) -> Result<usize, CheckpointError> {
-    match file.tensor::<f32>("rewards", &[usize::MAX]) {
-        Err(SerializeError::Shape { found, .. }) if found.len() == 1 => Ok(found[0]),
-        Err(e) => Err(e.into()),
-        Ok(_) => Err(CheckpointError::Invalid {
+    match file.shape("rewards")?.as_slice() {
+        [n] => Ok(*n),
+        found => Err(CheckpointError::Invalid {
             file: file.file().to_string(),
-            reason: "tensor 'rewards' has an impossible shape".into(),
+            reason: format!("tensor 'rewards' has shape {found:?}, expected a vector"),
         }),
     }
 }

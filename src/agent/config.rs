@@ -160,11 +160,22 @@ impl AgentConfig {
         let table: toml::Table = text
             .parse()
             .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
-        let fields = match table.get(algo.name()) {
-            Some(toml::Value::Table(t)) => t.clone(),
-            Some(_) => return Err(ConfigError(format!("{source}: [{algo}] must be a table"))),
-            None if table.keys().any(|k| k == "td3" || k == "ddpg") => toml::Table::new(),
-            None => table,
+        let fields = match (table.get(algo.name()), table.get("agent")) {
+            (Some(toml::Value::Table(t)), _) => t.clone(),
+            (Some(_), _) => return Err(ConfigError(format!("{source}: [{algo}] must be a table"))),
+            // A run's own config.toml: its [agent] table, if it is a run of this algorithm.
+            (None, Some(toml::Value::Table(agent))) => {
+                match table.get("algo").and_then(|a| a.as_str()) {
+                    Some(run_algo) if run_algo != algo.name() => {
+                        return Err(ConfigError(format!(
+                            "{source}: the configuration of a {run_algo} run, not {algo}"
+                        )))
+                    }
+                    _ => agent.clone(),
+                }
+            }
+            (None, _) if table.keys().any(|k| k == "td3" || k == "ddpg") => toml::Table::new(),
+            (None, _) => table,
         };
         let mut merged = toml::Table::try_from(self).expect("a config serialises");
         for (key, value) in fields {
@@ -351,7 +362,10 @@ impl RunConfig {
     pub fn from_toml(text: &str, source: &str) -> Result<RunConfig, ConfigError> {
         let config: RunConfig =
             toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))?;
-        config.agent.validate()?;
+        config
+            .agent
+            .validate()
+            .map_err(|e| ConfigError(format!("{source}: {e}")))?;
         Ok(config)
     }
 

@@ -1,5 +1,7 @@
 //! Deterministic evaluation: the policy without noise on its own, separately seeded env.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use serde::Serialize;
 
 use crate::env::{BipedalWalker, EnvError};
@@ -13,10 +15,25 @@ pub fn returns(
     seed: u64,
     episodes: u64,
 ) -> Result<Vec<f64>, EnvError> {
+    let never = AtomicBool::new(false);
+    Ok(returns_until(policy, hardcore, seed, episodes, &never)?.expect("never interrupted"))
+}
+
+/// [`returns`], or None as soon as `stop` is set (checked between episodes).
+pub fn returns_until(
+    policy: &mut dyn Policy,
+    hardcore: bool,
+    seed: u64,
+    episodes: u64,
+    stop: &AtomicBool,
+) -> Result<Option<Vec<f64>>, EnvError> {
     let mut env = BipedalWalker::new(hardcore)?;
     env.set_fresh_world_each_reset(true);
     let mut out = Vec::with_capacity(episodes as usize);
     for k in 0..episodes {
+        if stop.load(Ordering::SeqCst) {
+            return Ok(None);
+        }
         let (mut obs, _) = env.reset(if k == 0 { Some(seed) } else { None })?;
         policy.reset();
         let mut total = 0.0;
@@ -30,11 +47,11 @@ pub fn returns(
         }
         out.push(total);
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 /// The solved test's summary: solved when the mean over the episodes reaches 300.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Summary {
     pub mean: f64,
     pub std: f64,

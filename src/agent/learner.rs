@@ -2,11 +2,10 @@
 
 use ndarray::Array2;
 
-use super::actor::deterministic_action;
 use super::config::{AgentConfig, Algo};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::learn::study::{ddpg, td3, Ddpg, Td3};
-use crate::learn::{Batch, Network, UpdateStats};
+use crate::learn::{ActorNet, Batch, Network, UpdateStats};
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::Match;
 use crate::nn::AdamState;
@@ -33,8 +32,37 @@ pub struct Learner {
     act_input: Array2<f32>,
 }
 
-/// The four networks' files in a checkpoint, by role.
-pub const NETWORKS: [&str; 4] = ["actor", "actor_target", "critic", "critic_target"];
+/// The four networks of a learner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Actor,
+    ActorTarget,
+    Critic,
+    CriticTarget,
+}
+
+impl Role {
+    pub const ALL: [Role; 4] = [
+        Role::Actor,
+        Role::ActorTarget,
+        Role::Critic,
+        Role::CriticTarget,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Actor => "actor",
+            Role::ActorTarget => "actor_target",
+            Role::Critic => "critic",
+            Role::CriticTarget => "critic_target",
+        }
+    }
+
+    /// Its file in a checkpoint folder.
+    pub fn file_name(self) -> String {
+        format!("{}.safetensors", self.name())
+    }
+}
 
 impl Learner {
     /// Networks initialised from `rng` (actor first, then critic), targets as copies.
@@ -54,7 +82,9 @@ impl Learner {
     /// The deterministic action for one observation (actor in eval mode, as `act` does).
     pub fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
         let input = &mut self.act_input;
-        with_core!(&mut self.core, l => deterministic_action(&mut l.actor, input, obs))
+        let mut action = [0.0; ACT_DIM];
+        with_core!(&mut self.core, l => l.actor.act_one(input, obs, &mut action));
+        action
     }
 
     pub fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
@@ -65,23 +95,21 @@ impl Learner {
         with_core!(&self.core, l => l.updates)
     }
 
-    pub fn state_dict(&self, network: &str) -> Vec<TensorData> {
-        with_core!(&self.core, l => match network {
-            "actor" => l.actor.state_dict(),
-            "actor_target" => l.actor_target.state_dict(),
-            "critic" => l.critic.state_dict(),
-            "critic_target" => l.critic_target.state_dict(),
-            other => panic!("no network '{other}'"),
+    pub fn state_dict(&self, role: Role) -> Vec<TensorData> {
+        with_core!(&self.core, l => match role {
+            Role::Actor => l.actor.state_dict(),
+            Role::ActorTarget => l.actor_target.state_dict(),
+            Role::Critic => l.critic.state_dict(),
+            Role::CriticTarget => l.critic_target.state_dict(),
         })
     }
 
-    pub fn load_network(&mut self, network: &str, file: &Loaded) -> Result<(), SerializeError> {
-        with_core!(&mut self.core, l => match network {
-            "actor" => l.actor.load_state_dict(file, "", Match::Strict),
-            "actor_target" => l.actor_target.load_state_dict(file, "", Match::Strict),
-            "critic" => l.critic.load_state_dict(file, "", Match::Strict),
-            "critic_target" => l.critic_target.load_state_dict(file, "", Match::Strict),
-            other => panic!("no network '{other}'"),
+    pub fn load_network(&mut self, role: Role, file: &Loaded) -> Result<(), SerializeError> {
+        with_core!(&mut self.core, l => match role {
+            Role::Actor => l.actor.load_state_dict(file, "", Match::Strict),
+            Role::ActorTarget => l.actor_target.load_state_dict(file, "", Match::Strict),
+            Role::Critic => l.critic.load_state_dict(file, "", Match::Strict),
+            Role::CriticTarget => l.critic_target.load_state_dict(file, "", Match::Strict),
         })
     }
 

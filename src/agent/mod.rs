@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod evaluate;
 pub mod learner;
+pub mod lock;
 pub mod noise;
 pub mod replay;
 pub mod run;

@@ -10,6 +10,44 @@ use crate::rng::Pcg64;
 /// Borrowed columns of the filled part: obs, actions, rewards, next_obs, dones.
 pub type Stored<'a> = (&'a [f32], &'a [f32], &'a [f32], &'a [f32], &'a [f32]);
 
+/// Why a replay buffer cannot be made or restored.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    #[error("a replay buffer needs room for at least one transition")]
+    Empty,
+    #[error("a replay buffer of {capacity} transitions needs {bytes} bytes, more than this machine's {memory} bytes of memory")]
+    TooLarge {
+        capacity: usize,
+        bytes: u128,
+        memory: u128,
+    },
+    #[error("a replay buffer of {capacity} transitions ({bytes} bytes) cannot be allocated")]
+    Unallocatable { capacity: usize, bytes: u128 },
+    #[error("{len} transitions with cursor {cursor} do not fit a buffer of capacity {capacity}")]
+    Inconsistent {
+        len: usize,
+        cursor: usize,
+        capacity: usize,
+    },
+    #[error("its tensors disagree in length ({len} rewards)")]
+    Lengths { len: usize },
+    #[error("tensor '{tensor}' holds a non-finite value at transition {index}")]
+    NotFinite { tensor: &'static str, index: usize },
+    #[error("tensor 'dones' holds {value} at transition {index}, not 0 or 1")]
+    BadDone { index: usize, value: f32 },
+}
+
+/// Bytes one stored transition takes: obs, action, reward, next obs, done, as f32.
+pub const BYTES_PER_TRANSITION: usize = (2 * OBS_DIM + ACT_DIM + 2) * std::mem::size_of::<f32>();
+
+/// This machine's physical memory in bytes (`MemTotal`), where the OS says.
+fn physical_memory() -> Option<u128> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 pub struct Replay {
     capacity: usize,
     len: usize,
@@ -24,13 +62,12 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// Allocates all `capacity` slots now (the OS maps the pages when they are first written).
-    pub fn new(capacity: usize) -> Replay {
-        assert!(
-            capacity > 0,
-            "a replay buffer needs room for at least one transition"
-        );
-        Replay {
+    /// Allocates all `capacity` slots now (the OS maps the pages when they are first
+    /// written). A buffer larger than the machine's memory, or one the allocator refuses,
+    /// is an error, not an abort.
+    pub fn new(capacity: usize) -> Result<Replay, ReplayError> {
+        Replay::check_size(capacity)?;
+        Ok(Replay {
             capacity,
             len: 0,
             cursor: 0,
@@ -40,7 +77,28 @@ impl Replay {
             next_obs: vec![0.0; capacity * OBS_DIM],
             dones: vec![0.0; capacity],
             picked: Vec::new(),
+        })
+    }
+
+    /// Whether a buffer of `capacity` transitions can be made here: not empty, within the
+    /// machine's memory, and granted by the allocator.
+    pub fn check_size(capacity: usize) -> Result<(), ReplayError> {
+        if capacity == 0 {
+            return Err(ReplayError::Empty);
         }
+        let bytes = capacity as u128 * BYTES_PER_TRANSITION as u128;
+        if let Some(memory) = physical_memory().filter(|&m| bytes > m) {
+            return Err(ReplayError::TooLarge {
+                capacity,
+                bytes,
+                memory,
+            });
+        }
+        // Ask the allocator for the whole buffer once before committing to it.
+        let mut probe: Vec<u8> = Vec::new();
+        let unallocatable = ReplayError::Unallocatable { capacity, bytes };
+        let total = usize::try_from(bytes).map_err(|_| unallocatable.clone())?;
+        probe.try_reserve_exact(total).map_err(|_| unallocatable)
     }
 
     pub fn len(&self) -> usize {
@@ -133,24 +191,52 @@ impl Replay {
         )
     }
 
-    /// Rebuilds a buffer from [`Replay::stored`] data.
-    pub fn restore(capacity: usize, cursor: usize, parts: [Vec<f32>; 5]) -> Result<Replay, String> {
+    /// Rebuilds a buffer from [`Replay::stored`] data, validated as a whole: lengths that
+    /// agree, finite values, done flags of 0 or 1.
+    pub fn restore(
+        capacity: usize,
+        cursor: usize,
+        parts: [Vec<f32>; 5],
+    ) -> Result<Replay, ReplayError> {
         let [obs, actions, rewards, next_obs, dones] = parts;
         let len = rewards.len();
         if len > capacity
             || cursor >= capacity.max(1)
             || (len < capacity && cursor != len % capacity)
         {
-            return Err(format!("replay buffer of {len} transitions, cursor {cursor}, capacity {capacity} is inconsistent"));
+            return Err(ReplayError::Inconsistent {
+                len,
+                cursor,
+                capacity,
+            });
         }
         if obs.len() != len * OBS_DIM
             || next_obs.len() != len * OBS_DIM
             || actions.len() != len * ACT_DIM
             || dones.len() != len
         {
-            return Err("replay buffer tensors disagree in length".into());
+            return Err(ReplayError::Lengths { len });
         }
-        let mut replay = Replay::new(capacity);
+        for (tensor, values, width) in [
+            ("obs", &obs, OBS_DIM),
+            ("actions", &actions, ACT_DIM),
+            ("rewards", &rewards, 1),
+            ("next_obs", &next_obs, OBS_DIM),
+        ] {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(ReplayError::NotFinite {
+                    tensor,
+                    index: i / width,
+                });
+            }
+        }
+        if let Some(index) = dones.iter().position(|&d| d != 0.0 && d != 1.0) {
+            return Err(ReplayError::BadDone {
+                index,
+                value: dones[index],
+            });
+        }
+        let mut replay = Replay::new(capacity)?;
         replay.obs[..obs.len()].copy_from_slice(&obs);
         replay.actions[..actions.len()].copy_from_slice(&actions);
         replay.rewards[..len].copy_from_slice(&rewards);
@@ -172,7 +258,7 @@ mod tests {
 
     #[test]
     fn ring_overwrites_the_oldest_and_samples_distinct_rows() {
-        let mut r = Replay::new(5);
+        let mut r = Replay::new(5).unwrap();
         for k in 0..7 {
             let (o, a) = transition(k as f32);
             r.push(&o, &a, k as f32, &o, k % 2 == 0);
@@ -196,7 +282,7 @@ mod tests {
 
     #[test]
     fn sampling_is_uniform_and_restore_round_trips() {
-        let mut r = Replay::new(50);
+        let mut r = Replay::new(50).unwrap();
         for k in 0..50 {
             let (o, a) = transition(k as f32);
             r.push(&o, &a, k as f32, &o, false);
@@ -223,11 +309,48 @@ mod tests {
         )
         .unwrap();
         assert_eq!(back.stored(), r.stored());
-        assert!(Replay::restore(
-            10,
-            0,
-            [o.to_vec(), a.to_vec(), rw.to_vec(), n.to_vec(), d.to_vec()]
-        )
-        .is_err());
+        assert!(matches!(
+            Replay::restore(
+                10,
+                0,
+                [o.to_vec(), a.to_vec(), rw.to_vec(), n.to_vec(), d.to_vec()]
+            ),
+            Err(ReplayError::Inconsistent { .. })
+        ));
+        let parts = |f: &dyn Fn(&mut [Vec<f32>; 5])| {
+            let mut p = [o.to_vec(), a.to_vec(), rw.to_vec(), n.to_vec(), d.to_vec()];
+            f(&mut p);
+            Replay::restore(50, r.cursor(), p)
+        };
+        assert_eq!(
+            parts(&|p| p[3][24 * 7 + 2] = f32::NAN).err(),
+            Some(ReplayError::NotFinite {
+                tensor: "next_obs",
+                index: 7
+            })
+        );
+        assert_eq!(
+            parts(&|p| p[1][9] = f32::INFINITY).err(),
+            Some(ReplayError::NotFinite {
+                tensor: "actions",
+                index: 2
+            })
+        );
+        assert_eq!(
+            parts(&|p| p[4][3] = 0.5).err(),
+            Some(ReplayError::BadDone {
+                index: 3,
+                value: 0.5
+            })
+        );
+    }
+
+    #[test]
+    fn a_buffer_beyond_memory_is_an_error_not_an_abort() {
+        assert_eq!(Replay::new(0).err(), Some(ReplayError::Empty));
+        assert!(matches!(
+            Replay::new(1_000_000_000_000),
+            Err(ReplayError::TooLarge { .. } | ReplayError::Unallocatable { .. })
+        ));
     }
 }

@@ -9,16 +9,17 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
-use super::config::{AgentConfig, RunConfig};
+use super::config::{AgentConfig, Algo, ConfigError, RunConfig};
 use super::evaluate;
 use super::learner::Learner;
+use super::lock::{FolderLock, LockError, LOCK_FILE};
 use super::noise::Noise;
-use super::replay::Replay;
+use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
 use crate::learn::Batch;
 use crate::policy::Policy;
-use crate::rng::Pcg64;
+use crate::rng::{Pcg64, RngStateError};
 
 /// Purposes of the run's generators (`Pcg64::for_purpose(seed, purpose)`).
 const NETWORK_STREAM: u64 = 1;
@@ -32,28 +33,94 @@ pub const TIMING_HEADER: &str =
     "episode,wall_seconds,episode_seconds,env_steps_per_s,updates_per_s";
 pub const EVAL_HEADER: &str = "episode,env_steps,mean,std,min,max,episodes";
 
+/// Why a run could not start, continue or finish. Messages name the folder or file once
+/// and no command-line flag; the CLI adds those.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    #[error("{0}")]
-    BadInput(String),
-    #[error("{path}: {source}")]
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("{}: the folder exists and is not empty", .0.display())]
+    NotEmpty(PathBuf),
+    #[error(transparent)]
+    Lock(#[from] LockError),
+    #[error("{}: no checkpoint in this folder", .0.display())]
+    NoCheckpoint(PathBuf),
+    #[error("{}: cannot read the run's configuration", path.display())]
+    ReadConfig {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: a {found} checkpoint in a {expected} run", checkpoint.display())]
+    AlgoMismatch {
+        checkpoint: PathBuf,
+        found: Algo,
+        expected: Algo,
+    },
+    #[error("the run in {} already has {done} episodes, more than {asked}", dir.display())]
+    FewerEpisodes { dir: PathBuf, done: u64, asked: u64 },
+    #[error("{}: {what}; the run's files disagree and cannot be resumed", dir.display())]
+    Inconsistent { dir: PathBuf, what: String },
+    #[error(transparent)]
+    Load(CheckpointError),
+    #[error("writing the checkpoint")]
+    Save(#[source] CheckpointError),
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    #[error("{}: a saved generator state", path.display())]
+    RngState {
+        path: PathBuf,
+        #[source]
+        source: RngStateError,
+    },
+    #[error("{}", path.display())]
     Io {
-        path: String,
+        path: PathBuf,
         #[source]
         source: std::io::Error,
     },
     #[error(transparent)]
-    Checkpoint(#[from] CheckpointError),
-    #[error("environment: {0}")]
     Env(#[from] EnvError),
+}
+
+impl TrainError {
+    /// Whether what was given (a configuration, a folder, its files) is the problem, as
+    /// opposed to the run failing on its way (a full disk, the physics).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            TrainError::Lock(LockError::Io { .. })
+            | TrainError::Save(_)
+            | TrainError::Io { .. }
+            | TrainError::Env(_) => false,
+            TrainError::Config(_)
+            | TrainError::NotEmpty(_)
+            | TrainError::Lock(LockError::Held { .. })
+            | TrainError::NoCheckpoint(_)
+            | TrainError::ReadConfig { .. }
+            | TrainError::AlgoMismatch { .. }
+            | TrainError::FewerEpisodes { .. }
+            | TrainError::Inconsistent { .. }
+            | TrainError::Load(_)
+            | TrainError::Replay(_)
+            | TrainError::RngState { .. } => true,
+        }
+    }
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     }
 }
+
+/// Files a run writes besides its CSVs and config, removed when it starts over.
+const RUN_OUTPUTS: [&str; 4] = [
+    "checkpoint",
+    "checkpoint.tmp",
+    "checkpoint.old",
+    "solved.json",
+];
 
 /// What one finished episode reports to whoever watches.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,6 +165,8 @@ pub struct Trainer {
     returns: Vec<f64>,
     stopped: bool,
     wall_before: f64,
+    /// Held for the trainer's life: one writer per run folder.
+    _lock: FolderLock,
 }
 
 fn mean_last(values: &[f64], n: usize) -> f64 {
@@ -114,31 +183,21 @@ fn fmt_opt(v: Option<f64>) -> String {
 }
 
 impl Trainer {
-    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`.
+    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`. Nothing
+    /// in `dir` is removed before the new run is known to be possible (its configuration
+    /// valid, its replay buffer allocated).
     pub fn create(dir: &Path, config: RunConfig, force: bool) -> Result<Trainer, TrainError> {
-        config
-            .agent
-            .validate()
-            .map_err(|e| TrainError::BadInput(e.to_string()))?;
-        if dir.exists() {
-            let empty = fs::read_dir(dir).map_err(io(dir))?.next().is_none();
-            if !empty && !force {
-                return Err(TrainError::BadInput(format!(
-                    "--out {}: the folder exists and is not empty (use --resume {0} to continue it, or --force to start over)",
-                    dir.display()
-                )));
-            }
-            if !empty {
-                for name in ["checkpoint", "checkpoint.tmp", "checkpoint.old"] {
-                    let p = dir.join(name);
-                    if p.exists() {
-                        fs::remove_dir_all(&p).map_err(io(&p))?;
-                    }
-                }
-            }
-        }
+        config.agent.validate()?;
         fs::create_dir_all(dir).map_err(io(dir))?;
+        let lock = FolderLock::acquire(dir)?;
+        remove_stale_temporaries(dir)?;
+        let mut contents = fs::read_dir(dir).map_err(io(dir))?;
+        let empty = !contents.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE));
+        if !empty && !force {
+            return Err(TrainError::NotEmpty(dir.to_path_buf()));
+        }
         let seed = config.seed;
+        let replay = Replay::new(config.agent.buffer_size)?;
         let mut env = BipedalWalker::new(config.hardcore)?;
         env.set_fresh_world_each_reset(true);
         let learner = Learner::new(
@@ -146,8 +205,18 @@ impl Trainer {
             &config.agent,
             &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
         );
+        if !empty {
+            for name in RUN_OUTPUTS {
+                let p = dir.join(name);
+                if p.is_dir() {
+                    fs::remove_dir_all(&p).map_err(io(&p))?;
+                } else if p.exists() {
+                    fs::remove_file(&p).map_err(io(&p))?;
+                }
+            }
+        }
         let trainer = Trainer {
-            replay: Replay::new(config.agent.buffer_size),
+            replay,
             noise: Noise::new(&config.agent),
             exploration_rng: Pcg64::for_purpose(seed, EXPLORATION_STREAM),
             replay_rng: Pcg64::for_purpose(seed, REPLAY_STREAM),
@@ -162,68 +231,81 @@ impl Trainer {
             env,
             learner,
             config,
+            _lock: lock,
         };
-        let config_path = dir.join("config.toml");
-        fs::write(&config_path, trainer.config.to_toml()).map_err(io(&config_path))?;
+        trainer.write_config()?;
         for (name, header) in [
             ("metrics.csv", METRICS_HEADER),
             ("timing.csv", TIMING_HEADER),
             ("eval.csv", EVAL_HEADER),
         ] {
             let p = dir.join(name);
-            fs::write(&p, format!("{header}\n")).map_err(io(&p))?;
+            write_atomic(&p, format!("{header}\n").as_bytes())?;
         }
         Ok(trainer)
     }
 
+    fn write_config(&self) -> Result<(), TrainError> {
+        write_atomic(
+            &self.dir.join("config.toml"),
+            self.config.to_toml().as_bytes(),
+        )
+    }
+
     /// Continues the run in `dir` from its checkpoint, up to `episodes` in total (the
     /// configured number when None). Rows the CSV files hold past the checkpoint (written
-    /// before a kill) are dropped: they will be written again, identically.
+    /// before a kill) are dropped: they will be written again, identically. The checkpoint,
+    /// its state and the metrics must agree, or nothing is touched.
     pub fn resume(dir: &Path, episodes: Option<u64>) -> Result<Trainer, TrainError> {
+        if !dir.is_dir() {
+            return Err(TrainError::NoCheckpoint(dir.to_path_buf()));
+        }
+        let lock = FolderLock::acquire(dir)?;
+        remove_stale_temporaries(dir)?;
         let config_path = dir.join("config.toml");
-        let text = fs::read_to_string(&config_path).map_err(|e| {
-            TrainError::BadInput(format!(
-                "--resume {}: cannot read {}: {e}",
-                dir.display(),
-                config_path.display()
-            ))
+        let text = fs::read_to_string(&config_path).map_err(|source| TrainError::ReadConfig {
+            path: config_path.clone(),
+            source,
         })?;
-        let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())
-            .map_err(|e| TrainError::BadInput(e.to_string()))?;
-        let ckpt = checkpoint::locate(dir).ok_or_else(|| {
-            TrainError::BadInput(format!(
-                "--resume {}: no checkpoint in this folder",
-                dir.display()
-            ))
-        })?;
-        let state = checkpoint::read_state(&ckpt)?;
+        let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
+        let ckpt =
+            checkpoint::locate(dir).ok_or_else(|| TrainError::NoCheckpoint(dir.to_path_buf()))?;
+        let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
         if state.algo != config.algo {
-            return Err(TrainError::BadInput(format!(
-                "{}: a {} checkpoint in a {} run",
-                ckpt.display(),
-                state.algo,
-                config.algo
-            )));
+            return Err(TrainError::AlgoMismatch {
+                checkpoint: ckpt,
+                found: state.algo,
+                expected: config.algo,
+            });
         }
         if let Some(total) = episodes {
             if total < state.episode {
-                return Err(TrainError::BadInput(format!(
-                    "--episodes {total}: the run in {} already has {} episodes",
-                    dir.display(),
-                    state.episode
-                )));
+                return Err(TrainError::FewerEpisodes {
+                    dir: dir.to_path_buf(),
+                    done: state.episode,
+                    asked: total,
+                });
             }
             config.episodes = total;
         }
-        let (learner, replay) = checkpoint::load(&ckpt, &state, &config.agent)?;
+        let (learner, replay) =
+            checkpoint::load(&ckpt, &state, &config.agent).map_err(TrainError::Load)?;
+        check_counters(dir, &state, &config.agent, &replay, &learner)?;
+        let state_path = ckpt.join("state.json");
         let restore = |s: &crate::rng::Pcg64State| {
-            Pcg64::restore(s).map_err(|e| TrainError::BadInput(format!("{}: {e}", ckpt.display())))
+            Pcg64::restore(s).map_err(|source| TrainError::RngState {
+                path: state_path.clone(),
+                source,
+            })
         };
         let mut env = BipedalWalker::new(config.hardcore)?;
         env.set_fresh_world_each_reset(true);
         if state.episode > 0 {
             env.restore_rng_state(&state.rng.env)
-                .map_err(|e| TrainError::BadInput(format!("{}: {e}", ckpt.display())))?;
+                .map_err(|source| TrainError::RngState {
+                    path: state_path.clone(),
+                    source,
+                })?;
         }
         let mut noise = Noise::new(&config.agent);
         noise.state = state.noise_state;
@@ -243,35 +325,62 @@ impl Trainer {
             replay,
             noise,
             config,
+            _lock: lock,
         };
         trainer.wall_before = trainer.truncate_csvs()?;
-        let config_path = dir.join("config.toml");
-        fs::write(&config_path, trainer.config.to_toml()).map_err(io(&config_path))?;
+        trainer.write_config()?;
+        // A cached solved test belongs to the actor it tested: gone once training goes on.
+        let solved = dir.join("solved.json");
+        if trainer.episode < trainer.config.episodes && !trainer.stopped && solved.exists() {
+            fs::remove_file(&solved).map_err(io(&solved))?;
+        }
         Ok(trainer)
     }
 
     /// Drops CSV rows past the checkpoint; returns the wall seconds the run had used.
+    /// metrics.csv must then hold exactly the checkpoint's episodes, with its returns and
+    /// env steps: a truncated or edited file is refused before anything is rewritten.
     fn truncate_csvs(&self) -> Result<f64, TrainError> {
+        let inconsistent = |what: String| TrainError::Inconsistent {
+            dir: self.dir.clone(),
+            what,
+        };
         let mut wall = 0.0;
-        for name in ["metrics.csv", "timing.csv", "eval.csv"] {
+        let mut kept_files = Vec::new();
+        for (name, header) in [
+            ("metrics.csv", METRICS_HEADER),
+            ("timing.csv", TIMING_HEADER),
+            ("eval.csv", EVAL_HEADER),
+        ] {
             let p = self.dir.join(name);
             let text = fs::read_to_string(&p).unwrap_or_default();
-            let mut lines = text.lines();
-            let header = lines.next().unwrap_or(match name {
-                "metrics.csv" => METRICS_HEADER,
-                "timing.csv" => TIMING_HEADER,
-                _ => EVAL_HEADER,
-            });
-            let mut kept = String::from(header);
-            kept.push('\n');
-            for line in lines {
+            let width = header.split(',').count();
+            let mut kept = format!("{header}\n");
+            let mut rows = 0u64;
+            for line in text.lines().skip(1) {
                 let fields: Vec<&str> = line.split(',').collect();
-                let width = header.split(',').count();
                 let Some(episode) = fields.first().and_then(|f| f.parse::<u64>().ok()) else {
                     continue;
                 };
                 if fields.len() != width || episode > self.episode {
                     continue;
+                }
+                if name == "metrics.csv" {
+                    rows += 1;
+                    let ret = fields[2].parse::<f64>().ok();
+                    let steps = fields[1].parse::<u64>().ok();
+                    let want = self.returns.get(episode as usize - 1).copied();
+                    if episode != rows || ret.is_none() || ret != want {
+                        return Err(inconsistent(format!(
+                            "metrics.csv row {rows} (episode {episode}) does not match the checkpoint's returns"
+                        )));
+                    }
+                    if episode == self.episode && steps != Some(self.env_steps) {
+                        return Err(inconsistent(format!(
+                            "metrics.csv gives episode {episode} {} env steps, the checkpoint {}",
+                            fields[1], self.env_steps
+                        )));
+                    }
                 }
                 if name == "timing.csv" {
                     wall = fields[1].parse().unwrap_or(wall);
@@ -279,12 +388,16 @@ impl Trainer {
                 kept.push_str(line);
                 kept.push('\n');
             }
-            crate::nn::serialize::write_atomic(&p, kept.as_bytes()).map_err(|e| {
-                TrainError::Io {
-                    path: p.display().to_string(),
-                    source: std::io::Error::other(e.to_string()),
-                }
-            })?;
+            if name == "metrics.csv" && rows != self.episode {
+                return Err(inconsistent(format!(
+                    "metrics.csv has {rows} episodes up to the checkpoint's, which has {}",
+                    self.episode
+                )));
+            }
+            kept_files.push((p, kept));
+        }
+        for (p, kept) in kept_files {
+            write_atomic(&p, kept.as_bytes())?;
         }
         Ok(wall)
     }
@@ -332,8 +445,8 @@ impl Trainer {
     }
 
     pub fn save_checkpoint(&self) -> Result<(), TrainError> {
-        checkpoint::save(&self.dir, &self.state(), &self.learner, &self.replay)?;
-        Ok(())
+        checkpoint::save(&self.dir, &self.state(), &self.learner, &self.replay)
+            .map_err(TrainError::Save)
     }
 
     fn append(&self, name: &str, row: &str) -> Result<(), TrainError> {
@@ -511,6 +624,85 @@ impl Trainer {
         )?;
         Ok(evaluate::summarize(&returns))
     }
+}
+
+/// Files a killed writer left half-written beside their targets (`files::write_atomic`'s
+/// `.NAME.tmp-PID`). Only called with the folder's lock held, so no writer is using them.
+fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
+    for entry in fs::read_dir(dir).map_err(io(dir))? {
+        let entry = entry.map_err(io(dir))?;
+        if crate::files::is_temporary(&entry.file_name().to_string_lossy()) {
+            let p = entry.path();
+            fs::remove_file(&p).map_err(io(&p))?;
+        }
+    }
+    Ok(())
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    crate::files::write_atomic(path, bytes).map_err(io(path))
+}
+
+/// The checkpoint's counters against each other and its contents: the episode count and
+/// returns, the replay buffer's fill, the updates the loop makes (one per step once the
+/// buffer holds more than `learning_starts`) and both optimizers' step counts. A
+/// hand-edited state.json fails here.
+fn check_counters(
+    dir: &Path,
+    state: &TrainState,
+    agent: &AgentConfig,
+    replay: &Replay,
+    learner: &Learner,
+) -> Result<(), TrainError> {
+    let capacity = state.replay_capacity as u64;
+    let updates = if capacity > agent.learning_starts as u64 {
+        state.env_steps.saturating_sub(agent.learning_starts as u64)
+    } else {
+        0
+    };
+    let (_, steps) = learner.optimizer_state();
+    let checks = [
+        (
+            state.returns.len() as u64,
+            state.episode,
+            "returns recorded",
+            "episodes",
+        ),
+        (
+            replay.len() as u64,
+            state.env_steps.min(capacity),
+            "stored transitions",
+            "env steps (within the buffer's capacity)",
+        ),
+        (
+            state.updates,
+            updates,
+            "updates",
+            "updates its env steps imply",
+        ),
+        (steps[1], state.updates, "critic optimizer steps", "updates"),
+        (
+            steps[0],
+            state.updates / agent.policy_delay,
+            "actor optimizer steps",
+            "delayed updates",
+        ),
+        (
+            capacity,
+            agent.buffer_size as u64,
+            "replay capacity",
+            "configured buffer_size",
+        ),
+    ];
+    for (found, expected, what, against) in checks {
+        if found != expected {
+            return Err(TrainError::Inconsistent {
+                dir: dir.to_path_buf(),
+                what: format!("the checkpoint has {found} {what} for {expected} {against}"),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The learner's actor without noise.

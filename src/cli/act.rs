@@ -31,13 +31,8 @@ pub struct ActArgs {
 
 pub fn run(args: &ActArgs) -> Result<()> {
     let mut actor = match (&args.checkpoint, args.algo, &args.actor) {
-        (Some(dir), _, _) => {
-            TrainedActor::from_checkpoint(dir)
-                .map_err(|e| bad_input!("--checkpoint {}: {e}", dir.display()))?
-                .0
-        }
-        (None, Some(algo), Some(file)) => TrainedActor::from_file(algo, file)
-            .map_err(|e| bad_input!("--actor {}: {e}", file.display()))?,
+        (Some(dir), _, _) => TrainedActor::from_checkpoint(dir)?.0,
+        (None, Some(algo), Some(file)) => TrainedActor::from_file(algo, file)?,
         _ => {
             return Err(bad_input!(
                 "give --checkpoint DIR, or --algo and --actor FILE"
@@ -46,25 +41,28 @@ pub fn run(args: &ActArgs) -> Result<()> {
     };
     let mut out = Out::stdout();
     let stdin = std::io::stdin();
+    // Every input line gets an output line or stops the filter with an error naming it, so
+    // outputs stay aligned with inputs (an empty line is an error too, not skipped).
     for (number, line) in stdin.lock().lines().enumerate() {
         let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
+        let number = number + 1;
         let values: Vec<f64> = serde_json::from_str(&line).map_err(|e| {
-            bad_input!(
-                "stdin line {}: not a JSON array of numbers: {e}",
-                number + 1
-            )
+            bad_input!("stdin line {number}: not a JSON array of {OBS_DIM} numbers: {e}")
         })?;
-        if values.len() != OBS_DIM || values.iter().any(|v| !v.is_finite()) {
+        if values.len() != OBS_DIM {
             return Err(bad_input!(
-                "stdin line {}: expected {OBS_DIM} finite numbers, found {}",
-                number + 1,
+                "stdin line {number}: expected {OBS_DIM} numbers, found {}",
                 values.len()
             ));
         }
+        // Finite as f32, the networks' type: 1e39 is a finite f64 but infinite as f32.
         let obs: [f32; OBS_DIM] = std::array::from_fn(|i| values[i] as f32);
+        if let Some(i) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(bad_input!(
+                "stdin line {number}: observation[{i}] = {} is not a finite 32-bit number",
+                values[i]
+            ));
+        }
         out.line(&json!(actor.act_f32(&obs)))?;
         out.flush()?;
     }

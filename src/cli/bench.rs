@@ -7,6 +7,7 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use super::output::Out;
+use crate::agent::{AgentConfig, Algo, Preset};
 use crate::env::BipedalWalker;
 use crate::policy::{Policy, RandomPolicy};
 use crate::rng::Pcg64;
@@ -85,7 +86,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         None => (Some(60_000), Some(400)),
     };
     let env = env_steps.map(bench_env).transpose()?;
-    let learner = updates.map(crate::learn::bench::bench_learners);
+    let preset = |algo| AgentConfig::preset(Preset::Thesis, algo).learner();
+    let (td3, ddpg) = (preset(Algo::Td3), preset(Algo::Ddpg));
+    let learner = updates.map(|n| crate::learn::bench::bench_learners(n, &td3, &ddpg));
     if args.json {
         let mut record = serde_json::Map::new();
         if let Some(env) = &env {

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::progress::{interrupt_flag, Progress};
 use super::train::{classify, drive, RunOptions};
+use crate::agent::lock::{FolderLock, LOCK_FILE};
 use crate::agent::{Algo, Outcome, Trainer};
 use crate::bad_input;
 use crate::report;
@@ -26,7 +27,7 @@ pub struct CompareArgs {
     #[command(flatten)]
     run: RunOptions,
     /// Seeds: a list (0,1,2) or a count (5 means seeds 0 to 4; 0 and 1 both mean seed 0).
-    #[arg(long, default_value = "0", value_parser = parse_seeds)]
+    #[arg(long, default_value = "0", value_parser = parse_seeds, conflicts_with = "resume")]
     seeds: Seeds,
     /// Runs trained at once (default: the number of cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
@@ -38,10 +39,10 @@ pub struct CompareArgs {
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
     /// Start over in an existing --out folder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
     /// Deterministic episodes of the final solved test of each run.
-    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     test_episodes: u64,
 }
 
@@ -120,15 +121,15 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 .ok_or_else(|| bad_input!("--episodes is required"))?;
             let mut algos = args.algos.clone();
             algos.dedup();
+            // Every run's configuration is valid before anything on disk is touched.
+            for &algo in &algos {
+                let config = args.run.run_config(algo, 0, episodes)?;
+                crate::agent::replay::Replay::check_size(config.agent.buffer_size)
+                    .map_err(|e| bad_input!("config field 'buffer_size': {e}"))?;
+            }
             let dir = args.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/compare-{}", args.run.preset.name()))
             });
-            if dir.exists() && std::fs::read_dir(&dir)?.next().is_some() && !args.force {
-                return Err(bad_input!(
-                    "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
-                    dir.display()
-                ));
-            }
             let plan = ComparePlan {
                 algos,
                 seeds: args.seeds.0.clone(),
@@ -139,13 +140,35 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             (dir, plan, true)
         }
     };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    // One comparison at a time in a folder (each run also locks its own).
+    let _lock = FolderLock::acquire(&dir)?;
     if fresh {
-        if dir.exists() && args.force {
-            std::fs::remove_dir_all(&dir).with_context(|| format!("clearing {}", dir.display()))?;
+        let others: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name() != LOCK_FILE)
+            .map(|e| e.path())
+            .collect();
+        if !others.is_empty() && !args.force {
+            return Err(bad_input!(
+                "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
+                dir.display()
+            ));
         }
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::write(dir.join("compare.toml"), toml::to_string_pretty(&plan)?)?;
+        for p in others {
+            let removed = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            removed.with_context(|| format!("clearing {}", p.display()))?;
+        }
     }
+    // The plan as it now stands (a resume with --episodes changes it).
+    let plan_path = dir.join("compare.toml");
+    crate::files::write_atomic(&plan_path, toml::to_string_pretty(&plan)?.as_bytes())
+        .with_context(|| format!("writing {}", plan_path.display()))?;
 
     // One job per (algorithm, seed): a new run, a run to resume, or one already finished.
     let mut jobs = Vec::new();
@@ -240,7 +263,15 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     }
     progress.println("training done; solved tests, report, curves and GIFs next");
     let log = |line: &str| progress.println(line);
-    report::write_all(&dir, &plan, &log)?;
+    match report::write_all(&dir, &plan, &log, &interrupt) {
+        Err(e) if e.downcast_ref::<report::Interrupted>().is_some() => {
+            return Err(anyhow::anyhow!(
+                "interrupted while writing the report; continue with: walker compare --resume {}",
+                dir.display()
+            ));
+        }
+        other => other?,
+    }
     if !args.run.quiet {
         eprintln!("report: {}", dir.join("report.md").display());
     }

@@ -1,6 +1,13 @@
-//! Exit codes: 0 success, 1 the run failed, 2 bad usage or bad input.
+//! Exit codes: 0 success, 1 the run failed, 2 bad usage or bad input; and how errors are
+//! printed: one line, each cause once.
 
 use std::process::ExitCode;
+
+use crate::agent::checkpoint::CheckpointError;
+use crate::agent::config::ConfigError;
+use crate::agent::lock::LockError;
+use crate::agent::TrainError;
+use crate::nn::serialize::SerializeError;
 
 /// A flag, value or file the user gave that cannot be used. Exits with code 2.
 #[derive(Debug, thiserror::Error)]
@@ -15,20 +22,78 @@ macro_rules! bad_input {
     };
 }
 
-pub fn exit_code(error: &anyhow::Error) -> ExitCode {
-    if error
-        .chain()
-        .any(|cause| cause.downcast_ref::<BadInput>().is_some())
+/// Whether one error says what the user gave cannot be used (Some(true)), that the run
+/// failed (Some(false)), or neither (None: look further down the chain). The outermost
+/// error that says decides: a checkpoint that cannot be *written* is a failed run even
+/// though the error below it is a file error.
+fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
+    if cause.downcast_ref::<BadInput>().is_some() {
+        return Some(true);
+    }
+    if let Some(e) = cause.downcast_ref::<TrainError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<LockError>() {
+        return Some(matches!(e, LockError::Held { .. }));
+    }
+    // Read by eval, act and render: a checkpoint or file that cannot be used.
+    if cause.downcast_ref::<CheckpointError>().is_some()
+        || cause.downcast_ref::<SerializeError>().is_some()
+        || cause.downcast_ref::<ConfigError>().is_some()
     {
-        ExitCode::from(2)
-    } else {
-        ExitCode::from(1)
+        return Some(true);
+    }
+    None
+}
+
+pub fn exit_code(error: &anyhow::Error) -> ExitCode {
+    match error.chain().find_map(bad_input) {
+        Some(true) => ExitCode::from(2),
+        _ => ExitCode::from(1),
     }
 }
 
+/// The error and its causes on one line, `a: b: c`, leaving out a cause whose text the
+/// line already holds (some errors repeat their source's message).
+pub fn message(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if text.is_empty() || line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 pub fn report(error: &anyhow::Error) {
-    eprintln!("error: {error}");
-    for cause in error.chain().skip(1) {
-        eprintln!("  caused by: {cause}");
+    eprintln!("error: {}", message(error));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn causes_are_joined_once_and_the_outermost_kind_decides_the_exit_code() {
+        let io = std::io::Error::new(std::io::ErrorKind::StorageFull, "No space left on device");
+        let save = TrainError::Save(CheckpointError::Io {
+            path: "run/checkpoint.tmp/replay.safetensors".into(),
+            source: io,
+        });
+        let e = anyhow::Error::new(save);
+        assert_eq!(
+            message(&e),
+            "writing the checkpoint: run/checkpoint.tmp/replay.safetensors: No space left on device"
+        );
+        assert_eq!(exit_code(&e), ExitCode::from(1));
+        let e = anyhow::Error::new(TrainError::NotEmpty("runs/x".into()));
+        assert_eq!(exit_code(&e), ExitCode::from(2));
+        let e = anyhow::anyhow!("a: b").context("a: b");
+        assert_eq!(message(&e), "a: b");
     }
 }

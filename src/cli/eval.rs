@@ -7,7 +7,6 @@ use clap::Args;
 
 use super::output::Out;
 use crate::agent::{evaluate, TrainedActor};
-use crate::bad_input;
 
 /// Seed of the solved test's courses unless --seed says otherwise (training uses 0 by default).
 pub const DEFAULT_TEST_SEED: u64 = 1000;
@@ -35,8 +34,7 @@ pub struct EvalArgs {
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let (mut actor, config) = TrainedActor::from_checkpoint(&args.checkpoint)
-        .map_err(|e| bad_input!("--checkpoint {}: {e}", args.checkpoint.display()))?;
+    let (mut actor, config) = TrainedActor::from_checkpoint(&args.checkpoint)?;
     let hardcore = args.hardcore || config.as_ref().is_some_and(|c| c.hardcore);
     let returns = evaluate::returns(&mut actor, hardcore, args.seed, args.episodes)?;
     let summary = evaluate::summarize(&returns);

@@ -112,8 +112,9 @@ impl RunProgress {
     }
 }
 
-/// Ctrl-C asks running training to stop after its current episode and save; a second
-/// Ctrl-C quits at once (the last checkpoint on disk stays whole).
+/// Set on Ctrl-C (SIGINT), SIGTERM (what Slurm and `kill` send) and SIGHUP (a closed
+/// terminal): running training stops after its current episode and saves; a second
+/// signal quits at once (the last checkpoint on disk stays whole).
 pub fn interrupt_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let seen = flag.clone();
@@ -124,7 +125,7 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
             );
             std::process::exit(130);
         }
-        eprintln!("\ninterrupt: finishing the current episode, then saving a checkpoint (Ctrl-C again to quit now)");
+        eprintln!("\ninterrupt: finishing the current episode, then saving a checkpoint (interrupt again to quit now)");
     });
     flag
 }

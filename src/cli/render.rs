@@ -63,8 +63,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let (mut policy, hardcore): (Box<dyn Policy>, bool) =
         match (&args.checkpoint, args.policy.as_deref()) {
             (Some(dir), _) => {
-                let (actor, config) = TrainedActor::from_checkpoint(dir)
-                    .map_err(|e| bad_input!("--checkpoint {}: {e}", dir.display()))?;
+                let (actor, config) = TrainedActor::from_checkpoint(dir)?;
                 (
                     Box::new(actor),
                     args.hardcore || config.is_some_and(|c| c.hardcore),

@@ -10,38 +10,42 @@ use super::progress::{interrupt_flag, Progress};
 use crate::agent::run::TrainError;
 use crate::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, Trainer};
 use crate::bad_input;
-use crate::cli::error::BadInput;
 
 /// Options shared by `train` and `compare`: what a run is.
 #[derive(Debug, Clone, Args)]
 pub struct RunOptions {
     /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
     /// limit and a fixed Ornstein-Uhlenbeck noise, everything else the same.
-    #[arg(long, default_value = "thesis", value_parser = parse_preset)]
+    #[arg(long, default_value = "thesis", value_parser = parse_preset, conflicts_with = "resume")]
     pub preset: Preset,
     /// A TOML file whose fields ([td3] / [ddpg] tables, or bare) override the preset's.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     pub config: Option<PathBuf>,
     /// Override one config field, e.g. --set tau=0.01 (repeatable; after --config).
-    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    #[arg(long = "set", value_name = "FIELD=VALUE", conflicts_with = "resume")]
     pub set: Vec<String>,
     /// Episodes in total.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub episodes: Option<u64>,
     /// BipedalWalkerHardcore-v3.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub hardcore: bool,
     /// Deterministic evaluation every K episodes (0: only the final solved test of compare).
-    #[arg(long, value_name = "K", default_value_t = 0)]
+    #[arg(long, value_name = "K", default_value_t = 0, conflicts_with = "resume")]
     pub eval_every: u64,
     /// Episodes per evaluation.
-    #[arg(long, value_name = "M", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "M", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     pub eval_episodes: u64,
     /// Write a checkpoint every K episodes (and always at the end).
-    #[arg(long, value_name = "K", default_value_t = 10)]
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 10,
+        conflicts_with = "resume"
+    )]
     pub checkpoint_every: u64,
     /// Also stop after the episode in which the env steps reach N.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, conflicts_with = "resume")]
     pub max_env_steps: u64,
     /// No progress output.
     #[arg(long)]
@@ -100,7 +104,7 @@ pub struct TrainArgs {
     #[command(flatten)]
     run: RunOptions,
     /// Seed of the networks, the noise, the replay sampling and the course.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, conflicts_with = "resume")]
     seed: u64,
     /// The run's folder (default runs/ALGO-PRESET-seedS); never overwritten unless --force.
     #[arg(long, value_name = "DIR", conflicts_with = "resume")]
@@ -109,16 +113,24 @@ pub struct TrainArgs {
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
     /// Start over in an existing --out folder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
 }
 
-/// Library errors of a run mapped to exit codes: bad input and unusable files are 2.
+/// A run's library error, with the flags that name what the user gave where the
+/// library's message alone would not say which flag to change (exit codes: `error.rs`).
 pub fn classify(e: TrainError) -> anyhow::Error {
-    match e {
-        TrainError::BadInput(msg) => anyhow::Error::new(BadInput(msg)),
-        TrainError::Checkpoint(c) => anyhow::Error::new(BadInput(c.to_string())),
-        other => anyhow::Error::new(other),
+    match &e {
+        TrainError::NotEmpty(dir) => bad_input!(
+            "--out {0}: the folder exists and is not empty (use --resume {0} to continue it, or --force to start over)",
+            dir.display()
+        ),
+        TrainError::FewerEpisodes { dir, done, asked } => bad_input!(
+            "--episodes {asked}: the run in {} already has {done} episodes",
+            dir.display()
+        ),
+        TrainError::Replay(_) => anyhow::Error::new(e).context("config field 'buffer_size'"),
+        _ => anyhow::Error::new(e),
     }
 }
 

@@ -136,7 +136,10 @@ impl BipedalWalker {
     }
 
     /// Continues the course generator from a saved state; the next `reset(None)` draws on.
-    pub fn restore_rng_state(&mut self, state: &crate::rng::Pcg64State) -> Result<(), String> {
+    pub fn restore_rng_state(
+        &mut self,
+        state: &crate::rng::Pcg64State,
+    ) -> Result<(), crate::rng::RngStateError> {
         self.rng = Some(Pcg64::restore(state)?);
         Ok(())
     }

@@ -55,8 +55,14 @@ fn gflops(iterations: usize, mut run: impl FnMut()) -> f64 {
     2.0 * 100.0 * 256.0 * 256.0 * iterations as f64 / start.elapsed().as_secs_f64() / 1e9
 }
 
-/// Times `updates` TD3 updates and `updates / 2` DDPG updates (after warm-up), single-threaded.
-pub fn bench_learners(updates: usize) -> LearnerBench {
+/// Times `updates` TD3 updates and `updates / 2` DDPG updates (after warm-up),
+/// single-threaded, of learners configured by `td3_config` and `ddpg_config` (the study's
+/// presets, in `walker bench`).
+pub fn bench_learners(
+    updates: usize,
+    td3_config: &LearnerConfig,
+    ddpg_config: &LearnerConfig,
+) -> LearnerBench {
     let mut rng = Pcg64::for_purpose(0, 0xBE4C);
     let batch = random_batch(100, &mut rng);
 
@@ -68,7 +74,7 @@ pub fn bench_learners(updates: usize) -> LearnerBench {
     });
     let walker_sgemm_gflops = gflops(2000, || gemm(1.0, a.view(), b.view(), 0.0, c.view_mut()));
 
-    let mut learner = td3::<f32>(&LearnerConfig::td3(), &mut rng);
+    let mut learner = td3::<f32>(td3_config, &mut rng);
     for _ in 0..20 {
         learner.update(&batch, &mut rng);
     }
@@ -78,7 +84,7 @@ pub fn bench_learners(updates: usize) -> LearnerBench {
     }
     let td3_ms_per_update = start.elapsed().as_secs_f64() * 1e3 / updates as f64;
 
-    let mut learner = ddpg::<f32>(&LearnerConfig::ddpg(), &mut rng);
+    let mut learner = ddpg::<f32>(ddpg_config, &mut rng);
     for _ in 0..10 {
         learner.update(&batch, &mut rng);
     }

@@ -1,7 +1,7 @@
 //! The study's four networks (appendix listings 8.3, 8.4, 8.10, 8.11), with PyTorch's
 //! parameter names, and the two traits the actor-critic core drives them through.
 
-use ndarray::{s, ArrayView2, Zip};
+use ndarray::{s, Array2, ArrayView2, Zip};
 
 use crate::nn::init::{slot1_constant, slot2_uniform, torch_linear_default, xavier_normal};
 use crate::nn::layers::Relu;
@@ -45,6 +45,21 @@ pub trait ActorNet<T: Real>: Network<T> {
     fn forward(&mut self, obs: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T>;
     /// Parameter gradients (overwritten) of the last forward, given dL/daction.
     fn backward(&mut self, obs: ArrayView2<T>, d_action: ArrayView2<T>);
+
+    /// The deterministic action for one observation (eval mode: batch-norm's running
+    /// statistics), through `input`, a one-row matrix the caller keeps so that acting
+    /// allocates nothing.
+    fn act_one(&mut self, input: &mut Array2<T>, obs: &[T], action: &mut [T]) {
+        input
+            .row_mut(0)
+            .as_slice_mut()
+            .expect("row-major")
+            .copy_from_slice(obs);
+        let out = self.forward(input.view(), Mode::Eval);
+        for (a, o) in action.iter_mut().zip(out.row(0)) {
+            *a = *o;
+        }
+    }
 }
 
 /// A Q network `(obs, action) -> Q` with one or two heads (TD3's twin critics).

@@ -1,10 +1,12 @@
-//! The study's two learners with its hyperparameters (listings 8.5 and 8.13), configurable.
+//! The study's two learners (listings 8.5 and 8.13), built from a configuration. Their
+//! hyperparameters have one source: the presets (`src/agent/presets/*.toml`, read by
+//! `AgentConfig::preset(..).learner()`).
 
 use serde::{Deserialize, Serialize};
 
 use super::networks::{DdpgCritic, SequentialActor, Td3Critic, ACT, OBS};
-use super::update::{ActorCritic, TargetNoise, UpdateConfig};
-use crate::nn::{AdamConfig, Real};
+use super::update::{ActorCritic, UpdateConfig};
+use crate::nn::Real;
 use crate::rng::Pcg64;
 
 pub type Td3<T> = ActorCritic<T, SequentialActor<T>, Td3Critic<T>>;
@@ -16,47 +18,6 @@ pub struct LearnerConfig {
     pub actor_hidden: [usize; 2],
     pub critic_hidden: [usize; 2],
     pub update: UpdateConfig,
-}
-
-impl LearnerConfig {
-    /// TD3 as listing 8.13: gamma 0.99, tau 0.005, policy noise 0.2 clipped at 0.5, delay 2,
-    /// Adam 1e-3 for both, 256-256 networks.
-    pub fn td3() -> LearnerConfig {
-        LearnerConfig {
-            actor_hidden: [256, 256],
-            critic_hidden: [256, 256],
-            update: UpdateConfig {
-                gamma: 0.99,
-                tau: 0.005,
-                policy_delay: 2,
-                target_noise: Some(TargetNoise {
-                    sigma: 0.2,
-                    clip: 0.5,
-                }),
-                max_action: 1.0,
-                actor_optimizer: AdamConfig::new(1e-3),
-                critic_optimizer: AdamConfig::new(1e-3),
-            },
-        }
-    }
-
-    /// DDPG as listing 8.5: gamma 0.99, tau 0.001, actor Adam 1e-4, critic Adam 1e-3 with
-    /// L2 weight decay 0.001 (PyTorch `Adam(weight_decay=)`), 600-300 networks, batch-norm.
-    pub fn ddpg() -> LearnerConfig {
-        LearnerConfig {
-            actor_hidden: [600, 300],
-            critic_hidden: [600, 300],
-            update: UpdateConfig {
-                gamma: 0.99,
-                tau: 0.001,
-                policy_delay: 1,
-                target_noise: None,
-                max_action: 1.0,
-                actor_optimizer: AdamConfig::new(1e-4),
-                critic_optimizer: AdamConfig::new(1e-3).with_weight_decay(0.001),
-            },
-        }
-    }
 }
 
 /// Builds TD3's networks (actor first, then critic) from one generator.

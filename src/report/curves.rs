@@ -296,16 +296,18 @@ pub fn rasterise(svg: &str, path: &Path) -> Result<()> {
         resvg::tiny_skia::Transform::default(),
         &mut pixmap.as_mut(),
     );
-    pixmap
-        .save_png(path)
-        .map_err(|e| anyhow!("{}: {e}", path.display()))
+    let bytes = pixmap
+        .encode_png()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    crate::files::write_atomic(path, &bytes).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
 
 /// Writes curves.svg and curves.png; returns their paths.
 pub fn write(dir: &Path, summary: &Summary, runs: &[RunData]) -> Result<Vec<PathBuf>> {
     let text = svg(summary, runs)?;
     let svg_path = dir.join("curves.svg");
-    std::fs::write(&svg_path, &text)?;
+    crate::files::write_atomic(&svg_path, text.as_bytes())
+        .map_err(|e| anyhow!("{}: {e}", svg_path.display()))?;
     let png_path = dir.join("curves.png");
     rasterise(&text, &png_path)?;
     Ok(vec![png_path, svg_path])

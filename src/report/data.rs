@@ -3,7 +3,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use std::sync::atomic::AtomicBool;
+
 use anyhow::{anyhow, Context, Result};
+use serde::{Deserialize, Serialize};
 
 use crate::agent::evaluate::{self, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
@@ -43,25 +46,68 @@ pub struct RunData {
     pub solved: Option<Summary>,
 }
 
-fn rows(path: &Path) -> Result<Vec<Vec<String>>> {
-    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(text
-        .lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect())
+/// `solved.json`: the solved test's summary, its seed and every episode's return.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SolvedFile {
+    #[serde(flatten)]
+    summary: Summary,
+    seed: u64,
+    returns: Vec<f64>,
 }
 
-fn num<T: std::str::FromStr>(path: &Path, row: &[String], i: usize) -> Result<T> {
-    row.get(i).and_then(|v| v.parse().ok()).ok_or_else(|| {
-        anyhow!(
-            "{}: bad value in column {} of row {:?}",
-            path.display(),
-            i + 1,
-            row
-        )
-    })
+/// A CSV file read by its header: columns are looked up by name, so a reordered or
+/// extended file still reads right, and a missing column is an error naming it.
+struct Csv {
+    path: PathBuf,
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Csv {
+    fn read(path: &Path) -> Result<Csv> {
+        let text =
+            fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header = lines
+            .next()
+            .ok_or_else(|| anyhow!("{}: empty, no header", path.display()))?
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        Ok(Csv {
+            path: path.to_path_buf(),
+            header,
+            rows,
+        })
+    }
+
+    fn column(&self, name: &str) -> Result<usize> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| anyhow!("{}: no column '{name}'", self.path.display()))
+    }
+
+    /// Every row's value in column `name`.
+    fn values<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<T>> {
+        let i = self.column(name)?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(r, row)| {
+                row.get(i).and_then(|v| v.parse().ok()).ok_or_else(|| {
+                    anyhow!(
+                        "{}: row {}: bad value in column '{name}'",
+                        self.path.display(),
+                        r + 2
+                    )
+                })
+            })
+            .collect()
+    }
 }
 
 impl RunData {
@@ -70,41 +116,49 @@ impl RunData {
         let text = fs::read_to_string(&config_path)
             .with_context(|| format!("reading {}", config_path.display()))?;
         let config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
-        let metrics = dir.join("metrics.csv");
-        let episodes = rows(&metrics)?
-            .iter()
-            .map(|r| {
-                Ok(EpisodeRow {
-                    episode: num(&metrics, r, 0)?,
-                    env_steps: num(&metrics, r, 1)?,
-                    ret: num(&metrics, r, 2)?,
-                    length: num(&metrics, r, 3)?,
-                    mean_10: num(&metrics, r, 4)?,
-                    mean_100: num(&metrics, r, 5)?,
-                })
+        let metrics = Csv::read(&dir.join("metrics.csv"))?;
+        let (episode, env_steps, ret, length, mean_10, mean_100) = (
+            metrics.values::<u64>("episode")?,
+            metrics.values::<u64>("env_steps")?,
+            metrics.values::<f64>("return")?,
+            metrics.values::<u64>("length")?,
+            metrics.values::<f64>("mean_10")?,
+            metrics.values::<f64>("mean_100")?,
+        );
+        let episodes = (0..episode.len())
+            .map(|i| EpisodeRow {
+                episode: episode[i],
+                env_steps: env_steps[i],
+                ret: ret[i],
+                length: length[i],
+                mean_10: mean_10[i],
+                mean_100: mean_100[i],
             })
-            .collect::<Result<Vec<_>>>()?;
+            .collect();
         let eval_path = dir.join("eval.csv");
         let evals = if eval_path.is_file() {
-            rows(&eval_path)?
-                .iter()
-                .map(|r| {
-                    Ok(EvalRow {
-                        episode: num(&eval_path, r, 0)?,
-                        env_steps: num(&eval_path, r, 1)?,
-                        mean: num(&eval_path, r, 2)?,
-                        std: num(&eval_path, r, 3)?,
-                    })
+            let eval = Csv::read(&eval_path)?;
+            let (episode, env_steps, mean, std) = (
+                eval.values::<u64>("episode")?,
+                eval.values::<u64>("env_steps")?,
+                eval.values::<f64>("mean")?,
+                eval.values::<f64>("std")?,
+            );
+            (0..episode.len())
+                .map(|i| EvalRow {
+                    episode: episode[i],
+                    env_steps: env_steps[i],
+                    mean: mean[i],
+                    std: std[i],
                 })
-                .collect::<Result<Vec<_>>>()?
+                .collect()
         } else {
             Vec::new()
         };
-        let timing = dir.join("timing.csv");
-        let wall_seconds = rows(&timing)?
+        let wall_seconds = Csv::read(&dir.join("timing.csv"))?
+            .values::<f64>("wall_seconds")?
             .last()
-            .map(|r| num(&timing, r, 1))
-            .transpose()?
+            .copied()
             .unwrap_or(0.0);
         let state = crate::agent::checkpoint::locate(dir)
             .map(|c| crate::agent::checkpoint::read_state(&c))
@@ -112,16 +166,9 @@ impl RunData {
         let solved_path = dir.join("solved.json");
         let solved = if solved_path.is_file() {
             let text = fs::read_to_string(&solved_path)?;
-            let v: serde_json::Value = serde_json::from_str(&text)
+            let file: SolvedFile = serde_json::from_str(&text)
                 .with_context(|| format!("reading {}", solved_path.display()))?;
-            Some(Summary {
-                mean: v["mean"].as_f64().unwrap_or(f64::NAN),
-                std: v["std"].as_f64().unwrap_or(f64::NAN),
-                min: v["min"].as_f64().unwrap_or(f64::NAN),
-                max: v["max"].as_f64().unwrap_or(f64::NAN),
-                episodes: v["episodes"].as_u64().unwrap_or(0),
-                solved: v["solved"].as_bool().unwrap_or(false),
-            })
+            Some(file.summary)
         } else {
             None
         };
@@ -177,18 +224,30 @@ impl RunData {
     }
 }
 
-/// The solved test of a run's final actor, cached in `DIR/solved.json`.
-pub fn solved_test(dir: &Path, hardcore: bool, seed: u64, episodes: u64) -> Result<Summary> {
-    let (mut actor, _) =
-        TrainedActor::from_checkpoint(dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
-    let returns = evaluate::returns(&mut actor, hardcore, seed, episodes)?;
+/// The solved test of a run's final actor, cached in `DIR/solved.json` (written whole or
+/// not at all); None when `stop` was set before it finished.
+pub fn solved_test(
+    dir: &Path,
+    hardcore: bool,
+    seed: u64,
+    episodes: u64,
+    stop: &AtomicBool,
+) -> Result<Option<Summary>> {
+    let (mut actor, _) = TrainedActor::from_checkpoint(dir)?;
+    let Some(returns) = evaluate::returns_until(&mut actor, hardcore, seed, episodes, stop)? else {
+        return Ok(None);
+    };
     let summary = evaluate::summarize(&returns);
-    let mut value = serde_json::to_value(summary)?;
-    value["seed"] = serde_json::json!(seed);
-    value["returns"] = serde_json::json!(returns);
-    fs::write(
-        dir.join("solved.json"),
-        serde_json::to_string_pretty(&value)? + "\n",
-    )?;
-    Ok(summary)
+    let file = SolvedFile {
+        summary,
+        seed,
+        returns,
+    };
+    let path = dir.join("solved.json");
+    crate::files::write_atomic(
+        &path,
+        (serde_json::to_string_pretty(&file)? + "\n").as_bytes(),
+    )
+    .with_context(|| format!("writing {}", path.display()))?;
+    Ok(Some(summary))
 }

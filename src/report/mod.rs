@@ -7,6 +7,7 @@ pub mod render;
 mod summary;
 
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 
@@ -15,9 +16,21 @@ pub use summary::{AlgoSummary, Summary};
 
 use crate::cli::compare::{run_dir, ComparePlan};
 
+/// The report stopped because `stop` was set; what it finished is kept (each run's
+/// solved test in its `solved.json`), and writing it again continues from there.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted while writing the report")]
+pub struct Interrupted;
+
 /// Everything after training: solved tests (cached per run in `solved.json`), summary.json,
-/// report.md, curves.png/svg and walk-<algo>.gif.
-pub fn write_all(dir: &Path, plan: &ComparePlan, log: &(dyn Fn(&str) + Sync)) -> Result<()> {
+/// report.md, curves.png/svg and walk-<algo>.gif, each written whole or not at all. Stops
+/// with [`Interrupted`] between episodes once `stop` is set.
+pub fn write_all(
+    dir: &Path,
+    plan: &ComparePlan,
+    log: &(dyn Fn(&str) + Sync),
+    stop: &AtomicBool,
+) -> Result<()> {
     let mut runs = Vec::new();
     for &algo in &plan.algos {
         for &seed in &plan.seeds {
@@ -46,24 +59,32 @@ pub fn write_all(dir: &Path, plan: &ComparePlan, log: &(dyn Fn(&str) + Sync)) ->
                     "solved test: {} seed {}, {} episodes",
                     run.algo, run.seed, plan.test_episodes
                 ));
-                let result =
-                    data::solved_test(&run.dir, run.hardcore, plan.test_seed, plan.test_episodes);
+                let result = data::solved_test(
+                    &run.dir,
+                    run.hardcore,
+                    plan.test_seed,
+                    plan.test_episodes,
+                    stop,
+                );
                 results.lock().expect("results lock").push((i, result));
             });
         }
     });
     for (i, result) in results.into_inner().expect("results lock") {
-        runs[i].solved =
-            Some(result.with_context(|| format!("solved test of {}", runs[i].dir.display()))?);
+        let solved = result.with_context(|| format!("solved test of {}", runs[i].dir.display()))?;
+        runs[i].solved = Some(solved.ok_or(Interrupted)?);
     }
     let summary = Summary::build(plan, &runs);
-    std::fs::write(
-        dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)? + "\n",
+    write(
+        &dir.join("summary.json"),
+        &(serde_json::to_string_pretty(&summary)? + "\n"),
     )?;
     let curve_files = curves::write(dir, &summary, &runs).context("drawing the learning curves")?;
     let mut gifs = Vec::new();
     for &algo in &plan.algos {
+        if stop.load(Ordering::SeqCst) {
+            return Err(Interrupted.into());
+        }
         let best = runs
             .iter()
             .filter(|r| r.algo == algo)
@@ -80,8 +101,12 @@ pub fn write_all(dir: &Path, plan: &ComparePlan, log: &(dyn Fn(&str) + Sync)) ->
         gifs.push((algo, best.seed, path));
     }
     let markdown = summary.markdown(&runs, &curve_files, &gifs);
-    std::fs::write(dir.join("report.md"), markdown)?;
-    Ok(())
+    write(&dir.join("report.md"), &markdown)
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    crate::files::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

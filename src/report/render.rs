@@ -265,10 +265,9 @@ pub fn write_gif(frames: &[Pixmap], path: &Path, fps: f32) -> Result<()> {
         .first()
         .ok_or_else(|| anyhow!("no frames to write"))?;
     let (w, h) = (first.width() as u16, first.height() as u16);
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let flat: Vec<u8> = PALETTE.iter().flatten().copied().collect();
-    let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &flat)?;
+    let mut bytes = Vec::new();
+    let mut encoder = gif::Encoder::new(&mut bytes, w, h, &flat)?;
     encoder.set_repeat(gif::Repeat::Infinite)?;
     let delay = (100.0 / fps).round().max(2.0) as u16;
     let mut cache = std::collections::HashMap::new();
@@ -286,13 +285,15 @@ pub fn write_gif(frames: &[Pixmap], path: &Path, fps: f32) -> Result<()> {
         frame.delay = delay;
         encoder.write_frame(&frame)?;
     }
-    Ok(())
+    drop(encoder);
+    crate::files::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 pub fn write_png(frame: &Pixmap, path: &Path) -> Result<()> {
-    frame
-        .save_png(path)
-        .map_err(|e| anyhow!("{}: {e}", path.display()))
+    let bytes = frame
+        .encode_png()
+        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    crate::files::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 /// `frame-00000.png`, `frame-00001.png`, ... in `dir`.

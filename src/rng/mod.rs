@@ -8,7 +8,7 @@
 mod pcg64;
 mod seed_sequence;
 
-pub use pcg64::{Pcg64, Pcg64State};
+pub use pcg64::{Pcg64, Pcg64State, RngStateError};
 pub use seed_sequence::SeedSequence;
 
 /// A `numpy.random.Generator(PCG64(SeedSequence(seed)))`, as `gymnasium.utils.seeding` makes.

@@ -86,6 +86,7 @@ impl Pcg64 {
         next as u32
     }
 
+    /// The state as text, for checkpoints; [`Pcg64::restore`] reads it back.
     pub fn save(&self) -> Pcg64State {
         Pcg64State {
             state: format!("{:032x}", self.state),
@@ -95,13 +96,17 @@ impl Pcg64 {
         }
     }
 
-    pub fn restore(saved: &Pcg64State) -> Result<Pcg64, String> {
-        let parse = |name: &str, text: &str| {
-            u128::from_str_radix(text, 16).map_err(|e| format!("rng {name} '{text}': {e}"))
+    pub fn restore(saved: &Pcg64State) -> Result<Pcg64, RngStateError> {
+        let parse = |field: &'static str, text: &str| {
+            u128::from_str_radix(text, 16).map_err(|source| RngStateError::NotHex {
+                field,
+                text: text.to_string(),
+                source,
+            })
         };
         let inc = parse("inc", &saved.inc)?;
         if inc & 1 == 0 {
-            return Err(format!("rng inc '{}' must be odd", saved.inc));
+            return Err(RngStateError::EvenIncrement(saved.inc.clone()));
         }
         Ok(Pcg64 {
             state: parse("state", &saved.state)?,
@@ -127,4 +132,18 @@ impl RngCore for Pcg64 {
             chunk.copy_from_slice(&bytes[..chunk.len()]);
         }
     }
+}
+
+/// A saved generator state that cannot be a PCG64's.
+#[derive(Debug, thiserror::Error)]
+pub enum RngStateError {
+    #[error("generator {field} '{text}' is not a 128-bit hexadecimal number")]
+    NotHex {
+        field: &'static str,
+        text: String,
+        #[source]
+        source: std::num::ParseIntError,
+    },
+    #[error("generator inc '{0}' must be odd")]
+    EvenIncrement(String),
 }

@@ -1,0 +1,423 @@
+//! What a run folder survives: two writers at once, signals, kills during start, a full
+//! disk, impossible buffers, edited or corrupted files, flags that a resume cannot honour,
+//! and what `walker act` is fed. Every case: the right exit code, a message naming the
+//! flag, file or value once, and nothing on disk lost.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::cli::{checkpointed_episode, ok, refused, same, snapshot, train, walker, SMALL};
+
+fn spawn_train(out: &Path, episodes: u32, extra: &[&str]) -> Child {
+    let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("walker"));
+    cmd.args(["train", "td3", "--quiet", "--episodes"])
+        .arg(episodes.to_string())
+        .arg("--out")
+        .arg(out)
+        .args(SMALL)
+        .args(extra);
+    if !extra.contains(&"--checkpoint-every") {
+        cmd.args(["--checkpoint-every", "1"]);
+    }
+    cmd.stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !done() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "waited too long for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let status = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+#[test]
+fn a_second_writer_is_refused_naming_the_process_that_holds_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let first = spawn_train(&run, 200, &[]);
+    wait_for("the first run's checkpoint", || {
+        checkpointed_episode(&run) >= 1
+    });
+    let pid = first.id().to_string();
+    // A second fresh run in the same folder, and a resume of it, while the first writes.
+    let fresh = train("td3", &run, 3, &["--force"]);
+    let err = refused(&fresh, "in use by process");
+    assert!(err.contains(&pid), "{err}");
+    let resumed = walker()
+        .args(["train", "--quiet", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = refused(&resumed, &pid);
+    assert_eq!(err.matches(run.to_str().unwrap()).count(), 1, "{err}");
+    signal(&first, "-TERM");
+    let out = first.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "SIGTERM: checkpoint, exit 1");
+    // Every episode once in metrics.csv.
+    let metrics = fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let episodes: Vec<u64> = metrics
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(episodes, (1..=episodes.len() as u64).collect::<Vec<_>>());
+}
+
+#[test]
+fn sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
+    let dir = tempfile::tempdir().unwrap();
+    let straight = dir.path().join("straight");
+    ok(&train("td3", &straight, 12, &[]));
+    for sig in ["-TERM", "-HUP"] {
+        let run = dir.path().join(sig);
+        let child = spawn_train(&run, 12, &["--checkpoint-every", "100"]);
+        wait_for("the first episode", || {
+            fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) >= 2
+        });
+        signal(&child, sig);
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{sig}: {err}");
+        assert!(err.contains("--resume"), "{sig}: {err}");
+        let saved = checkpointed_episode(&run);
+        assert!(
+            (1..12).contains(&saved),
+            "{sig}: {saved} episodes checkpointed"
+        );
+        let out = walker()
+            .args(["train", "--quiet", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        ok(&out);
+        same(&straight, &run);
+    }
+}
+
+#[test]
+fn kills_during_the_start_of_a_resume_leave_a_resumable_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 2, &[]));
+    let before = fs::read(run.join("config.toml")).unwrap();
+    // Kill resumes at moments spread over their start (reading the checkpoint, rewriting
+    // the CSVs and config.toml): every file stays whole, and the next start clears the
+    // temporaries a kill left beside them.
+    for k in 0..12u64 {
+        let mut child = Command::new(assert_cmd::cargo::cargo_bin("walker"))
+            .args(["train", "--quiet", "--episodes", "3", "--resume"])
+            .arg(&run)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2 * k));
+        let _ = child.kill();
+        let _ = child.wait();
+        let config = fs::read(run.join("config.toml")).unwrap();
+        assert!(
+            config == before || String::from_utf8_lossy(&config).contains("episodes = 3"),
+            "config.toml after a kill at {} ms: {:?}",
+            2 * k,
+            String::from_utf8_lossy(&config)
+        );
+    }
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "3", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    ok(&out);
+    assert_eq!(checkpointed_episode(&run), 3);
+    let leftovers: Vec<_> = fs::read_dir(&run)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// Overwrites the first value of tensor `name` in a safetensors file with NaN.
+fn poison(file: &Path, name: &str) {
+    let mut bytes = fs::read(file).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let start = header[name]["data_offsets"][0].as_u64().unwrap() as usize + 8 + n;
+    bytes[start..start + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    fs::write(file, bytes).unwrap();
+}
+
+#[test]
+fn resume_refuses_a_replay_buffer_holding_nan_and_edited_or_truncated_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 2, &[]));
+    let resume = || {
+        walker()
+            .args(["train", "--quiet", "--episodes", "3", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap()
+    };
+    let pristine = snapshot(&run);
+    let restore = || {
+        for (p, bytes) in &pristine {
+            fs::write(p, bytes).unwrap();
+        }
+    };
+    poison(&run.join("checkpoint/replay.safetensors"), "next_obs");
+    let err = refused(&resume(), "replay.safetensors");
+    assert!(
+        err.contains("'next_obs'") && err.contains("non-finite"),
+        "{err}"
+    );
+    restore();
+    // state.json says one env step more than the run made.
+    let state = run.join("checkpoint/state.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&state).unwrap()).unwrap();
+    v["env_steps"] = (v["env_steps"].as_u64().unwrap() + 1).into();
+    fs::write(&state, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let edited = snapshot(&run);
+    refused(&resume(), "cannot be resumed");
+    assert_eq!(snapshot(&run), edited, "a refused resume touches nothing");
+    restore();
+    // metrics.csv lost its last row.
+    let metrics = run.join("metrics.csv");
+    let text = fs::read_to_string(&metrics).unwrap();
+    let cut: Vec<&str> = text.lines().collect();
+    fs::write(&metrics, cut[..cut.len() - 1].join("\n") + "\n").unwrap();
+    let err = refused(&resume(), "metrics.csv");
+    assert!(err.contains("1 episodes") && err.contains("2"), "{err}");
+    restore();
+    ok(&resume());
+}
+
+#[test]
+fn an_impossible_replay_buffer_is_refused_before_anything_is_touched() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    let before = snapshot(&run);
+    for extra in [&["--force"][..], &[]] {
+        let mut args = vec!["--set", "buffer_size=1000000000000"];
+        args.extend_from_slice(extra);
+        let out = train("td3", &run, 1, &args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            snapshot(&run),
+            before,
+            "--force {extra:?} deleted something"
+        );
+    }
+    let out = train(
+        "td3",
+        &dir.path().join("new"),
+        1,
+        &["--set", "buffer_size=1000000000000"],
+    );
+    let err = refused(&out, "buffer_size");
+    assert!(err.contains("bytes"), "{err}");
+    let out = walker()
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "1",
+            "--quiet",
+            "--force",
+            "--out",
+        ])
+        .arg(&run)
+        .args(["--set", "buffer_size=1000000000000"])
+        .output()
+        .unwrap();
+    refused(&out, "buffer_size");
+    assert_eq!(snapshot(&run), before, "compare --force deleted something");
+}
+
+#[test]
+fn resume_refuses_flags_it_cannot_honour() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    let before = snapshot(&run);
+    for flags in [
+        &["--set", "tau=0.1"][..],
+        &["--seed", "3"],
+        &["--hardcore"],
+        &["--preset", "corrected"],
+        &["--eval-every", "5"],
+    ] {
+        let out = walker()
+            .args(["train", "--episodes", "2", "--resume"])
+            .arg(&run)
+            .args(flags)
+            .output()
+            .unwrap();
+        refused(&out, flags[0]);
+    }
+    assert_eq!(snapshot(&run), before);
+    let out = walker()
+        .args(["compare", "--seeds", "3", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    refused(&out, "--seeds");
+}
+
+#[test]
+fn a_runs_own_config_is_a_valid_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &["--set", "tau=0.02"]));
+    let again = dir.path().join("again");
+    let out = walker()
+        .args(["train", "td3", "--quiet", "--episodes", "1", "--config"])
+        .arg(run.join("config.toml"))
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap();
+    ok(&out);
+    let text = fs::read_to_string(again.join("config.toml")).unwrap();
+    assert!(text.contains("tau = 0.02"), "{text}");
+    // Not a DDPG configuration, though: it says whose it is.
+    let out = walker()
+        .args(["train", "ddpg", "--episodes", "1", "--config"])
+        .arg(run.join("config.toml"))
+        .output()
+        .unwrap();
+    refused(&out, "td3 run");
+}
+
+#[test]
+fn act_refuses_values_beyond_f32_and_keeps_outputs_aligned_with_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    let act = |input: String| {
+        walker()
+            .args(["act", "--checkpoint"])
+            .arg(&run)
+            .write_stdin(input)
+            .output()
+            .unwrap()
+    };
+    let zeros = serde_json::to_string(&[0.0f64; 24]).unwrap();
+    for big in ["1e37", "3.5e38", "1e39", "1e308"] {
+        let mut v = vec!["0".to_string(); 24];
+        v[5] = big.into();
+        let line = format!("[{}]", v.join(","));
+        let out = act(format!("{zeros}\n{line}\n"));
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            !stdout.contains("null") && !stdout.contains("NaN"),
+            "{big}: {stdout}"
+        );
+        if big.parse::<f64>().unwrap() > f32::MAX as f64 {
+            let err = refused(&out, "stdin line 2");
+            assert!(err.contains("observation[5]"), "{err}");
+        } else {
+            ok(&out);
+            assert_eq!(stdout.lines().count(), 2, "{big}");
+        }
+    }
+    // An empty line is an error naming it, not a skipped output.
+    let out = act(format!("{zeros}\n\n{zeros}\n"));
+    refused(&out, "stdin line 2");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 1);
+}
+
+#[test]
+fn errors_name_each_file_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    fs::write(run.join("config.toml"), "algo = 7\n").unwrap();
+    let out = walker()
+        .args(["eval", "--episodes", "1", "--checkpoint"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = refused(&out, "config.toml");
+    let path = run.join("config.toml").display().to_string();
+    assert_eq!(err.matches(&path).count(), 1, "{err}");
+}
+
+#[test]
+fn a_full_disk_during_a_checkpoint_fails_the_run_and_keeps_the_last_checkpoint() {
+    let is_root = Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| o.stdout == b"0\n");
+    if !is_root {
+        println!("skipped: mounting a small tmpfs needs root");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mnt = dir.path().join("small");
+    fs::create_dir(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
+        .arg(&mnt)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        println!("skipped: this machine does not allow mounting a tmpfs");
+        return;
+    }
+    struct Unmount<'a>(&'a Path);
+    impl Drop for Unmount<'_> {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(self.0).status();
+        }
+    }
+    let _guard = Unmount(&mnt);
+    let run = mnt.join("run");
+    // The replay buffer grows with every episode until two checkpoints no longer fit.
+    let out = train("td3", &run, 400, &[]);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "a full disk fails the run: {err}"
+    );
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(err.contains(run.to_str().unwrap()), "{err}");
+    assert!(
+        !run.join("checkpoint.tmp").exists(),
+        "the partial checkpoint stays behind"
+    );
+    let saved = checkpointed_episode(&run);
+    assert!(saved >= 1, "no checkpoint survived");
+    // The last checkpoint is whole: eval reads it.
+    let out = walker()
+        .args(["eval", "--episodes", "1", "--checkpoint"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    ok(&out);
+}
