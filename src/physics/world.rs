@@ -2,6 +2,7 @@
 
 use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 use box2d_sys as sys;
 
@@ -12,7 +13,11 @@ use super::types::{
 };
 use super::{LINEAR_SLOP, MAX_POLYGON_VERTICES};
 
+/// Ids of real worlds; 0 is the throwaway world of [`fill_first_use_tables`].
 static NEXT_WORLD_ID: AtomicU32 = AtomicU32::new(1);
+
+/// Whether [`fill_first_use_tables`] has run to the end.
+static FIRST_USE_TABLES_FILLED: Mutex<bool> = Mutex::new(false);
 
 /// An owning Box2D world. Dropping it frees every body, fixture and joint.
 pub struct World {
@@ -31,8 +36,8 @@ pub struct World {
 // on them; Box2D reads them only to update them and walker never does, so a race can spoil
 // those counts but no simulation result. Also shared are constant tables that Box2D fills on
 // first use behind a plain flag (`b2Contact::s_registers`; on r253 also
-// `b2BlockAllocator::s_blockSizeLookup`): the first worlds to need them, if on two threads at
-// once, race there, and nothing orders the flag after the table.
+// `b2BlockAllocator::s_blockSizeLookup`); `World::new` fills them before it makes any world,
+// once and under a lock (`fill_first_use_tables`), so worlds only ever read them.
 unsafe impl Send for World {}
 
 fn vec2(v: [f32; 2]) -> sys::w2_vec2 {
@@ -49,10 +54,18 @@ fn check_finite(what: &'static str, values: &[f32]) -> Result<()> {
 impl World {
     pub fn new(gravity: [f32; 2], allow_sleep: bool) -> Result<World> {
         check_finite("gravity", &gravity)?;
+        fill_first_use_tables()?;
+        World::with_id(
+            gravity,
+            allow_sleep,
+            NEXT_WORLD_ID.fetch_add(1, Ordering::Relaxed),
+        )
+    }
+
+    fn with_id(gravity: [f32; 2], allow_sleep: bool, id: u32) -> Result<World> {
         // SAFETY: plain constructor; a null result is handled below.
         let raw = unsafe { sys::w2_world_new(vec2(gravity), allow_sleep as i32) };
         let raw = NonNull::new(raw).ok_or(PhysicsError::OutOfMemory("the world"))?;
-        let id = NEXT_WORLD_ID.fetch_add(1, Ordering::Relaxed);
         Ok(World {
             raw,
             bodies: Slots::new(id),
@@ -456,6 +469,36 @@ impl Drop for World {
         // and no handle can reach them afterwards because every access goes through `self`.
         unsafe { sys::w2_world_free(self.raw.as_ptr()) };
     }
+}
+
+/// Makes Box2D fill the tables it fills on first use, once per process and under a lock, so
+/// that no two threads ever fill them at once: a world makes them (r253's block allocator) and
+/// a contact between two overlapping boxes makes b2Contact's. Constant tables, so nothing any
+/// world computes depends on who filled them.
+fn fill_first_use_tables() -> Result<()> {
+    let mut filled = FIRST_USE_TABLES_FILLED
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner);
+    if *filled {
+        return Ok(());
+    }
+    let mut world = World::with_id([0.0, 0.0], false, 0)?;
+    let fixture = FixtureDef {
+        density: 1.0,
+        ..FixtureDef::default()
+    };
+    for _ in 0..2 {
+        let body = world.create_body(&BodyDef {
+            kind: BodyKind::Dynamic,
+            position: [0.0, 0.0],
+            angle: 0.0,
+        })?;
+        world.add_box(body, 0.5, 0.5, &fixture)?;
+    }
+    world.step(1.0 / 60.0, 1, 1)?;
+    debug_assert_eq!(world.contact_count(), 1, "the two boxes made no contact");
+    *filled = true;
+    Ok(())
 }
 
 fn validate_polygon(vertices: &[[f32; 2]]) -> Result<()> {
