@@ -557,7 +557,7 @@ impl Trainer {
             )?;
 
             let mut eval = None;
-            if self.config.eval_every > 0 && self.episode % self.config.eval_every == 0 {
+            if self.config.eval_every > 0 && self.episode.is_multiple_of(self.config.eval_every) {
                 let summary = self.evaluate()?;
                 self.append(
                     "eval.csv",
@@ -582,7 +582,7 @@ impl Trainer {
                 || !within_bound(self.env_steps);
             let interrupted = interrupt.load(Ordering::SeqCst);
             let every = self.config.checkpoint_every;
-            if last || interrupted || (every > 0 && self.episode % every == 0) {
+            if last || interrupted || (every > 0 && self.episode.is_multiple_of(every)) {
                 self.save_checkpoint()?;
             }
             report(&EpisodeReport {

@@ -174,7 +174,7 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
 
         // Delayed policy update: ascend Q1(s, pi(s)), then move both targets by tau.
         let mut actor_loss = None;
-        if self.updates % c.policy_delay == 0 {
+        if self.updates.is_multiple_of(c.policy_delay) {
             let action = self.actor.forward(batch.obs.view(), Mode::Train);
             let q = self
                 .critic
