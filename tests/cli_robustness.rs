@@ -10,7 +10,9 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::cli::{checkpointed_episode, ok, refused, same, snapshot, train, walker, SMALL};
+use common::cli::{
+    checkpointed_episode, ok, refused, resume, same, snapshot, train, walker, SMALL,
+};
 
 fn spawn_train(out: &Path, episodes: u32, extra: &[&str]) -> Child {
     let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("walker"));
@@ -61,12 +63,7 @@ fn a_second_writer_is_refused_naming_the_process_that_holds_the_run() {
     let fresh = train("td3", &run, 3, &["--force"]);
     let err = refused(&fresh, "in use by process");
     assert!(err.contains(&pid), "{err}");
-    let resumed = walker()
-        .args(["train", "--quiet", "--resume"])
-        .arg(&run)
-        .output()
-        .unwrap();
-    let err = refused(&resumed, &pid);
+    let err = refused(&resume(&run), &pid);
     assert_eq!(err.matches(run.to_str().unwrap()).count(), 1, "{err}");
     signal(&first, "-TERM");
     let out = first.wait_with_output().unwrap();
@@ -82,11 +79,12 @@ fn a_second_writer_is_refused_naming_the_process_that_holds_the_run() {
 }
 
 #[test]
-fn sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
+fn ctrl_c_sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
     ok(&train("td3", &straight, 12, &[]));
-    for sig in ["-TERM", "-HUP"] {
+    // The checkpoint interval is 100: only the signal can have written the checkpoint.
+    for sig in ["-INT", "-TERM", "-HUP"] {
         let run = dir.path().join(sig);
         let child = spawn_train(&run, 12, &["--checkpoint-every", "100"]);
         wait_for("the first episode", || {
@@ -102,12 +100,7 @@ fn sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
             (1..12).contains(&saved),
             "{sig}: {saved} episodes checkpointed"
         );
-        let out = walker()
-            .args(["train", "--quiet", "--resume"])
-            .arg(&run)
-            .output()
-            .unwrap();
-        ok(&out);
+        ok(&resume(&run));
         same(&straight, &run);
     }
 }

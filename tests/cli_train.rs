@@ -8,7 +8,9 @@ use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::cli::{checkpointed_episode, ok, refused, same, snapshot, train, walker, SMALL};
+use common::cli::{
+    checkpointed_episode, ok, refused, resume, same, snapshot, train, walker, SMALL,
+};
 use serde_json::Value;
 
 #[test]
@@ -132,12 +134,7 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
         (2..EPISODES).contains(&at_kill),
         "killed with {at_kill} of {EPISODES} episodes checkpointed"
     );
-    let out = walker()
-        .args(["train", "--quiet", "--resume"])
-        .arg(&killed)
-        .output()
-        .unwrap();
-    ok(&out);
+    ok(&resume(&killed));
     same(&straight, &killed);
 }
 
@@ -377,62 +374,6 @@ fn usage_errors_name_the_flag_and_exit_2() {
         .output()
         .unwrap();
     refused(&out, "/nonexistent/run");
-}
-
-#[test]
-fn ctrl_c_saves_a_checkpoint_that_resume_continues() {
-    // Long enough that the interrupt always lands with episodes to go.
-    const EPISODES: u64 = 12;
-    let dir = tempfile::tempdir().unwrap();
-    let straight = dir.path().join("straight");
-    let n = EPISODES.to_string();
-    let every = ["--checkpoint-every", "100"];
-    ok(&train("ddpg", &straight, EPISODES as u32, &every));
-    let run = dir.path().join("interrupted");
-    let bin = assert_cmd::cargo::cargo_bin("walker");
-    let child = std::process::Command::new(bin)
-        .args(["train", "ddpg", "--quiet", "--episodes", &n])
-        .args(every)
-        .arg("--out")
-        .arg(&run)
-        .args(SMALL)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until the first episode is done (its metrics row appears), then interrupt.
-    let start = Instant::now();
-    while fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) < 2
-        && start.elapsed() < Duration::from_secs(60)
-    {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let status = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
-    let saved = checkpointed_episode(&run);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "an interrupted run exits 1: {err}"
-    );
-    assert!(err.contains("--resume"), "{err}");
-    // The checkpoint interval is 100: only the interrupt can have written this one.
-    assert!(
-        (1..EPISODES).contains(&saved),
-        "interrupted with {saved} of {EPISODES} episodes checkpointed"
-    );
-    let out = walker()
-        .args(["train", "--quiet", "--resume"])
-        .arg(&run)
-        .output()
-        .unwrap();
-    ok(&out);
-    same(&straight, &run);
 }
 
 #[test]

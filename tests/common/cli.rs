@@ -118,3 +118,12 @@ pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     all.sort();
     all
 }
+
+/// `walker train --quiet --resume DIR` (to the run's configured episodes).
+pub fn resume(run: &Path) -> Output {
+    walker()
+        .args(["train", "--quiet", "--resume"])
+        .arg(run)
+        .output()
+        .unwrap()
+}
