@@ -188,7 +188,7 @@ fn eval_and_act_work_on_a_run() {
     ok(&text);
     assert!(String::from_utf8_lossy(&text.stdout).contains("not solved"));
 
-    let obs = "[0,0,0,0,0,0,1,0,1,0,0,1,0,1,1,1,1,1,1,1,1,1,1,1]\n\n[0.1,0,0,0,0.2,0,1,0,0,0,0,1,0,1,0.5,1,1,1,1,1,1,1,1,1]\n";
+    let obs = "[0,0,0,0,0,0,1,0,1,0,0,1,0,1,1,1,1,1,1,1,1,1,1,1]\n[0.1,0,0,0,0.2,0,1,0,0,0,0,1,0,1,0.5,1,1,1,1,1,1,1,1,1]\n";
     let out = walker()
         .args(["act", "--checkpoint"])
         .arg(&run)

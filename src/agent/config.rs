@@ -199,12 +199,12 @@ impl AgentConfig {
         for item in overrides {
             let (key, value) = item
                 .split_once('=')
-                .ok_or_else(|| ConfigError(format!("--set '{item}': expected FIELD=VALUE")))?;
+                .ok_or_else(|| ConfigError(format!("'{item}': expected FIELD=VALUE")))?;
             let key = key.trim();
             let mut table = toml::Table::try_from(&config).expect("a config serialises");
             if !table.contains_key(key) {
                 return Err(ConfigError(format!(
-                    "--set '{item}': unknown config field '{key}'"
+                    "'{item}': unknown config field '{key}'"
                 )));
             }
             let parsed: toml::Value = format!("v = {}", value.trim())
@@ -215,7 +215,7 @@ impl AgentConfig {
             table.insert(key.to_string(), parsed);
             config = toml::Value::Table(table)
                 .try_into()
-                .map_err(|e| ConfigError(format!("--set '{item}': {e}")))?;
+                .map_err(|e| ConfigError(format!("'{item}': {e}")))?;
         }
         config.validate()?;
         Ok(config)

@@ -46,6 +46,11 @@ pub fn run(args: &ActArgs) -> Result<()> {
     for (number, line) in stdin.lock().lines().enumerate() {
         let line = line?;
         let number = number + 1;
+        if line.trim().is_empty() {
+            return Err(bad_input!(
+                "stdin line {number}: empty; every line must be an observation"
+            ));
+        }
         let values: Vec<f64> = serde_json::from_str(&line).map_err(|e| {
             bad_input!("stdin line {number}: not a JSON array of {OBS_DIM} numbers: {e}")
         })?;

@@ -75,7 +75,7 @@ impl RunOptions {
         }
         let agent = agent
             .with_overrides(&self.set)
-            .map_err(|e| bad_input!("{e}"))?;
+            .map_err(|e| bad_input!("--set {e}"))?;
         Ok(RunConfig {
             algo,
             preset: self.preset,
