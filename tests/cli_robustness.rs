@@ -80,13 +80,15 @@ fn a_second_writer_is_refused_naming_the_process_that_holds_the_run() {
 
 #[test]
 fn ctrl_c_sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
+    const EPISODES: u64 = 30;
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
-    ok(&train("td3", &straight, 12, &[]));
-    // The checkpoint interval is 100: only the signal can have written the checkpoint.
+    ok(&train("td3", &straight, EPISODES as u32, &[]));
+    // The interrupted runs are asked for far more episodes, so the signal always lands
+    // mid-run, and the checkpoint interval is 100: only the signal can have written theirs.
     for sig in ["-INT", "-TERM", "-HUP"] {
         let run = dir.path().join(sig);
-        let child = spawn_train(&run, 12, &["--checkpoint-every", "100"]);
+        let child = spawn_train(&run, 100_000, &["--checkpoint-every", "100"]);
         wait_for("the first episode", || {
             fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count()) >= 2
         });
@@ -97,10 +99,21 @@ fn ctrl_c_sigterm_and_sighup_stop_with_a_checkpoint_that_resume_continues() {
         assert!(err.contains("--resume"), "{sig}: {err}");
         let saved = checkpointed_episode(&run);
         assert!(
-            (1..12).contains(&saved),
+            (1..EPISODES).contains(&saved),
             "{sig}: {saved} episodes checkpointed"
         );
-        ok(&resume(&run));
+        let out = walker()
+            .args([
+                "train",
+                "--quiet",
+                "--episodes",
+                &EPISODES.to_string(),
+                "--resume",
+            ])
+            .arg(&run)
+            .output()
+            .unwrap();
+        ok(&out);
         same(&straight, &run);
     }
 }
@@ -272,6 +285,13 @@ fn resume_refuses_flags_it_cannot_honour() {
             .unwrap();
         refused(&out, flags[0]);
     }
+    // Another algorithm's resume is refused before anything is rewritten.
+    let out = walker()
+        .args(["train", "ddpg", "--episodes", "5", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    refused(&out, "not ddpg");
     assert_eq!(snapshot(&run), before);
     let out = walker()
         .args(["compare", "--seeds", "3", "--resume"])

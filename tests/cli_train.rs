@@ -8,9 +8,7 @@ use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use common::cli::{
-    checkpointed_episode, ok, refused, resume, same, snapshot, train, walker, SMALL,
-};
+use common::cli::{checkpointed_episode, ok, refused, same, snapshot, train, walker, SMALL};
 use serde_json::Value;
 
 #[test]
@@ -94,7 +92,9 @@ fn resumed_runs_equal_uninterrupted_ones() {
 
 #[test]
 fn a_run_killed_mid_episode_resumes_to_the_same_result() {
-    const EPISODES: u64 = 12;
+    // The killed run is asked for far more episodes than it will get, so the kill always
+    // lands mid-run; it is then resumed to the straight run's length.
+    const EPISODES: u64 = 30;
     let dir = tempfile::tempdir().unwrap();
     let straight = dir.path().join("straight");
     ok(&train("td3", &straight, EPISODES as u32, &[]));
@@ -108,7 +108,7 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
             "--checkpoint-every",
             "1",
             "--episodes",
-            &EPISODES.to_string(),
+            "100000",
             "--out",
         ])
         .arg(&killed)
@@ -132,9 +132,20 @@ fn a_run_killed_mid_episode_resumes_to_the_same_result() {
     );
     assert!(
         (2..EPISODES).contains(&at_kill),
-        "killed with {at_kill} of {EPISODES} episodes checkpointed"
+        "killed with {at_kill} episodes checkpointed (the straight run has {EPISODES})"
     );
-    ok(&resume(&killed));
+    let out = walker()
+        .args([
+            "train",
+            "--quiet",
+            "--episodes",
+            &EPISODES.to_string(),
+            "--resume",
+        ])
+        .arg(&killed)
+        .output()
+        .unwrap();
+    ok(&out);
     same(&straight, &killed);
 }
 

@@ -108,17 +108,18 @@ fn f32s(t: &TensorData) -> Vec<f32> {
 /// either direction; the soft update carries that into the target. Such a tensor is held
 /// within `2 lr` a call of PyTorch's, and the running mean it feeds within a tenth of that
 /// (batch-norm momentum 0.1), instead of 1e-5. Nothing else is exempt.
-fn zero_gradient_bias(role: &str, tensor: &str) -> bool {
+fn zero_gradient_bias(what: &str, role: &str, tensor: &str) -> bool {
     let actor = role.starts_with("actor") && ["fc1.bias", "fc2.bias"].contains(&tensor);
     let critic = role.starts_with("critic") && tensor == "fcs1.bias";
-    actor || critic
+    // Only DDPG's networks have batch-norm; TD3's are held to 1e-5 everywhere.
+    what == "ddpg" && (actor || critic)
 }
 
-fn fed_by_zero_gradient_bias(role: &str, tensor: &str) -> bool {
+fn fed_by_zero_gradient_bias(what: &str, role: &str, tensor: &str) -> bool {
     let actor =
         role.starts_with("actor") && ["bn1.running_mean", "bn2.running_mean"].contains(&tensor);
     let critic = role.starts_with("critic") && tensor == "bn1.running_mean";
-    actor || critic
+    what == "ddpg" && (actor || critic)
 }
 
 fn check_networks<A: ActorNet<f32>, C: CriticNet<f32>>(
@@ -144,9 +145,9 @@ fn check_networks<A: ActorNet<f32>, C: CriticNet<f32>>(
             }
             let theirs = vector(file, &key);
             let label = format!("{what} {key}");
-            if zero_gradient_bias(role, &t.name) {
+            if zero_gradient_bias(what, role, &t.name) {
                 within(&label, f32s(t), &theirs, 2.0 * call as f32 * max_lr + TOL);
-            } else if fed_by_zero_gradient_bias(role, &t.name) {
+            } else if fed_by_zero_gradient_bias(what, role, &t.name) {
                 within(&label, f32s(t), &theirs, 0.2 * call as f32 * max_lr + TOL);
             } else {
                 close(&label, f32s(t), &theirs);
@@ -167,7 +168,7 @@ fn check_moments(
     call: usize,
 ) {
     for spec in params.specs() {
-        if zero_gradient_bias(role, &spec.name) {
+        if zero_gradient_bias(what, role, &spec.name) {
             continue;
         }
         for (moment, ours) in [("exp_avg", m), ("exp_avg_sq", v)] {

@@ -53,9 +53,11 @@ impl FolderLock {
             }
             Err(TryLockError::Error(e)) => return Err(io(e)),
         }
-        file.set_len(0).map_err(io)?;
+        // The pid over the old one, then the rest cut: a reader never sees an empty file.
         file.seek(SeekFrom::Start(0)).map_err(io)?;
-        writeln!(file, "{}", std::process::id()).map_err(io)?;
+        let pid = format!("{}\n", std::process::id());
+        file.write_all(pid.as_bytes()).map_err(io)?;
+        file.set_len(pid.len() as u64).map_err(io)?;
         Ok(FolderLock { _file: file })
     }
 }

@@ -57,6 +57,18 @@ pub enum TrainError {
         found: Algo,
         expected: Algo,
     },
+    #[error("{}: this is a {found} run, not {asked}", dir.display())]
+    NotThisAlgo {
+        dir: PathBuf,
+        found: Algo,
+        asked: Algo,
+    },
+    #[error("{}: cannot be a run's folder", path.display())]
+    Folder {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("the run in {} already has {done} episodes, more than {asked}", dir.display())]
     FewerEpisodes { dir: PathBuf, done: u64, asked: u64 },
     #[error("{}: {what}; the run's files disagree and cannot be resumed", dir.display())]
@@ -98,6 +110,8 @@ impl TrainError {
             | TrainError::NoCheckpoint(_)
             | TrainError::ReadConfig { .. }
             | TrainError::AlgoMismatch { .. }
+            | TrainError::NotThisAlgo { .. }
+            | TrainError::Folder { .. }
             | TrainError::FewerEpisodes { .. }
             | TrainError::Inconsistent { .. }
             | TrainError::Load(_)
@@ -188,14 +202,23 @@ impl Trainer {
     /// valid, its replay buffer allocated).
     pub fn create(dir: &Path, config: RunConfig, force: bool) -> Result<Trainer, TrainError> {
         config.agent.validate()?;
-        fs::create_dir_all(dir).map_err(io(dir))?;
+        let folder = |source| TrainError::Folder {
+            path: dir.to_path_buf(),
+            source,
+        };
+        fs::create_dir_all(dir).map_err(folder)?;
         let lock = FolderLock::acquire(dir)?;
-        remove_stale_temporaries(dir)?;
-        let mut contents = fs::read_dir(dir).map_err(io(dir))?;
-        let empty = !contents.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE));
+        let mut contents = fs::read_dir(dir).map_err(folder)?;
+        let empty = !contents.any(|e| {
+            e.map_or(true, |e| {
+                let name = e.file_name();
+                name != LOCK_FILE && !crate::files::is_temporary(&name.to_string_lossy())
+            })
+        });
         if !empty && !force {
             return Err(TrainError::NotEmpty(dir.to_path_buf()));
         }
+        remove_stale_temporaries(dir)?;
         let seed = config.seed;
         let replay = Replay::new(config.agent.buffer_size)?;
         let mut env = BipedalWalker::new(config.hardcore)?;
@@ -255,8 +278,13 @@ impl Trainer {
     /// Continues the run in `dir` from its checkpoint, up to `episodes` in total (the
     /// configured number when None). Rows the CSV files hold past the checkpoint (written
     /// before a kill) are dropped: they will be written again, identically. The checkpoint,
-    /// its state and the metrics must agree, or nothing is touched.
-    pub fn resume(dir: &Path, episodes: Option<u64>) -> Result<Trainer, TrainError> {
+    /// its state and the metrics must agree, and the run must be of `algo` when one is
+    /// asked for, or nothing is touched.
+    pub fn resume(
+        dir: &Path,
+        episodes: Option<u64>,
+        algo: Option<Algo>,
+    ) -> Result<Trainer, TrainError> {
         if !dir.is_dir() {
             return Err(TrainError::NoCheckpoint(dir.to_path_buf()));
         }
@@ -268,6 +296,13 @@ impl Trainer {
             source,
         })?;
         let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
+        if let Some(asked) = algo.filter(|&a| a != config.algo) {
+            return Err(TrainError::NotThisAlgo {
+                dir: dir.to_path_buf(),
+                found: config.algo,
+                asked,
+            });
+        }
         let ckpt =
             checkpoint::locate(dir).ok_or_else(|| TrainError::NoCheckpoint(dir.to_path_buf()))?;
         let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
@@ -331,7 +366,7 @@ impl Trainer {
         trainer.write_config()?;
         // A cached solved test belongs to the actor it tested: gone once training goes on.
         let solved = dir.join("solved.json");
-        if trainer.episode < trainer.config.episodes && !trainer.stopped && solved.exists() {
+        if !trainer.is_complete() && solved.exists() {
             fs::remove_file(&solved).map_err(io(&solved))?;
         }
         Ok(trainer)
@@ -408,6 +443,15 @@ impl Trainer {
 
     pub fn stopped(&self) -> bool {
         self.stopped
+    }
+
+    /// Whether [`Trainer::run`] has nothing left to do: all episodes done, the stop rule
+    /// met, or the env-step bound reached.
+    pub fn is_complete(&self) -> bool {
+        let bound = self.config.max_env_steps;
+        self.episode >= self.config.episodes
+            || self.stopped
+            || (bound > 0 && self.env_steps >= bound)
     }
 
     pub fn dir(&self) -> &Path {

@@ -44,8 +44,8 @@ pub fn run(args: &ActArgs) -> Result<()> {
     // Every input line gets an output line or stops the filter with an error naming it, so
     // outputs stay aligned with inputs (an empty line is an error too, not skipped).
     for (number, line) in stdin.lock().lines().enumerate() {
-        let line = line?;
         let number = number + 1;
+        let line = line.map_err(|e| bad_input!("stdin line {number}: {e}"))?;
         if line.trim().is_empty() {
             return Err(bad_input!(
                 "stdin line {number}: empty; every line must be an observation"

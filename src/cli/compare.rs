@@ -93,13 +93,8 @@ pub fn run_dir(dir: &Path, algo: Algo, seed: u64) -> PathBuf {
 
 fn read_plan(dir: &Path) -> Result<ComparePlan> {
     let path = dir.join("compare.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        bad_input!(
-            "--resume {}: cannot read {}: {e}",
-            dir.display(),
-            path.display()
-        )
-    })?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| bad_input!("{}: {e} (not a comparison's folder?)", path.display()))?;
     toml::from_str(&text).map_err(|e| bad_input!("{}: {e}", path.display()))
 }
 
@@ -119,8 +114,13 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 .run
                 .episodes
                 .ok_or_else(|| bad_input!("--episodes is required"))?;
-            let mut algos = args.algos.clone();
-            algos.dedup();
+            // Each algorithm once, in the order given.
+            let mut algos: Vec<Algo> = Vec::new();
+            for &a in &args.algos {
+                if !algos.contains(&a) {
+                    algos.push(a);
+                }
+            }
             // Every run's configuration is valid before anything on disk is touched.
             for &algo in &algos {
                 let config = args.run.run_config(algo, 0, episodes)?;
@@ -140,7 +140,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             (dir, plan, true)
         }
     };
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
     // One comparison at a time in a folder (each run also locks its own).
     let _lock = FolderLock::acquire(&dir)?;
     if fresh {
@@ -156,19 +157,33 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 dir.display()
             ));
         }
-        for p in others {
+        // A run folder is deleted only with its lock held: not while a `train --resume`
+        // writes there. All locks first, so that nothing is deleted if one is held.
+        let run_locks = others
+            .iter()
+            .filter(|p| p.join(LOCK_FILE).is_file())
+            .map(|p| FolderLock::acquire(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        for p in &others {
             let removed = if p.is_dir() {
-                std::fs::remove_dir_all(&p)
+                std::fs::remove_dir_all(p)
             } else {
-                std::fs::remove_file(&p)
+                std::fs::remove_file(p)
             };
             removed.with_context(|| format!("clearing {}", p.display()))?;
         }
+        drop(run_locks);
     }
-    // The plan as it now stands (a resume with --episodes changes it).
+    // The plan as it now stands: written before a new comparison's runs, and for a resume
+    // (where --episodes changes it) only once every run has accepted it.
     let plan_path = dir.join("compare.toml");
-    crate::files::write_atomic(&plan_path, toml::to_string_pretty(&plan)?.as_bytes())
-        .with_context(|| format!("writing {}", plan_path.display()))?;
+    let write_plan = || {
+        crate::files::write_atomic(&plan_path, toml::to_string_pretty(&plan)?.as_bytes())
+            .with_context(|| format!("writing {}", plan_path.display()))
+    };
+    if fresh {
+        write_plan()?;
+    }
 
     // One job per (algorithm, seed): a new run, a run to resume, or one already finished.
     let mut jobs = Vec::new();
@@ -176,8 +191,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         for &seed in &plan.seeds {
             let run = run_dir(&dir, algo, seed);
             let trainer = if crate::agent::checkpoint::locate(&run).is_some() {
-                let trainer = Trainer::resume(&run, Some(plan.episodes)).map_err(classify)?;
-                (trainer.episode() < plan.episodes && !trainer.stopped()).then_some(trainer)
+                let trainer =
+                    Trainer::resume(&run, Some(plan.episodes), Some(algo)).map_err(classify)?;
+                (!trainer.is_complete()).then_some(trainer)
             } else if fresh {
                 let config = args.run.run_config(algo, seed, plan.episodes)?;
                 Some(Trainer::create(&run, config, true).map_err(classify)?)
@@ -185,12 +201,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 // Planned but never checkpointed: start it as it was configured.
                 let path = run.join("config.toml");
                 let text = std::fs::read_to_string(&path).map_err(|e| {
-                    bad_input!(
-                        "--resume {}: run {} has no config ({}: {e})",
-                        dir.display(),
-                        run.display(),
-                        path.display()
-                    )
+                    bad_input!("{}: {e} (a planned run without its config)", path.display())
                 })?;
                 let mut config =
                     crate::agent::RunConfig::from_toml(&text, &path.display().to_string())
@@ -200,6 +211,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             };
             jobs.push((algo, seed, trainer));
         }
+    }
+    if !fresh {
+        write_plan()?;
     }
     let total: u64 = jobs.iter().map(|_| plan.episodes).sum();
     let done: u64 = jobs

@@ -161,19 +161,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
     let mut trainer = match &args.resume {
-        Some(dir) => {
-            let trainer = Trainer::resume(dir, args.run.episodes).map_err(classify)?;
-            if let Some(algo) = args.algo {
-                if algo != trainer.config.algo {
-                    return Err(bad_input!(
-                        "--resume {}: this is a {} run, not {algo}",
-                        dir.display(),
-                        trainer.config.algo
-                    ));
-                }
-            }
-            trainer
-        }
+        Some(dir) => Trainer::resume(dir, args.run.episodes, args.algo).map_err(classify)?,
         None => {
             let algo = args.algo.expect("clap requires it without --resume");
             let episodes = args

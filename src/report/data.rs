@@ -165,7 +165,8 @@ impl RunData {
             .transpose()?;
         let solved_path = dir.join("solved.json");
         let solved = if solved_path.is_file() {
-            let text = fs::read_to_string(&solved_path)?;
+            let text = fs::read_to_string(&solved_path)
+                .with_context(|| format!("reading {}", solved_path.display()))?;
             let file: SolvedFile = serde_json::from_str(&text)
                 .with_context(|| format!("reading {}", solved_path.display()))?;
             Some(file.summary)

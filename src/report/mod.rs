@@ -35,8 +35,7 @@ pub fn write_all(
     for &algo in &plan.algos {
         for &seed in &plan.seeds {
             let run = run_dir(dir, algo, seed);
-            let data = RunData::load(&run, algo, seed)
-                .with_context(|| format!("reading run {}", run.display()))?;
+            let data = RunData::load(&run, algo, seed)?;
             runs.push(data);
         }
     }
