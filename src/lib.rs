@@ -2,7 +2,7 @@
 //!
 //! * [`physics`]: the one safe wrapper over Box2D (`box2d-sys`).
 //! * [`rng`]: numpy's SeedSequence/PCG64/Generator, bit for bit.
-//! * [`env`]: Gymnasium's BipedalWalker-v3, normal and hardcore.
+//! * [`env`](mod@env): Gymnasium's BipedalWalker-v3, normal and hardcore.
 
 #![deny(unsafe_code)]
 

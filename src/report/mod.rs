@@ -23,7 +23,7 @@ use crate::cli::compare::{run_dir, ComparePlan};
 pub struct Interrupted;
 
 /// Everything after training: solved tests (cached per run in `solved.json`), summary.json,
-/// report.md, curves.png/svg and walk-<algo>.gif, each written whole or not at all. Stops
+/// report.md, curves.png/svg and `walk-ALGO.gif`, each written whole or not at all. Stops
 /// with [`Interrupted`] between episodes once `stop` is set.
 pub fn write_all(
     dir: &Path,
