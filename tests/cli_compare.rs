@@ -332,3 +332,51 @@ fn every_help_carries_an_example_and_version_names_the_physics() {
     let text = String::from_utf8_lossy(&v.stdout);
     assert!(text.contains("box2d"), "{text}");
 }
+
+#[test]
+fn eval_and_render_run_a_committed_actor_file() {
+    let actor = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/results/compare-thesis/td3-seed0/actor.safetensors"
+    );
+    let out = walker()
+        .args([
+            "eval",
+            "--episodes",
+            "1",
+            "--json",
+            "--algo",
+            "td3",
+            "--actor",
+            actor,
+        ])
+        .output()
+        .unwrap();
+    ok(&out);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 1);
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("walk.gif");
+    let out = walker()
+        .args([
+            "render",
+            "--max-steps",
+            "10",
+            "--algo",
+            "td3",
+            "--actor",
+            actor,
+            "--out",
+        ])
+        .arg(&gif)
+        .output()
+        .unwrap();
+    ok(&out);
+    assert!(fs::metadata(&gif).unwrap().len() > 0);
+    let out = walker()
+        .args(["render", "--out"])
+        .arg(dir.path().join("nothing.gif"))
+        .output()
+        .unwrap();
+    refused(&out, "--policy");
+}

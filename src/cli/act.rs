@@ -1,14 +1,13 @@
 //! `walker act`: a trained policy as a filter, observations in, actions out.
 
 use std::io::BufRead;
-use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
 use serde_json::json;
 
+use super::actor_source::ActorSource;
 use super::output::Out;
-use crate::agent::{Algo, TrainedActor};
 use crate::bad_input;
 use crate::env::constants::OBS_DIM;
 
@@ -18,27 +17,12 @@ use crate::env::constants::OBS_DIM;
     after_help = "Example: echo '[0,0,0,0,0,0,1,0,1,0,0,1,0,1,1,1,1,1,1,1,1,1,1,1]' | walker act --checkpoint runs/td3-thesis-seed0"
 )]
 pub struct ActArgs {
-    /// A run folder or its checkpoint folder.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["algo", "actor"], required_unless_present = "actor")]
-    checkpoint: Option<PathBuf>,
-    /// The actor's algorithm, with --actor.
-    #[arg(long, value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), requires = "actor")]
-    algo: Option<Algo>,
-    /// A safetensors state_dict of the study's actor class (PyTorch's files work as they are).
-    #[arg(long, value_name = "FILE.safetensors", requires = "algo")]
-    actor: Option<PathBuf>,
+    #[command(flatten)]
+    source: ActorSource,
 }
 
 pub fn run(args: &ActArgs) -> Result<()> {
-    let mut actor = match (&args.checkpoint, args.algo, &args.actor) {
-        (Some(dir), _, _) => TrainedActor::from_checkpoint(dir)?.0,
-        (None, Some(algo), Some(file)) => TrainedActor::from_file(algo, file)?,
-        _ => {
-            return Err(bad_input!(
-                "give --checkpoint DIR, or --algo and --actor FILE"
-            ))
-        }
-    };
+    let (mut actor, _) = args.source.load()?;
     let mut out = Out::stdout();
     let stdin = std::io::stdin();
     // Every input line gets an output line or stops the filter with an error naming it, so

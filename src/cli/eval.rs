@@ -1,12 +1,11 @@
 //! `walker eval`: the solved test of a trained actor.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 use clap::Args;
 
+use super::actor_source::ActorSource;
 use super::output::Out;
-use crate::agent::{evaluate, TrainedActor};
+use crate::agent::evaluate;
 
 /// Seed of the solved test's courses unless --seed says otherwise (training uses 0 by default).
 pub const DEFAULT_TEST_SEED: u64 = 1000;
@@ -14,12 +13,11 @@ pub const DEFAULT_TEST_SEED: u64 = 1000;
 #[derive(Debug, Args)]
 #[command(
     about = "The solved test: mean and std of deterministic returns (solved when the mean >= 300)",
-    after_help = "Example: walker eval --checkpoint runs/td3-thesis-seed0 --episodes 100 --json"
+    after_help = "Example: walker eval --checkpoint runs/td3-thesis-seed0 --episodes 100 --json\n         walker eval --algo td3 --actor scripts/results/compare-thesis/td3-seed0/actor.safetensors"
 )]
 pub struct EvalArgs {
-    /// A run folder or its checkpoint folder.
-    #[arg(long, value_name = "DIR")]
-    checkpoint: PathBuf,
+    #[command(flatten)]
+    source: ActorSource,
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     episodes: u64,
     /// Seed of the test courses (the env is seeded once, then reset() continues).
@@ -34,7 +32,7 @@ pub struct EvalArgs {
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {
-    let (mut actor, config) = TrainedActor::from_checkpoint(&args.checkpoint)?;
+    let (mut actor, config) = args.source.load()?;
     let hardcore = args.hardcore || config.as_ref().is_some_and(|c| c.hardcore);
     let returns = evaluate::returns(&mut actor, hardcore, args.seed, args.episodes)?;
     let summary = evaluate::summarize(&returns);

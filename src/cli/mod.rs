@@ -1,6 +1,7 @@
 //! The `walker` command line.
 
 mod act;
+mod actor_source;
 mod bench;
 pub mod compare;
 pub mod error;

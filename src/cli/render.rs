@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use crate::agent::TrainedActor;
+use super::actor_source::ActorSource;
 use crate::bad_input;
 use crate::env::Heuristic;
 use crate::policy::{Policy, ZeroPolicy};
@@ -17,11 +17,11 @@ use crate::report::render::{record, write_gif, write_png, write_pngs, RenderOpti
     after_help = "Example: walker render --checkpoint runs/td3-thesis-seed0 --seed 3 --out walk.gif"
 )]
 pub struct RenderArgs {
-    /// A run folder or its checkpoint folder (its final actor drives).
-    #[arg(long, value_name = "DIR", required_unless_present = "policy")]
-    checkpoint: Option<PathBuf>,
-    /// A built-in policy instead of a checkpoint.
-    #[arg(long, value_parser = ["heuristic", "zero"], conflicts_with = "checkpoint")]
+    /// The actor that drives (or --policy).
+    #[command(flatten)]
+    source: ActorSource,
+    /// A built-in policy instead of an actor.
+    #[arg(long, value_parser = ["heuristic", "zero"], conflicts_with_all = ["checkpoint", "actor"])]
     policy: Option<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -60,18 +60,22 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             ));
         }
     }
-    let (mut policy, hardcore): (Box<dyn Policy>, bool) =
-        match (&args.checkpoint, args.policy.as_deref()) {
-            (Some(dir), _) => {
-                let (actor, config) = TrainedActor::from_checkpoint(dir)?;
-                (
-                    Box::new(actor),
-                    args.hardcore || config.is_some_and(|c| c.hardcore),
-                )
-            }
-            (None, Some("zero")) => (Box::new(ZeroPolicy), args.hardcore),
-            (None, _) => (Box::new(Heuristic::new()), args.hardcore),
-        };
+    let (mut policy, hardcore): (Box<dyn Policy>, bool) = match args.policy.as_deref() {
+        Some("zero") => (Box::new(ZeroPolicy), args.hardcore),
+        Some(_) => (Box::new(Heuristic::new()), args.hardcore),
+        None if !args.source.given() => {
+            return Err(bad_input!(
+                "give --checkpoint DIR, --algo ALGO and --actor FILE, or --policy"
+            ))
+        }
+        None => {
+            let (actor, config) = args.source.load()?;
+            (
+                Box::new(actor),
+                args.hardcore || config.is_some_and(|c| c.hardcore),
+            )
+        }
+    };
     let options = RenderOptions {
         every: args.every,
         max_steps: args.max_steps,

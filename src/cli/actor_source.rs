@@ -1,0 +1,43 @@
+//! Where `act`, `eval` and `render` get their actor: a run's checkpoint, or a state_dict
+//! file with its algorithm named (a PyTorch user's file, or an actor committed under
+//! `scripts/results/`).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+use crate::agent::{Algo, RunConfig, TrainedActor};
+use crate::bad_input;
+
+#[derive(Debug, Clone, Args)]
+pub struct ActorSource {
+    /// A run folder or its checkpoint folder (its final actor).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["algo", "actor"])]
+    pub checkpoint: Option<PathBuf>,
+    /// The actor's algorithm (td3, ddpg), with --actor.
+    #[arg(long, value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), requires = "actor")]
+    pub algo: Option<Algo>,
+    /// A safetensors state_dict of the study's actor class, with --algo (PyTorch's files
+    /// work as they are, and so do a checkpoint's actor.safetensors and the actors under
+    /// scripts/results/).
+    #[arg(long, value_name = "FILE.safetensors", requires = "algo")]
+    pub actor: Option<PathBuf>,
+}
+
+impl ActorSource {
+    pub fn given(&self) -> bool {
+        self.checkpoint.is_some() || self.actor.is_some()
+    }
+
+    /// The actor, and the configuration of its run when it comes from one.
+    pub fn load(&self) -> Result<(TrainedActor, Option<RunConfig>)> {
+        match (&self.checkpoint, self.algo, &self.actor) {
+            (Some(dir), _, _) => Ok(TrainedActor::from_checkpoint(dir)?),
+            (None, Some(algo), Some(file)) => Ok((TrainedActor::from_file(algo, file)?, None)),
+            _ => Err(bad_input!(
+                "give --checkpoint DIR, or --algo ALGO and --actor FILE"
+            )),
+        }
+    }
+}
