@@ -407,3 +407,79 @@ fn max_env_steps_bounds_a_run() {
     );
     assert_eq!(checkpointed_episode(&run), last[0]);
 }
+
+#[test]
+fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let source = dir.path().join("pretrained");
+    ok(&train("td3", &source, 2, &[]));
+    let run = dir.path().join("from");
+    // No updates in the new run, so its checkpoint holds the networks it started from.
+    ok(&train(
+        "td3",
+        &run,
+        1,
+        &[
+            "--seed",
+            "7",
+            "--set",
+            "learning_starts=100000",
+            "--init-from",
+            source.to_str().unwrap(),
+        ],
+    ));
+    for role in ["actor", "actor_target", "critic", "critic_target"] {
+        let name = format!("{role}.safetensors");
+        assert_eq!(
+            fs::read(run.join("checkpoint").join(&name)).unwrap(),
+            fs::read(source.join("checkpoint").join(&name)).unwrap(),
+            "{role} differs from the source's"
+        );
+    }
+    let config = fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        config.contains("[init_from]") && config.contains("actor_target = \""),
+        "{config}"
+    );
+    let v: toml::Value = toml::from_str(&config).unwrap();
+    let sha = v["init_from"]["sha256"]["actor"].as_str().unwrap();
+    assert_eq!(sha.len(), 64);
+    // The replay buffer starts afresh: one episode's transitions, not the source's.
+    let state: Value =
+        serde_json::from_str(&fs::read_to_string(run.join("checkpoint/state.json")).unwrap())
+            .unwrap();
+    assert_eq!(state["updates"], 0);
+    // Another algorithm, or other network shapes: refused, naming both, nothing created.
+    let out = train(
+        "ddpg",
+        &dir.path().join("x"),
+        1,
+        &["--init-from", source.to_str().unwrap()],
+    );
+    let err = refused(&out, "td3 run, not ddpg");
+    assert!(err.contains(source.to_str().unwrap()), "{err}");
+    let wide = dir.path().join("wide");
+    let out = walker()
+        .args([
+            "train",
+            "td3",
+            "--episodes",
+            "1",
+            "--set",
+            "actor_hidden=[64, 64]",
+            "--out",
+        ])
+        .arg(&wide)
+        .args(["--init-from", source.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = refused(&out, "shape");
+    assert!(
+        err.contains("[32, 24]") && err.contains("[64, 24]"),
+        "{err}"
+    );
+    assert!(
+        !wide.join("config.toml").exists(),
+        "a refused run wrote its config"
+    );
+}

@@ -350,6 +350,20 @@ pub struct RunConfig {
     pub max_env_steps: u64,
     pub physics: String,
     pub agent: AgentConfig,
+    /// Where the four networks started when not from the seed (`walker train --init-from`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<InitFrom>,
+}
+
+/// Another run's final checkpoint that a run's four networks were loaded from (the replay
+/// buffer, the noise and the optimizers start afresh, as the study's `pretrained=True`
+/// does), with each weights file's SHA-256 so that the run can be audited and repeated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitFrom {
+    pub checkpoint: String,
+    /// Network role (`actor`, `actor_target`, ...) -> SHA-256 of its file, hex.
+    pub sha256: std::collections::BTreeMap<String, String>,
 }
 
 impl RunConfig {
@@ -457,6 +471,7 @@ mod tests {
             max_env_steps: 0,
             physics: "x".into(),
             agent: AgentConfig::preset(Preset::Thesis, Algo::Ddpg),
+            init_from: None,
         };
         let text = run.to_toml();
         assert_eq!(RunConfig::from_toml(&text, "c").unwrap(), run);

@@ -8,16 +8,19 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use sha2::{Digest, Sha256};
+
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
-use super::config::{AgentConfig, Algo, ConfigError, RunConfig};
+use super::config::{AgentConfig, Algo, ConfigError, InitFrom, RunConfig};
 use super::evaluate;
-use super::learner::Learner;
+use super::learner::{Learner, Role};
 use super::lock::{FolderLock, LockError, LOCK_FILE};
 use super::noise::Noise;
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
 use crate::learn::Batch;
+use crate::nn::serialize::Loaded;
 use crate::policy::Policy;
 use crate::rng::{Pcg64, RngStateError};
 
@@ -197,10 +200,16 @@ fn fmt_opt(v: Option<f64>) -> String {
 }
 
 impl Trainer {
-    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`. Nothing
-    /// in `dir` is removed before the new run is known to be possible (its configuration
-    /// valid, its replay buffer allocated).
-    pub fn create(dir: &Path, config: RunConfig, force: bool) -> Result<Trainer, TrainError> {
+    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`; its
+    /// networks from the seed, or from the final checkpoint of the run in `init_from`.
+    /// Nothing in `dir` is removed before the new run is known to be possible (its
+    /// configuration valid, its replay buffer allocated, its initial networks loaded).
+    pub fn create(
+        dir: &Path,
+        mut config: RunConfig,
+        force: bool,
+        init_from: Option<&Path>,
+    ) -> Result<Trainer, TrainError> {
         config.agent.validate()?;
         let folder = |source| TrainError::Folder {
             path: dir.to_path_buf(),
@@ -223,11 +232,14 @@ impl Trainer {
         let replay = Replay::new(config.agent.buffer_size)?;
         let mut env = BipedalWalker::new(config.hardcore)?;
         env.set_fresh_world_each_reset(true);
-        let learner = Learner::new(
+        let mut learner = Learner::new(
             config.algo,
             &config.agent,
             &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
         );
+        if let Some(source) = init_from {
+            config.init_from = Some(load_initial_networks(source, config.algo, &mut learner)?);
+        }
         if !empty {
             for name in RUN_OUTPUTS {
                 let p = dir.join(name);
@@ -668,6 +680,50 @@ impl Trainer {
         )?;
         Ok(evaluate::summarize(&returns))
     }
+}
+
+/// Loads the four networks of the final checkpoint of the run in `source` into `learner`,
+/// refusing another algorithm or other network shapes; returns what was loaded, with each
+/// file's SHA-256.
+fn load_initial_networks(
+    source: &Path,
+    algo: Algo,
+    learner: &mut Learner,
+) -> Result<InitFrom, TrainError> {
+    let ckpt =
+        checkpoint::locate(source).ok_or_else(|| TrainError::NoCheckpoint(source.to_path_buf()))?;
+    let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
+    if state.algo != algo {
+        return Err(TrainError::NotThisAlgo {
+            dir: source.to_path_buf(),
+            found: state.algo,
+            asked: algo,
+        });
+    }
+    let mut sha256 = std::collections::BTreeMap::new();
+    for role in Role::ALL {
+        let path = ckpt.join(role.file_name());
+        let bytes = fs::read(&path).map_err(|source| {
+            TrainError::Load(CheckpointError::Io {
+                path: path.clone(),
+                source,
+            })
+        })?;
+        let digest: String = Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        let file = Loaded::from_bytes(path.display().to_string(), bytes)
+            .map_err(|e| TrainError::Load(e.into()))?;
+        learner
+            .load_network(role, &file)
+            .map_err(|e| TrainError::Load(e.into()))?;
+        sha256.insert(role.name().to_string(), digest);
+    }
+    Ok(InitFrom {
+        checkpoint: ckpt.display().to_string(),
+        sha256,
+    })
 }
 
 /// Files a killed writer left half-written beside their targets (`files::write_atomic`'s

@@ -24,12 +24,13 @@ fn config(algo: Algo, preset: Preset, episodes: u64) -> RunConfig {
         max_env_steps: 0,
         physics: crate::physics::backend_name().to_string(),
         agent: AgentConfig::preset(preset, algo),
+        init_from: None,
     }
 }
 
 /// A trainer whose env truncates after [`TIME_LIMIT`] steps.
 fn trainer(dir: &Path, config: RunConfig) -> Trainer {
-    let mut t = Trainer::create(dir, config, false).unwrap();
+    let mut t = Trainer::create(dir, config, false, None).unwrap();
     t.env = BipedalWalker::with_time_limit(false, TIME_LIMIT).unwrap();
     t.env.set_fresh_world_each_reset(true);
     t

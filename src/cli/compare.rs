@@ -196,7 +196,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 (!trainer.is_complete()).then_some(trainer)
             } else if fresh {
                 let config = args.run.run_config(algo, seed, plan.episodes)?;
-                Some(Trainer::create(&run, config, true).map_err(classify)?)
+                Some(Trainer::create(&run, config, true, None).map_err(classify)?)
             } else {
                 // Planned but never checkpointed: start it as it was configured.
                 let path = run.join("config.toml");
@@ -207,7 +207,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                     crate::agent::RunConfig::from_toml(&text, &path.display().to_string())
                         .map_err(|e| bad_input!("{e}"))?;
                 config.episodes = plan.episodes;
-                Some(Trainer::create(&run, config, true).map_err(classify)?)
+                Some(Trainer::create(&run, config, true, None).map_err(classify)?)
             };
             jobs.push((algo, seed, trainer));
         }

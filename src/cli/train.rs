@@ -88,6 +88,7 @@ impl RunOptions {
             max_env_steps: self.max_env_steps,
             physics: crate::physics::backend_name().to_string(),
             agent,
+            init_from: None,
         })
     }
 }
@@ -115,6 +116,11 @@ pub struct TrainArgs {
     /// Start over in an existing --out folder.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Start the four networks (and their targets) from another run's final checkpoint;
+    /// the replay buffer, the noise and the optimizers start afresh, as the study's
+    /// `pretrained=True` does. Recorded in config.toml with each file's SHA-256.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with = "resume")]
+    init_from: Option<PathBuf>,
 }
 
 /// A run's library error, with the flags that name what the user gave where the
@@ -173,7 +179,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 .out
                 .clone()
                 .unwrap_or_else(|| default_out(algo, args.run.preset, args.seed));
-            Trainer::create(&out, config, args.force).map_err(classify)?
+            Trainer::create(&out, config, args.force, args.init_from.as_deref())
+                .map_err(classify)?
         }
     };
     let label = format!("{} seed {}", trainer.config.algo, trainer.config.seed);

@@ -57,6 +57,7 @@ fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> Run
             max_env_steps: 0,
             physics: "test".into(),
             agent: AgentConfig::preset(Preset::Thesis, algo),
+            init_from: None,
         },
         episodes: rows,
         evals: Vec::new(),
