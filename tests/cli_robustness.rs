@@ -205,6 +205,14 @@ fn resume_refuses_a_replay_buffer_holding_nan_and_edited_or_truncated_files() {
     refused(&resume(), "cannot be resumed");
     assert_eq!(snapshot(&run), edited, "a refused resume touches nothing");
     restore();
+    // state.json claims one update more than its env steps imply (metrics.csv agrees with
+    // it, so only the checkpoint's own counters can tell).
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&state).unwrap()).unwrap();
+    v["updates"] = (v["updates"].as_u64().unwrap() + 1).into();
+    fs::write(&state, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let err = refused(&resume(), "updates");
+    assert!(err.contains("cannot be resumed"), "{err}");
+    restore();
     // metrics.csv lost its last row.
     let metrics = run.join("metrics.csv");
     let text = fs::read_to_string(&metrics).unwrap();

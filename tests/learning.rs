@@ -10,7 +10,7 @@ mod common;
 use std::fs;
 use std::path::Path;
 
-use common::cli::walker;
+use common::cli::{ok, walker};
 
 const NETWORKS: [&str; 4] = [
     "--set",
@@ -58,11 +58,7 @@ fn train(dir: &Path, extra: &[&str]) {
         .args(extra)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
 }
 
 #[test]

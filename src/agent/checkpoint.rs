@@ -149,7 +149,7 @@ fn write_aside(
             &meta,
         )?;
     }
-    let (moments, _) = learner.optimizer_state();
+    let moments = learner.optimizer_moments();
     serialize::save(&tmp.join("optimizer.safetensors"), &moments, &meta)?;
     let (obs, actions, rewards, next_obs, dones) = replay.stored();
     let n = replay.len();

@@ -113,9 +113,15 @@ impl Learner {
         })
     }
 
-    /// Adam moments of both optimizers as tensors named `{actor|critic}.{param}.{exp_avg|exp_avg_sq}`,
-    /// and their step counts.
-    pub fn optimizer_state(&self) -> (Vec<TensorData>, [u64; 2]) {
+    /// Both optimizers' step counts, [actor, critic].
+    pub fn optimizer_steps(&self) -> [u64; 2] {
+        with_core!(&self.core, l => [l.actor_optimizer.state.step, l.critic_optimizer.state.step])
+    }
+
+    /// Adam moments of both optimizers as tensors named
+    /// `{actor|critic}.{param}.{exp_avg|exp_avg_sq}` (their step counts:
+    /// [`Learner::optimizer_steps`]).
+    pub fn optimizer_moments(&self) -> Vec<TensorData> {
         with_core!(&self.core, l => {
             let mut out = Vec::new();
             for (role, params, state) in [
@@ -127,7 +133,7 @@ impl Learner {
                     out.push(TensorData::new(format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape, &state.exp_avg_sq[spec.range()]));
                 }
             }
-            (out, [l.actor_optimizer.state.step, l.critic_optimizer.state.step])
+            out
         })
     }
 

@@ -475,7 +475,7 @@ impl Trainer {
     }
 
     fn state(&self) -> TrainState {
-        let (_, optimizer_steps) = self.learner.optimizer_state();
+        let optimizer_steps = self.learner.optimizer_steps();
         TrainState {
             format: checkpoint::FORMAT,
             algo: self.config.algo,
@@ -760,7 +760,7 @@ fn check_counters(
     } else {
         0
     };
-    let (_, steps) = learner.optimizer_state();
+    let steps = learner.optimizer_steps();
     let checks = [
         (
             state.returns.len() as u64,
