@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
 use walker::learn::study::{ddpg, td3};
+use walker::nn::kernel::{with_kernel, Kernel};
 use walker::rng::Pcg64;
 
 struct Counting;
@@ -63,6 +64,12 @@ fn the_counter_sees_allocations() {
 
 #[test]
 fn warm_td3_and_ddpg_updates_allocate_nothing() {
+    for kernel in Kernel::supported() {
+        with_kernel(kernel, || warm_updates_allocate_nothing(kernel));
+    }
+}
+
+fn warm_updates_allocate_nothing(kernel: Kernel) {
     let mut rng = Pcg64::for_purpose(3, 3);
     let batch = random_batch(100, &mut rng);
     let preset = |algo| AgentConfig::preset(Preset::Thesis, algo).learner();
@@ -77,11 +84,11 @@ fn warm_td3_and_ddpg_updates_allocate_nothing() {
             std::hint::black_box(td3.update(&batch, &mut rng));
         }
     });
-    assert_eq!(n, 0, "TD3 updates allocated {n} times");
+    assert_eq!(n, 0, "TD3 updates allocated {n} times ({kernel} kernel)");
     let n = allocations_during(|| {
         for _ in 0..3 {
             std::hint::black_box(ddpg.update(&batch, &mut rng));
         }
     });
-    assert_eq!(n, 0, "DDPG updates allocated {n} times");
+    assert_eq!(n, 0, "DDPG updates allocated {n} times ({kernel} kernel)");
 }

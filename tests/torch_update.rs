@@ -15,6 +15,7 @@ use walker::learn::{
     ActorCritic, ActorNet, Batch, CriticNet, DdpgCritic, SequentialActor, TargetNoise, Td3Critic,
     UpdateConfig,
 };
+use walker::nn::kernel::{with_kernel, Kernel};
 use walker::nn::serialize::{Loaded, TensorData};
 use walker::nn::state_dict::Match;
 use walker::nn::{AdamConfig, Params};
@@ -253,8 +254,25 @@ fn run<A: ActorNet<f32>, C: CriticNet<f32>>(
     }
 }
 
+/// Runs `check` once on every kernel this CPU has: results must not depend on the path.
+fn on_every_kernel(check: impl Fn()) {
+    for kernel in Kernel::supported() {
+        eprintln!("kernel {kernel}");
+        with_kernel(kernel, &check);
+    }
+}
+
 #[test]
 fn td3_update_matches_pytorch_over_two_calls() {
+    on_every_kernel(td3_update);
+}
+
+#[test]
+fn ddpg_update_matches_pytorch_over_two_calls() {
+    on_every_kernel(ddpg_update);
+}
+
+fn td3_update() {
     let file = fixture("td3_update");
     let h = hidden(&file);
     let mut rng = Pcg64::for_purpose(0, 0);
@@ -267,8 +285,7 @@ fn td3_update_matches_pytorch_over_two_calls() {
     );
 }
 
-#[test]
-fn ddpg_update_matches_pytorch_over_two_calls() {
+fn ddpg_update() {
     let file = fixture("ddpg_update");
     let h = hidden(&file);
     let mut rng = Pcg64::for_purpose(0, 0);

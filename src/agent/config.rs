@@ -349,6 +349,12 @@ pub struct RunConfig {
     #[serde(default)]
     pub max_env_steps: u64,
     pub physics: String,
+    /// The numeric kernel and the CPU that created the run (`walker train` on another
+    /// machine may resume it: every kernel computes the same bits).
+    #[serde(default)]
+    pub kernel: String,
+    #[serde(default)]
+    pub cpu: String,
     pub agent: AgentConfig,
     /// Where the four networks started when not from the seed (`walker train --init-from`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -470,6 +476,8 @@ mod tests {
             checkpoint_every: 1,
             max_env_steps: 0,
             physics: "x".into(),
+            kernel: "portable".into(),
+            cpu: "test".into(),
             agent: AgentConfig::preset(Preset::Thesis, Algo::Ddpg),
             init_from: None,
         };

@@ -2,6 +2,7 @@
 //! evaluation, checkpoints and resume; the study's runs in faithful and corrected presets.
 
 pub mod actor;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod evaluate;

@@ -23,6 +23,8 @@ fn config(algo: Algo, preset: Preset, episodes: u64) -> RunConfig {
         checkpoint_every: 0,
         max_env_steps: 0,
         physics: crate::physics::backend_name().to_string(),
+        kernel: crate::nn::kernel::active().name().to_string(),
+        cpu: crate::nn::kernel::cpu_name(),
         agent: AgentConfig::preset(preset, algo),
         init_from: None,
     }

@@ -7,6 +7,7 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use super::output::Out;
+use crate::agent::bench::training_steps_per_s;
 use crate::agent::{AgentConfig, Algo, Preset};
 use crate::env::BipedalWalker;
 use crate::policy::{Policy, RandomPolicy};
@@ -33,11 +34,18 @@ enum Target {
         #[arg(long, default_value_t = 60_000)]
         steps: u64,
     },
-    /// Milliseconds per TD3 and DDPG update (batch 100, the study's networks) and sgemm GFLOP/s.
+    /// Milliseconds per TD3 and DDPG update (batch 100, the study's networks), whole
+    /// training steps per second (act, env step, store, update) and sgemm GFLOP/s.
     Learner {
         /// TD3 updates to time (DDPG: half as many), after warm-up.
         #[arg(long, default_value_t = 400)]
         updates: usize,
+    },
+    /// GFLOP/s of every product of the study's layers (batch 100), on each kernel the CPU has.
+    Products {
+        /// Repetitions of each product.
+        #[arg(long, default_value_t = 500)]
+        iterations: usize,
     },
 }
 
@@ -80,17 +88,49 @@ pub fn bench_env(steps: u64) -> Result<EnvBench> {
 
 pub fn run(args: &BenchArgs) -> Result<()> {
     let mut out = Out::stdout();
+    if let Some(Target::Products { iterations }) = &args.target {
+        for t in crate::learn::bench::bench_products(*iterations) {
+            if args.json {
+                out.line(&serde_json::to_value(&t)?)?;
+            } else {
+                out.text(&format!(
+                    "{:8} {:12} {:4}x{:4}x{:4} {:6.1} GFLOP/s",
+                    t.kernel, t.product, t.m, t.k, t.n, t.gflops
+                ))?;
+            }
+        }
+        return out.flush();
+    }
     let (env_steps, updates) = match &args.target {
         Some(Target::Env { steps }) => (Some(*steps), None),
         Some(Target::Learner { updates }) => (None, Some(*updates)),
+        Some(Target::Products { .. }) => unreachable!("answered above"),
         None => (Some(60_000), Some(400)),
     };
+    let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
-    let preset = |algo| AgentConfig::preset(Preset::Thesis, algo).learner();
+    let preset = |algo| AgentConfig::preset(Preset::Thesis, algo);
     let (td3, ddpg) = (preset(Algo::Td3), preset(Algo::Ddpg));
-    let learner = updates.map(|n| crate::learn::bench::bench_learners(n, &td3, &ddpg));
+    let learner =
+        updates.map(|n| crate::learn::bench::bench_learners(n, &td3.learner(), &ddpg.learner()));
+    // Whole steps: as many as the updates timed above, after a warm-up that fills the
+    // buffer past a batch.
+    let steps = match updates {
+        Some(n) => Some((
+            training_steps_per_s(Algo::Td3, &td3, 1_000, n)?,
+            training_steps_per_s(Algo::Ddpg, &ddpg, 1_000, (n / 2).max(1))?,
+        )),
+        None => None,
+    };
+    let steal = Steal::read().and_then(|after| after.since(steal_before.as_ref()?));
+    let kernel = crate::nn::kernel::active();
+    let cpu = crate::nn::kernel::cpu_name();
     if args.json {
         let mut record = serde_json::Map::new();
+        record.insert("kernel".into(), json!(kernel.name()));
+        record.insert("cpu".into(), json!(cpu));
+        record.insert("threads".into(), json!(1));
+        record.insert("steal_fraction".into(), json!(steal));
         if let Some(env) = &env {
             record.insert("env_steps_per_s".into(), json!(env.steps_per_s));
             record.insert("env_steps".into(), json!(env.steps));
@@ -102,6 +142,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             record.insert("ddpg_ms_per_update".into(), json!(l.ddpg_ms_per_update));
             record.insert("sgemm_gflops".into(), json!(l.sgemm_gflops));
             record.insert("walker_sgemm_gflops".into(), json!(l.walker_sgemm_gflops));
+        }
+        if let Some((td3, ddpg)) = steps {
+            record.insert("td3_updates_per_s".into(), json!(td3));
+            record.insert("ddpg_updates_per_s".into(), json!(ddpg));
         }
         out.line(&serde_json::Value::Object(record))?;
     } else {
@@ -125,6 +169,51 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 l.sgemm_gflops, l.walker_sgemm_gflops
             ))?;
         }
+        if let Some((td3, ddpg)) = steps {
+            out.text(&format!(
+                "training steps (act, env step, store, update): TD3 {td3:.0}/s, DDPG {ddpg:.0}/s"
+            ))?;
+        }
+        out.text(&format!("cpu: {cpu}, kernel {kernel}"))?;
+    }
+    if let Some(fraction) = steal.filter(|f| *f > STEAL_WARNING) {
+        eprintln!(
+            "warning: the hypervisor took {:.0}% of the CPU during this benchmark (steal in \
+             /proc/stat); its figures are not comparable, run it again when the host is quiet",
+            fraction * 100.0
+        );
     }
     out.flush()
+}
+
+/// Above this share of stolen CPU time a benchmark says its figures do not count.
+const STEAL_WARNING: f64 = 0.02;
+
+/// The `cpu` line of /proc/stat: time stolen by the hypervisor and time in all.
+struct Steal {
+    stolen: u64,
+    total: u64,
+}
+
+impl Steal {
+    fn read() -> Option<Steal> {
+        let stat = std::fs::read_to_string("/proc/stat").ok()?;
+        let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+        let fields: Vec<u64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(|f| f.parse().ok())
+            .collect::<Option<_>>()?;
+        Some(Steal {
+            stolen: *fields.get(7)?,
+            // user nice system idle iowait irq softirq steal; guest time is inside user.
+            total: fields.iter().take(8).sum(),
+        })
+    }
+
+    /// The share of CPU time stolen since `before`.
+    fn since(&self, before: &Steal) -> Option<f64> {
+        let total = self.total.checked_sub(before.total)?;
+        (total > 0).then(|| self.stolen.saturating_sub(before.stolen) as f64 / total as f64)
+    }
 }

@@ -40,6 +40,9 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if cause.downcast_ref::<CheckpointError>().is_some()
         || cause.downcast_ref::<SerializeError>().is_some()
         || cause.downcast_ref::<ConfigError>().is_some()
+        || cause
+            .downcast_ref::<crate::nn::kernel::KernelError>()
+            .is_some()
     {
         return Some(true);
     }

@@ -50,14 +50,10 @@ enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Compare(args) => compare::run(&args),
-        Command::Train(args) => train::run(&args),
-        Command::Eval(args) => eval::run(&args),
-        Command::Act(args) => act::run(&args),
-        Command::Render(args) => render::run(&args),
-        Command::Rollout(args) => rollout::run(&args),
-        Command::Bench(args) => bench::run(&args),
+    // WALKER_KERNEL is checked before any work: a kernel this CPU lacks is bad input.
+    let result = match crate::nn::kernel::from_env() {
+        Err(e) => Err(anyhow::Error::new(e)),
+        Ok(_) => run(cli.command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -65,5 +61,17 @@ pub fn main() -> ExitCode {
             error::report(&error);
             error::exit_code(&error)
         }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Compare(args) => compare::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Act(args) => act::run(&args),
+        Command::Render(args) => render::run(&args),
+        Command::Rollout(args) => rollout::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }

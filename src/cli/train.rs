@@ -87,6 +87,8 @@ impl RunOptions {
             checkpoint_every: self.checkpoint_every,
             max_env_steps: self.max_env_steps,
             physics: crate::physics::backend_name().to_string(),
+            kernel: crate::nn::kernel::active().name().to_string(),
+            cpu: crate::nn::kernel::cpu_name(),
             agent,
             init_from: None,
         })

@@ -9,7 +9,8 @@ use rand_distr::StandardNormal;
 use super::batch::Batch;
 use super::networks::{ACT, OBS};
 use super::study::{ddpg, td3, LearnerConfig};
-use crate::nn::gemm::gemm;
+use crate::nn::gemm::{gemm, gemm_bias};
+use crate::nn::kernel::{with_kernel, Kernel};
 use crate::rng::Pcg64;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,4 +101,81 @@ pub fn bench_learners(
         sgemm_gflops,
         walker_sgemm_gflops,
     }
+}
+
+/// One of the products a study update makes, timed on one kernel.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ProductTiming {
+    pub kernel: &'static str,
+    /// `forward` (x W^T + b), `weight_grad` (dy^T x) or `input_grad` (dy W).
+    pub product: &'static str,
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub gflops: f64,
+}
+
+/// The study's layer shapes `(inputs, outputs)` at batch 100: TD3's actor and critics,
+/// DDPG's actor and critic.
+const LAYERS: [(usize, usize); 6] = [
+    (24, 256),
+    (28, 256),
+    (256, 256),
+    (24, 600),
+    (600, 300),
+    (256, 4),
+];
+
+/// GFLOP/s of each product of each study layer on each kernel this CPU supports.
+pub fn bench_products(iterations: usize) -> Vec<ProductTiming> {
+    let batch = 100;
+    let mut out = Vec::new();
+    for kernel in Kernel::supported().filter(|k| *k != Kernel::Portable) {
+        with_kernel(kernel, || {
+            for (inputs, outputs) in LAYERS {
+                let x = Array2::<f32>::from_shape_fn((batch, inputs), |(i, j)| {
+                    ((i * 7 + j) % 13) as f32 * 0.1
+                });
+                let w = Array2::<f32>::from_shape_fn((outputs, inputs), |(i, j)| {
+                    ((i + 3 * j) % 11) as f32 * 0.1
+                });
+                let dy = Array2::<f32>::from_shape_fn((batch, outputs), |(i, j)| {
+                    ((i + j) % 5) as f32 * 0.1
+                });
+                let bias = ndarray::Array1::<f32>::zeros(outputs);
+                let mut y = Array2::<f32>::zeros((batch, outputs));
+                let mut dw = Array2::<f32>::zeros((outputs, inputs));
+                let mut dx = Array2::<f32>::zeros((batch, inputs));
+                let flop = 2.0 * (batch * inputs * outputs) as f64;
+                let mut time = |product, (m, k, n), run: &mut dyn FnMut()| {
+                    for _ in 0..10 {
+                        run();
+                    }
+                    let start = Instant::now();
+                    for _ in 0..iterations {
+                        run();
+                    }
+                    let seconds = start.elapsed().as_secs_f64();
+                    out.push(ProductTiming {
+                        kernel: kernel.name(),
+                        product,
+                        m,
+                        k,
+                        n,
+                        gflops: flop * iterations as f64 / seconds / 1e9,
+                    });
+                };
+                time("forward", (batch, inputs, outputs), &mut || {
+                    gemm_bias(x.view(), w.t(), bias.view(), y.view_mut())
+                });
+                time("weight_grad", (outputs, batch, inputs), &mut || {
+                    gemm(1.0, dy.t(), x.view(), 0.0, dw.view_mut())
+                });
+                time("input_grad", (batch, outputs, inputs), &mut || {
+                    gemm(1.0, dy.view(), w.view(), 0.0, dx.view_mut())
+                });
+            }
+        });
+    }
+    out
 }

@@ -6,6 +6,7 @@ use ndarray::{Array2, ArrayView2};
 
 use super::networks::*;
 use crate::nn::gradcheck::{max_relative_error, numeric, random_matrix, sample_indices};
+use crate::nn::kernel::{with_kernel, Kernel};
 use crate::nn::Mode;
 use crate::rng::Pcg64;
 
@@ -22,6 +23,15 @@ fn check(name: &str, analytic: &[f64], numeric: &[(usize, f64)]) {
         numeric.len()
     );
     assert!(err <= TOLERANCE, "{name}: max relative error {err:.3e}");
+}
+
+/// Runs `check` on every kernel this CPU has; the full-size networks (`true`) on all but
+/// the portable one, whose software fused multiply-adds in f64 would take minutes there
+/// (the small networks cover that path).
+fn on_every_kernel(check: impl Fn(bool)) {
+    for kernel in Kernel::supported() {
+        with_kernel(kernel, || check(kernel != Kernel::Portable));
+    }
 }
 
 fn check_actor<A: ActorNet<f64>>(name: &str, mut actor: A, batch: usize, sample: Option<usize>) {
@@ -124,6 +134,10 @@ fn spread<N>(
 
 #[test]
 fn td3_networks_small_and_full_size() {
+    on_every_kernel(td3_networks);
+}
+
+fn td3_networks(full_size: bool) {
     let mut rng = Pcg64::for_purpose(6, 0);
     let actor = spread(
         SequentialActor::<f64>::td3(OBS, ACT, [7, 5], &mut rng),
@@ -137,6 +151,9 @@ fn td3_networks_small_and_full_size() {
     );
     check_actor("td3 actor small", actor, 6, None);
     check_critic("td3 critic small", critic, 6, None);
+    if !full_size {
+        return;
+    }
     check_actor(
         "td3 actor",
         SequentialActor::<f64>::td3(OBS, ACT, [256, 256], &mut rng),
@@ -153,6 +170,10 @@ fn td3_networks_small_and_full_size() {
 
 #[test]
 fn ddpg_networks_small_and_full_size() {
+    on_every_kernel(ddpg_networks);
+}
+
+fn ddpg_networks(full_size: bool) {
     let mut rng = Pcg64::for_purpose(6, 1);
     let actor = spread(
         SequentialActor::<f64>::ddpg(OBS, ACT, [7, 5], &mut rng),
@@ -166,6 +187,9 @@ fn ddpg_networks_small_and_full_size() {
     );
     check_actor("ddpg actor small", actor, 6, None);
     check_critic("ddpg critic small", critic, 6, None);
+    if !full_size {
+        return;
+    }
     check_actor(
         "ddpg actor",
         SequentialActor::<f64>::ddpg(OBS, ACT, [600, 300], &mut rng),

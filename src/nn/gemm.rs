@@ -3,15 +3,17 @@
 //!
 //! ndarray's `general_mat_mul` (matrixmultiply) allocates its packing buffers on every call;
 //! the learners' updates must allocate nothing once warm, so this packs into per-thread
-//! buffers that only ever grow. The micro-kernel is plain Rust over fixed-size arrays; `pulp`
-//! compiles it for AVX2+FMA when the CPU has them (runtime detection, no `unsafe` here) and
-//! it uses `mul_add` throughout, so every dispatch target computes the same bits. Summation
-//! runs over k in order for every output element: results do not depend on blocking.
+//! buffers that only ever grow. The micro-kernel is plain Rust over fixed-size arrays, compiled
+//! once per [`Kernel`] (AVX-512, AVX2+FMA, portable) with a register tile sized for it, and
+//! chosen at run time (no `unsafe` here). It uses `mul_add` throughout and sums over k in
+//! order for every output element, so results depend neither on the kernel nor on blocking.
 
 use std::cell::RefCell;
 
 use ndarray::{ArrayView1, ArrayView2, ArrayViewMut2};
 use num_traits::Float;
+
+use super::kernel::{active, Kernel};
 
 /// What happens to the accumulated products on their way into C.
 #[derive(Debug, Clone, Copy)]
@@ -22,6 +24,23 @@ enum Epilogue<'a, T> {
     BiasCols(&'a [T]),
     /// `C[i, j] = AB[i, j] + bias[i]` (the bias epilogue of a transposed problem).
     BiasRows(&'a [T]),
+    /// `C[i, j] = max(AB[i, j] + bias[j], 0)`: a Linear layer and the ReLU after it.
+    BiasReluCols(&'a [T]),
+    /// `C[i, j] = max(AB[i, j] + bias[i], 0)`.
+    BiasReluRows(&'a [T]),
+}
+
+impl<'a, T> Epilogue<'a, T> {
+    /// The same epilogue for the transposed problem `C^T = B^T A^T`.
+    fn transposed(self) -> Epilogue<'a, T> {
+        match self {
+            Epilogue::BiasCols(bias) => Epilogue::BiasRows(bias),
+            Epilogue::BiasRows(bias) => Epilogue::BiasCols(bias),
+            Epilogue::BiasReluCols(bias) => Epilogue::BiasReluRows(bias),
+            Epilogue::BiasReluRows(bias) => Epilogue::BiasReluCols(bias),
+            scale => scale,
+        }
+    }
 }
 
 /// Element types the kernels are compiled for.
@@ -52,9 +71,19 @@ impl GemmScalar for f32 {
         epilogue: EpilogueArg<'_, f32>,
         c: ArrayViewMut2<f32>,
     ) {
+        let kernel = active();
         PACK_F32.with(|cell| {
             let (pa, pb) = &mut *cell.borrow_mut();
-            oriented::<f32, 5, 16>(a, b, epilogue.0, c, pa, pb);
+            let e = epilogue.0;
+            // Tiles: MR rows by NR columns of accumulators, NR a multiple of the vector
+            // width, MR as many rows as the register file holds beside the B panel's vectors
+            // (AVX-512: 32 registers, 10 x 2 accumulators; AVX2: 16 registers, 5 x 2;
+            // MR 10 and 5 also divide the study's batch of 100 rows).
+            match kernel {
+                Kernel::Avx512 => oriented::<f32, 10, 32>(kernel, a, b, e, c, pa, pb),
+                Kernel::Avx2 => oriented::<f32, 5, 16>(kernel, a, b, e, c, pa, pb),
+                Kernel::Portable => oriented::<f32, 4, 8>(kernel, a, b, e, c, pa, pb),
+            }
         })
     }
 }
@@ -66,9 +95,15 @@ impl GemmScalar for f64 {
         epilogue: EpilogueArg<'_, f64>,
         c: ArrayViewMut2<f64>,
     ) {
+        let kernel = active();
         PACK_F64.with(|cell| {
             let (pa, pb) = &mut *cell.borrow_mut();
-            oriented::<f64, 4, 8>(a, b, epilogue.0, c, pa, pb);
+            let e = epilogue.0;
+            match kernel {
+                Kernel::Avx512 => oriented::<f64, 10, 16>(kernel, a, b, e, c, pa, pb),
+                Kernel::Avx2 => oriented::<f64, 4, 8>(kernel, a, b, e, c, pa, pb),
+                Kernel::Portable => oriented::<f64, 4, 4>(kernel, a, b, e, c, pa, pb),
+            }
         })
     }
 }
@@ -122,9 +157,32 @@ pub fn gemm_bias<T: GemmScalar>(
     T::run(a, b, EpilogueArg(Epilogue::BiasCols(bias)), c)
 }
 
+/// `C = max(A B + bias, 0)`: [`gemm_bias`] with the ReLU applied as each tile is stored.
+///
+/// # Panics
+/// As [`gemm_bias`].
+pub fn gemm_bias_relu<T: GemmScalar>(
+    a: ArrayView2<T>,
+    b: ArrayView2<T>,
+    bias: ArrayView1<T>,
+    c: ArrayViewMut2<T>,
+) {
+    check_shapes(&a, &b, &c);
+    assert_eq!(
+        bias.len(),
+        c.ncols(),
+        "gemm: bias has {} entries for {} columns",
+        bias.len(),
+        c.ncols()
+    );
+    let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
+    T::run(a, b, EpilogueArg(Epilogue::BiasReluCols(bias)), c)
+}
+
 /// Narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
 /// problem `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
 fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
+    kernel: Kernel,
     a: ArrayView2<'_, T>,
     b: ArrayView2<'_, T>,
     epilogue: Epilogue<'_, T>,
@@ -132,32 +190,26 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
     pa: &mut Vec<T>,
     pb: &mut Vec<T>,
 ) {
-    let arch = pulp::Arch::new();
     let (m, n) = (a.nrows(), b.ncols());
     if n <= DOT_MAX_N && a.as_slice().is_some() && b.t().as_slice().is_some() {
-        arch.dispatch(Dot {
+        kernel.dispatch(Dot {
             a,
             bt: b.reversed_axes(),
             epilogue,
             c,
         });
     } else if n < NR && n < m {
-        let transposed = match epilogue {
-            Epilogue::BiasCols(bias) => Epilogue::BiasRows(bias),
-            Epilogue::BiasRows(bias) => Epilogue::BiasCols(bias),
-            scale => scale,
-        };
         let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
-        arch.dispatch(Gemm::<T, MR, NR> {
+        kernel.dispatch(Gemm::<T, MR, NR> {
             a: bt,
             b: at,
-            epilogue: transposed,
+            epilogue: epilogue.transposed(),
             c: ct,
             pa,
             pb,
         });
     } else {
-        arch.dispatch(Gemm::<T, MR, NR> {
+        kernel.dispatch(Gemm::<T, MR, NR> {
             a,
             b,
             epilogue,
@@ -272,6 +324,18 @@ fn finish<T: GemmScalar>(epilogue: Epilogue<'_, T>, v: T, old: T, i: usize, j: u
         }
         Epilogue::BiasCols(bias) => v + bias[j],
         Epilogue::BiasRows(bias) => v + bias[i],
+        Epilogue::BiasReluCols(bias) => relu(v + bias[j]),
+        Epilogue::BiasReluRows(bias) => relu(v + bias[i]),
+    }
+}
+
+/// The ReLU layer's own rule (`x > 0 ? x : 0`), so that fusing changes no bit.
+#[inline(always)]
+fn relu<T: GemmScalar>(x: T) -> T {
+    if x > T::zero() {
+        x
+    } else {
+        T::zero()
     }
 }
 
@@ -296,6 +360,12 @@ fn store_row<T: GemmScalar, const N: usize>(
             let bias: &[T; N] = bias[j0..j0 + N].try_into().expect("N entries");
             for ((o, &v), &b) in out.iter_mut().zip(acc).zip(bias) {
                 *o = v + b;
+            }
+        }
+        Epilogue::BiasReluCols(bias) if out.len() == N => {
+            let bias: &[T; N] = bias[j0..j0 + N].try_into().expect("N entries");
+            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(bias) {
+                *o = relu(v + b);
             }
         }
         _ => {
@@ -332,7 +402,8 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
     let bt = b.t();
     // B is packed one column panel at a time, just before its tiles run. (Blocking along k
-    // as well was measured slower for these sizes, k <= 600.)
+    // as well was measured slower for these sizes, k <= 600; so was reading A in place
+    // instead of packing it, by 2-3x, and transposing in 8 x 8 register blocks.)
     for jp in 0..n_panels {
         let j0 = jp * NR;
         let nr = NR.min(n - j0);

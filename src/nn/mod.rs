@@ -9,6 +9,7 @@
 pub mod buffer;
 pub mod gemm;
 pub mod init;
+pub mod kernel;
 pub mod layers;
 pub mod loss;
 pub mod optim;

@@ -105,7 +105,7 @@ impl<T: Real> Adam<T> {
             bias_correction2_sqrt,
             eps,
         };
-        pulp::Arch::new().dispatch(AdamPass {
+        crate::nn::kernel::active().dispatch(AdamPass {
             kernel: k,
             values,
             grads,

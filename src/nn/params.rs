@@ -202,7 +202,7 @@ impl<T: Real> Params<T> {
         );
         let tau_t = T::of(tau);
         let keep = T::of(1.0 - tau);
-        pulp::Arch::new().dispatch(Polyak {
+        crate::nn::kernel::active().dispatch(Polyak {
             target: &mut self.values,
             source: &source.values,
             tau: tau_t,

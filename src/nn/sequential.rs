@@ -77,9 +77,17 @@ pub struct Sequential<T> {
 }
 
 impl<T: Real> Sequential<T> {
+    /// A ReLU straight after a Linear is folded into it ([`Linear::fuse_relu`]).
     pub fn new(layers: Vec<Layer<T>>) -> Sequential<T> {
         assert!(!layers.is_empty(), "a Sequential needs at least one layer");
-        Sequential { layers }
+        let mut folded: Vec<Layer<T>> = Vec::with_capacity(layers.len());
+        for layer in layers {
+            match (folded.last_mut(), layer) {
+                (Some(Layer::Linear(linear)), Layer::Relu(_)) => linear.fuse_relu(),
+                (_, layer) => folded.push(layer),
+            }
+        }
+        Sequential { layers: folded }
     }
 
     pub fn forward(&mut self, values: &[T], x: ArrayView2<T>, mode: Mode) -> ArrayView2<'_, T> {

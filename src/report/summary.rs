@@ -56,6 +56,8 @@ pub struct AlgoSummary {
 #[derive(Debug, Clone, Serialize)]
 pub struct Machine {
     pub cpu: String,
+    /// The numeric kernel that wrote the report (each run's config.toml names its own).
+    pub kernel: String,
     pub cores: usize,
     pub physics: String,
     pub walker: String,
@@ -74,17 +76,6 @@ pub struct Summary {
     /// The effective configuration of each algorithm (its first seed's run).
     pub configs: Vec<(Algo, String)>,
     pub verdict: String,
-}
-
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
 fn pair(values: &[f64]) -> (f64, f64) {
@@ -183,7 +174,8 @@ impl Summary {
             preset: first.map_or("?".into(), |r| r.config.preset.name().to_string()),
             hardcore: first.is_some_and(|r| r.hardcore),
             machine: Machine {
-                cpu: cpu_model(),
+                cpu: crate::nn::kernel::cpu_name(),
+                kernel: crate::nn::kernel::active().name().to_string(),
                 cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
                 physics: crate::physics::backend_name().to_string(),
                 walker: crate::cli::LONG_VERSION.to_string(),
@@ -464,8 +456,12 @@ impl Summary {
             }
         }
         md.push_str(&format!(
-            "\n## Machine\n\n{} ({} cores), {}; {}.\n",
-            self.machine.cpu, self.machine.cores, self.machine.physics, self.machine.walker
+            "\n## Machine\n\n{} ({} cores, {} kernel), {}; {}.\n",
+            self.machine.cpu,
+            self.machine.cores,
+            self.machine.kernel,
+            self.machine.physics,
+            self.machine.walker
         ));
         md.push_str("\n## Configuration\n\n");
         for (algo, config) in &self.configs {

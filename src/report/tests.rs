@@ -56,6 +56,8 @@ fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> Run
             checkpoint_every: 10,
             max_env_steps: 0,
             physics: "test".into(),
+            kernel: "portable".into(),
+            cpu: "test".into(),
             agent: AgentConfig::preset(Preset::Thesis, algo),
             init_from: None,
         },

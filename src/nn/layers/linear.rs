@@ -1,9 +1,11 @@
-//! `y = x W^T + b`, with W stored `[out, in]` like PyTorch.
+//! `y = x W^T + b`, with W stored `[out, in]` like PyTorch; optionally `y = max(x W^T + b, 0)`,
+//! the ReLU after a Linear fused into the product's epilogue (one pass over y fewer).
 
 use ndarray::{ArrayView2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
-use crate::nn::gemm::{gemm, gemm_bias};
+use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu};
+use crate::nn::layers::activation::{Pointwise, ReluFn};
 use crate::nn::params::{Params, Slot1, Slot2};
 use crate::nn::Real;
 
@@ -11,7 +13,11 @@ use crate::nn::Real;
 pub struct Linear<T> {
     pub weight: Slot2,
     pub bias: Slot1,
+    /// Whether the ReLU after this layer is computed here (see [`Linear::fuse_relu`]).
+    relu: bool,
     out: RowBuf<T>,
+    /// dL/d(pre-activation) when the ReLU is fused.
+    grad_pre: RowBuf<T>,
     grad_in: RowBuf<T>,
 }
 
@@ -25,9 +31,17 @@ impl<T: Real> Linear<T> {
                 inputs,
             ),
             bias: params.add_vector(&crate::nn::params::qualified(name, "bias"), outputs),
+            relu: false,
             out: RowBuf::default(),
+            grad_pre: RowBuf::default(),
             grad_in: RowBuf::default(),
         }
+    }
+
+    /// Computes the ReLU that follows this layer as part of it: the output and the
+    /// gradients are those of `Linear` then `Relu`, bit for bit.
+    pub fn fuse_relu(&mut self) {
+        self.relu = true;
     }
 
     pub fn inputs(&self) -> usize {
@@ -49,7 +63,11 @@ impl<T: Real> Linear<T> {
         let w = self.weight.view(values);
         let b = self.bias.view(values);
         let out = self.out.prepare(x.nrows(), self.outputs());
-        gemm_bias(x, w.t(), b, out);
+        if self.relu {
+            gemm_bias_relu(x, w.t(), b, out);
+        } else {
+            gemm_bias(x, w.t(), b, out);
+        }
         self.out.view()
     }
 
@@ -71,17 +89,35 @@ impl<T: Real> Linear<T> {
         dy: ArrayView2<T>,
         want_dx: bool,
     ) {
+        let Linear {
+            weight,
+            bias,
+            relu,
+            out,
+            grad_pre,
+            grad_in,
+        } = self;
+        let dy = if *relu {
+            let mut d = grad_pre.prepare(dy.nrows(), dy.ncols());
+            Zip::from(&mut d)
+                .and(&dy)
+                .and(&out.view())
+                .for_each(|d, &g, &y| *d = ReluFn::grad(y, g));
+            grad_pre.view()
+        } else {
+            dy.reborrow()
+        };
         if let Some(grads) = grads {
-            gemm(T::one(), dy.t(), x, T::zero(), self.weight.view_mut(grads));
-            let mut db = self.bias.view_mut(grads);
+            gemm(T::one(), dy.t(), x, T::zero(), weight.view_mut(grads));
+            let mut db = bias.view_mut(grads);
             db.fill(T::zero());
             for row in dy.axis_iter(Axis(0)) {
                 Zip::from(&mut db).and(&row).for_each(|d, &g| *d += g);
             }
         }
         if want_dx {
-            let w = self.weight.view(values);
-            let dx = self.grad_in.prepare(dy.nrows(), self.inputs());
+            let w = weight.view(values);
+            let dx = grad_in.prepare(dy.nrows(), weight.cols);
             gemm(T::one(), dy, w, T::zero(), dx);
         }
     }

@@ -21,6 +21,12 @@ fn check(name: &str, analytic: &[f64], numeric: &[(usize, f64)]) {
 
 #[test]
 fn linear_gradients() {
+    for kernel in crate::nn::kernel::Kernel::supported() {
+        crate::nn::kernel::with_kernel(kernel, linear_gradients_here);
+    }
+}
+
+fn linear_gradients_here() {
     let mut rng = Pcg64::for_purpose(1, 1);
     let mut p = Params::<f64>::new();
     let mut layer = Linear::new(&mut p, "fc", 5, 7);
@@ -45,6 +51,36 @@ fn linear_gradients() {
         weighted_sum(l.forward(base.values(), xv.view()), &r)
     });
     check("linear input", &dx, &num);
+}
+
+/// A Linear with its ReLU fused gives exactly the bits of a Linear then a Relu, forward
+/// and backward, on every kernel.
+#[test]
+fn fused_relu_equals_linear_then_relu() {
+    for kernel in crate::nn::kernel::Kernel::supported() {
+        crate::nn::kernel::with_kernel(kernel, || {
+            let mut rng = Pcg64::for_purpose(1, 2);
+            let mut p = Params::<f32>::new();
+            let mut plain = Linear::new(&mut p, "fc", 30, 40);
+            crate::nn::init::uniform(p.values_mut(), -1.0, 1.0, &mut rng);
+            let mut fused = plain.clone();
+            fused.fuse_relu();
+            let mut relu = Relu::default();
+            let x = random_matrix(12, 30, &mut rng).mapv(|v| v as f32);
+            let dy = random_matrix(12, 40, &mut rng).mapv(|v| v as f32);
+            let expect = relu.forward(plain.forward(p.values(), x.view())).to_owned();
+            assert_eq!(fused.forward(p.values(), x.view()), expect, "{kernel}");
+            relu.backward(dy.view());
+            let mut q = p.clone();
+            let (values, grads) = p.split();
+            plain.backward(values, Some(grads), x.view(), relu.grad_input(), true);
+            let (values, grads) = q.split();
+            fused.backward(values, Some(grads), x.view(), dy.view(), true);
+            assert_eq!(plain.grad_input(), fused.grad_input(), "{kernel}");
+            let bits = |g: &[f32]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(p.grads()), bits(q.grads()), "{kernel}");
+        });
+    }
 }
 
 #[test]

@@ -1,0 +1,63 @@
+//! Timing of whole training steps (`walker bench learner`): act, explore, step the env,
+//! store, sample and update, as the trainer's loop does them, without its files.
+
+use std::time::Instant;
+
+use super::config::{AgentConfig, Algo};
+use super::learner::Learner;
+use super::noise::Noise;
+use super::replay::{Replay, ReplayError};
+use crate::env::constants::{ACT_DIM, OBS_DIM};
+use crate::env::{BipedalWalker, EnvError};
+use crate::learn::Batch;
+use crate::rng::Pcg64;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StepBenchError {
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    #[error(transparent)]
+    Env(#[from] EnvError),
+}
+
+/// Training steps per second with an update at every step (TD3's and DDPG's rhythm once
+/// learning has started), after `warmup` steps that fill the replay buffer.
+pub fn training_steps_per_s(
+    algo: Algo,
+    config: &AgentConfig,
+    warmup: usize,
+    steps: usize,
+) -> Result<f64, StepBenchError> {
+    let mut rng = Pcg64::for_purpose(0, 0xBE4D);
+    let mut learner = Learner::new(algo, config, &mut rng);
+    let mut noise = Noise::new(config);
+    let mut replay = Replay::new(config.buffer_size.min(warmup + steps))?;
+    let mut batch = Batch::zeros(config.batch_size, OBS_DIM, ACT_DIM);
+    let mut env = BipedalWalker::new(false)?;
+    let (mut obs, _) = env.reset(Some(0))?;
+    let warmup = warmup.max(config.batch_size);
+    let mut start = Instant::now();
+    for step in 0..warmup + steps {
+        if step == warmup {
+            start = Instant::now();
+        }
+        let deterministic = learner.act(&obs);
+        let noise = noise.sample(&mut rng);
+        let action: [f64; ACT_DIM] =
+            std::array::from_fn(|k| (deterministic[k] as f64 + noise[k]).clamp(-1.0, 1.0));
+        let s = env.step(&action)?;
+        replay.push(
+            &obs,
+            &action.map(|a| a as f32),
+            s.reward as f32,
+            &s.obs,
+            s.terminated,
+        );
+        if step >= warmup {
+            replay.sample_into(&mut batch, &mut rng);
+            learner.update(&batch, &mut rng);
+        }
+        obs = if s.done() { env.reset(None)?.0 } else { s.obs };
+    }
+    Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
