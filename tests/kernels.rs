@@ -1,14 +1,17 @@
-//! Every numeric kernel this CPU has (AVX-512, AVX2, portable) computes the same bits: one
-//! update of each learner compared parameter by parameter, and whole `walker train` runs
-//! forced onto each kernel with WALKER_KERNEL compared file by file.
+//! Every numeric kernel this CPU has (AVX-512, AVX2, portable) and every thread count
+//! computes the same bits: updates of each learner compared parameter by parameter, and
+//! whole `walker train` runs forced onto each kernel with WALKER_KERNEL, or given
+//! `--threads`, compared file by file.
 
 mod common;
 
 use common::cli::{ok, same, walker, SMALL};
+use walker::agent::learner::{Learner, Role};
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
 use walker::learn::study::{ddpg, td3};
 use walker::learn::Network;
+use walker::nn::gemm::products_split;
 use walker::nn::kernel::{with_kernel, Kernel};
 use walker::rng::Pcg64;
 
@@ -50,6 +53,85 @@ fn one_update_gives_the_same_bits_on_every_kernel() {
             kernels[0]
         );
     }
+}
+
+/// Parameters of both learners after three updates with products split over `threads`,
+/// each learner on a thread of its own (a thread can lead one learner pool in its life).
+fn threaded_bits(threads: usize) -> Vec<Vec<u8>> {
+    [Algo::Td3, Algo::Ddpg]
+        .into_iter()
+        .flat_map(|algo| {
+            std::thread::spawn(move || {
+                let mut rng = Pcg64::for_purpose(5, 6);
+                let batch = random_batch(100, &mut rng);
+                let config = AgentConfig::preset(Preset::Thesis, algo);
+                let mut learner = Learner::new(algo, &config, &mut rng);
+                learner.set_threads(threads).unwrap();
+                assert_eq!(learner.threads(), threads);
+                for _ in 0..3 {
+                    learner.update(&batch, &mut rng);
+                }
+                Role::ALL.map(|role| {
+                    learner
+                        .state_dict(role)
+                        .into_iter()
+                        .flat_map(|t| t.bytes)
+                        .collect()
+                })
+            })
+            .join()
+            .unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn updates_give_the_same_bits_on_any_number_of_threads() {
+    let reference = threaded_bits(1);
+    for threads in [2, 3] {
+        let before = products_split();
+        let got = threaded_bits(threads);
+        assert!(
+            products_split() > before,
+            "no product was split on {threads} threads"
+        );
+        assert!(got == reference, "{threads} threads differ from one");
+    }
+}
+
+#[test]
+fn training_runs_are_byte_identical_on_any_number_of_threads() {
+    let root = tempfile::tempdir().unwrap();
+    // The study's network sizes: products big enough to be split.
+    let train = |dir: &std::path::Path, threads: &str, episodes: &str, resume: bool| {
+        let mut cmd = walker();
+        cmd.args([
+            "train",
+            "--quiet",
+            "--threads",
+            threads,
+            "--episodes",
+            episodes,
+        ]);
+        if resume {
+            cmd.arg("--resume").arg(dir);
+        } else {
+            cmd.args(["td3", "--seed", "2", "--checkpoint-every", "1", "--out"])
+                .arg(dir)
+                .args(["--set", "buffer_size=5000"]);
+        }
+        ok(&cmd.output().unwrap());
+    };
+    let one = root.path().join("one");
+    let two = root.path().join("two");
+    let resumed = root.path().join("resumed");
+    train(&one, "1", "3", false);
+    train(&two, "2", "3", false);
+    same(&one, &two);
+    // Two episodes on three threads, the third on one.
+    train(&resumed, "3", "2", false);
+    train(&resumed, "1", "3", true);
+    same(&one, &resumed);
 }
 
 #[test]

@@ -5,6 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use walker::agent::learner::Learner;
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
 use walker::learn::study::{ddpg, td3};
@@ -91,4 +92,28 @@ fn warm_updates_allocate_nothing(kernel: Kernel) {
         }
     });
     assert_eq!(n, 0, "DDPG updates allocated {n} times ({kernel} kernel)");
+}
+
+/// With its products split over two threads (the caller leading the pool), a warm update
+/// still allocates nothing on the thread that trains.
+#[test]
+fn warm_threaded_updates_allocate_nothing() {
+    std::thread::spawn(|| {
+        let mut rng = Pcg64::for_purpose(3, 4);
+        let batch = random_batch(100, &mut rng);
+        let config = AgentConfig::preset(Preset::Thesis, Algo::Td3);
+        let mut learner = Learner::new(Algo::Td3, &config, &mut rng);
+        learner.set_threads(2).unwrap();
+        for _ in 0..8 {
+            learner.update(&batch, &mut rng);
+        }
+        let n = allocations_during(|| {
+            for _ in 0..6 {
+                std::hint::black_box(learner.update(&batch, &mut rng));
+            }
+        });
+        assert_eq!(n, 0, "threaded TD3 updates allocated {n} times");
+    })
+    .join()
+    .unwrap();
 }

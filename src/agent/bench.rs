@@ -18,6 +18,8 @@ pub enum StepBenchError {
     Replay(#[from] ReplayError),
     #[error(transparent)]
     Env(#[from] EnvError),
+    #[error("cannot start the learner's threads")]
+    Threads(#[from] rayon_core::ThreadPoolBuildError),
 }
 
 /// Training steps per second with an update at every step (TD3's and DDPG's rhythm once
@@ -27,9 +29,11 @@ pub fn training_steps_per_s(
     config: &AgentConfig,
     warmup: usize,
     steps: usize,
+    threads: usize,
 ) -> Result<f64, StepBenchError> {
     let mut rng = Pcg64::for_purpose(0, 0xBE4D);
     let mut learner = Learner::new(algo, config, &mut rng);
+    learner.set_threads(threads)?;
     let mut noise = Noise::new(config);
     let mut replay = Replay::new(config.buffer_size.min(warmup + steps))?;
     let mut batch = Batch::zeros(config.batch_size, OBS_DIM, ACT_DIM);

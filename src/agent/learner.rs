@@ -30,6 +30,8 @@ pub struct Learner {
     pub algo: Algo,
     pub core: Core,
     act_input: Array2<f32>,
+    /// Threads the updates' products are split over (None: this thread alone).
+    pool: Option<rayon_core::ThreadPool>,
 }
 
 /// The four networks of a learner.
@@ -76,7 +78,24 @@ impl Learner {
             algo,
             core,
             act_input: Array2::zeros((1, OBS_DIM)),
+            pool: None,
         }
+    }
+
+    /// Splits each update's products over `threads` threads (1: none), this thread being
+    /// the first; the learner should then update on this thread. Every output element is
+    /// still summed in the same order by one thread: the same bits for any count, so a run
+    /// may be resumed with another. A thread can be given threads once
+    /// ([`crate::nn::threads::pool_on_this_thread`]).
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), rayon_core::ThreadPoolBuildError> {
+        if threads > 1 {
+            self.pool = Some(crate::nn::threads::pool_on_this_thread(threads)?);
+        }
+        Ok(())
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
     }
 
     /// The deterministic action for one observation (actor in eval mode, as `act` does).
@@ -88,7 +107,13 @@ impl Learner {
     }
 
     pub fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
-        with_core!(&mut self.core, l => l.update(batch, rng))
+        let core = &mut self.core;
+        match &self.pool {
+            None => with_core!(core, l => l.update(batch, rng)),
+            Some(_) => crate::nn::threads::with_helpers_awake(
+                || with_core!(core, l => l.update(batch, rng)),
+            ),
+        }
     }
 
     pub fn updates(&self) -> u64 {

@@ -96,6 +96,12 @@ pub enum TrainError {
     },
     #[error(transparent)]
     Env(#[from] EnvError),
+    #[error("cannot start {threads} learner threads")]
+    Threads {
+        threads: usize,
+        #[source]
+        source: rayon_core::ThreadPoolBuildError,
+    },
 }
 
 impl TrainError {
@@ -106,6 +112,7 @@ impl TrainError {
             TrainError::Lock(LockError::Io { .. })
             | TrainError::Save(_)
             | TrainError::Io { .. }
+            | TrainError::Threads { .. }
             | TrainError::Env(_) => false,
             TrainError::Config(_)
             | TrainError::NotEmpty(_)
@@ -447,6 +454,14 @@ impl Trainer {
             write_atomic(&p, kept.as_bytes())?;
         }
         Ok(wall)
+    }
+
+    /// Splits each update's products over `threads` threads; the run's files come out the
+    /// same bits for any count (a resumed run may use another).
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), TrainError> {
+        self.learner
+            .set_threads(threads)
+            .map_err(|source| TrainError::Threads { threads, source })
     }
 
     pub fn episode(&self) -> u64 {

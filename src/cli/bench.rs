@@ -40,12 +40,18 @@ enum Target {
         /// TD3 updates to time (DDPG: half as many), after warm-up.
         #[arg(long, default_value_t = 400)]
         updates: usize,
+        /// Threads each update's products are split over (as `walker train --threads`).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+        threads: u16,
     },
     /// GFLOP/s of every product of the study's layers (batch 100), on each kernel the CPU has.
     Products {
         /// Repetitions of each product.
         #[arg(long, default_value_t = 500)]
         iterations: usize,
+        /// Threads each product is split over.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+        threads: u16,
     },
 }
 
@@ -88,8 +94,14 @@ pub fn bench_env(steps: u64) -> Result<EnvBench> {
 
 pub fn run(args: &BenchArgs) -> Result<()> {
     let mut out = Out::stdout();
-    if let Some(Target::Products { iterations }) = &args.target {
-        for t in crate::learn::bench::bench_products(*iterations) {
+    if let Some(Target::Products {
+        iterations,
+        threads,
+    }) = &args.target
+    {
+        let threads = *threads as usize;
+        let timings = on_own_thread(|| crate::learn::bench::bench_products(*iterations, threads))?;
+        for t in timings {
             if args.json {
                 out.line(&serde_json::to_value(&t)?)?;
             } else {
@@ -103,22 +115,33 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     let (env_steps, updates) = match &args.target {
         Some(Target::Env { steps }) => (Some(*steps), None),
-        Some(Target::Learner { updates }) => (None, Some(*updates)),
+        Some(Target::Learner { updates, .. }) => (None, Some(*updates)),
         Some(Target::Products { .. }) => unreachable!("answered above"),
         None => (Some(60_000), Some(400)),
+    };
+    let threads = match &args.target {
+        Some(Target::Learner { threads, .. }) => *threads as usize,
+        _ => 1,
     };
     let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
     let preset = |algo| AgentConfig::preset(Preset::Thesis, algo);
     let (td3, ddpg) = (preset(Algo::Td3), preset(Algo::Ddpg));
-    let learner =
-        updates.map(|n| crate::learn::bench::bench_learners(n, &td3.learner(), &ddpg.learner()));
+    let learner = updates
+        .map(|n| {
+            on_own_thread(|| {
+                crate::learn::bench::bench_learners(n, &td3.learner(), &ddpg.learner(), threads)
+            })
+        })
+        .transpose()?;
     // Whole steps: as many as the updates timed above, after a warm-up that fills the
     // buffer past a batch.
     let steps = match updates {
         Some(n) => Some((
-            training_steps_per_s(Algo::Td3, &td3, 1_000, n)?,
-            training_steps_per_s(Algo::Ddpg, &ddpg, 1_000, (n / 2).max(1))?,
+            on_own_thread(|| training_steps_per_s(Algo::Td3, &td3, 1_000, n, threads))?,
+            on_own_thread(|| {
+                training_steps_per_s(Algo::Ddpg, &ddpg, 1_000, (n / 2).max(1), threads)
+            })?,
         )),
         None => None,
     };
@@ -129,7 +152,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let mut record = serde_json::Map::new();
         record.insert("kernel".into(), json!(kernel.name()));
         record.insert("cpu".into(), json!(cpu));
-        record.insert("threads".into(), json!(1));
+        record.insert("threads".into(), json!(threads));
         record.insert("steal_fraction".into(), json!(steal));
         if let Some(env) = &env {
             record.insert("env_steps_per_s".into(), json!(env.steps_per_s));
@@ -161,8 +184,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         if let Some(l) = &learner {
             out.text(&format!(
-                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100, 1 thread)",
-                l.td3_ms_per_update, l.ddpg_ms_per_update
+                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100, {threads} thread{})",
+                l.td3_ms_per_update,
+                l.ddpg_ms_per_update,
+                if threads == 1 { "" } else { "s" }
             ))?;
             out.text(&format!(
                 "sgemm 100x256x256: ndarray {:.1} GFLOP/s, walker kernel {:.1} GFLOP/s",
@@ -184,6 +209,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
     }
     out.flush()
+}
+
+/// Runs one benchmark on a thread of its own: a thread can lead one learner pool in its
+/// life (`nn::threads::pool_on_this_thread`), and each benchmark builds its own.
+fn on_own_thread<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    std::thread::scope(|s| s.spawn(f).join().expect("a benchmark thread panicked"))
 }
 
 /// Above this share of stolen CPU time a benchmark says its figures do not count.

@@ -123,6 +123,11 @@ pub struct TrainArgs {
     /// `pretrained=True` does. Recorded in config.toml with each file's SHA-256.
     #[arg(long, value_name = "RUN_DIR", conflicts_with = "resume")]
     init_from: Option<PathBuf>,
+    /// Threads each update's matrix products are split over, for a run that has the
+    /// machine to itself. Metrics and checkpoints are the same bits for any count, so a
+    /// run may be resumed with another.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: u16,
 }
 
 /// A run's library error, with the flags that name what the user gave where the
@@ -185,6 +190,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 .map_err(classify)?
         }
     };
+    trainer
+        .set_threads(args.threads as usize)
+        .map_err(classify)?;
     let label = format!("{} seed {}", trainer.config.algo, trainer.config.seed);
     let outcome = drive(&mut trainer, &label, &progress, &interrupt)?;
     if !args.run.quiet {

@@ -63,6 +63,19 @@ pub fn bench_learners(
     updates: usize,
     td3_config: &LearnerConfig,
     ddpg_config: &LearnerConfig,
+    threads: usize,
+) -> Result<LearnerBench, rayon_core::ThreadPoolBuildError> {
+    let _pool = match threads {
+        0 | 1 => None,
+        n => Some(crate::nn::threads::pool_on_this_thread(n)?),
+    };
+    Ok(bench_here(updates, td3_config, ddpg_config))
+}
+
+fn bench_here(
+    updates: usize,
+    td3_config: &LearnerConfig,
+    ddpg_config: &LearnerConfig,
 ) -> LearnerBench {
     let mut rng = Pcg64::for_purpose(0, 0xBE4C);
     let batch = random_batch(100, &mut rng);
@@ -77,22 +90,22 @@ pub fn bench_learners(
 
     let mut learner = td3::<f32>(td3_config, &mut rng);
     for _ in 0..20 {
-        learner.update(&batch, &mut rng);
+        crate::nn::threads::with_helpers_awake(|| learner.update(&batch, &mut rng));
     }
     let start = Instant::now();
     for _ in 0..updates {
-        learner.update(&batch, &mut rng);
+        crate::nn::threads::with_helpers_awake(|| learner.update(&batch, &mut rng));
     }
     let td3_ms_per_update = start.elapsed().as_secs_f64() * 1e3 / updates as f64;
 
     let mut learner = ddpg::<f32>(ddpg_config, &mut rng);
     for _ in 0..10 {
-        learner.update(&batch, &mut rng);
+        crate::nn::threads::with_helpers_awake(|| learner.update(&batch, &mut rng));
     }
     let n = (updates / 2).max(1);
     let start = Instant::now();
     for _ in 0..n {
-        learner.update(&batch, &mut rng);
+        crate::nn::threads::with_helpers_awake(|| learner.update(&batch, &mut rng));
     }
     let ddpg_ms_per_update = start.elapsed().as_secs_f64() * 1e3 / n as f64;
     LearnerBench {
@@ -127,7 +140,20 @@ const LAYERS: [(usize, usize); 6] = [
 ];
 
 /// GFLOP/s of each product of each study layer on each kernel this CPU supports.
-pub fn bench_products(iterations: usize) -> Vec<ProductTiming> {
+pub fn bench_products(
+    iterations: usize,
+    threads: usize,
+) -> Result<Vec<ProductTiming>, rayon_core::ThreadPoolBuildError> {
+    let _pool = match threads {
+        0 | 1 => None,
+        n => Some(crate::nn::threads::pool_on_this_thread(n)?),
+    };
+    Ok(crate::nn::threads::with_helpers_awake(|| {
+        products_here(iterations)
+    }))
+}
+
+fn products_here(iterations: usize) -> Vec<ProductTiming> {
     let batch = 100;
     let mut out = Vec::new();
     for kernel in Kernel::supported().filter(|k| *k != Kernel::Portable) {

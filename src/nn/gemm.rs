@@ -9,11 +9,13 @@
 //! order for every output element, so results depend neither on the kernel nor on blocking.
 
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use ndarray::{ArrayView1, ArrayView2, ArrayViewMut2};
+use ndarray::{s, ArrayView1, ArrayView2, ArrayViewMut2, Axis};
 use num_traits::Float;
 
 use super::kernel::{active, Kernel};
+use super::threads::available;
 
 /// What happens to the accumulated products on their way into C.
 #[derive(Debug, Clone, Copy)]
@@ -30,7 +32,37 @@ enum Epilogue<'a, T> {
     BiasReluRows(&'a [T]),
 }
 
-impl<'a, T> Epilogue<'a, T> {
+impl<'a, T: Copy> Epilogue<'a, T> {
+    /// The epilogues of C's columns `..at` and `at..`.
+    fn split_columns(self, at: usize) -> (Epilogue<'a, T>, Epilogue<'a, T>) {
+        match self {
+            Epilogue::BiasCols(bias) => (
+                Epilogue::BiasCols(&bias[..at]),
+                Epilogue::BiasCols(&bias[at..]),
+            ),
+            Epilogue::BiasReluCols(bias) => (
+                Epilogue::BiasReluCols(&bias[..at]),
+                Epilogue::BiasReluCols(&bias[at..]),
+            ),
+            rows_or_scale => (rows_or_scale, rows_or_scale),
+        }
+    }
+
+    /// The epilogues of C's rows `..at` and `at..`.
+    fn split_rows(self, at: usize) -> (Epilogue<'a, T>, Epilogue<'a, T>) {
+        match self {
+            Epilogue::BiasRows(bias) => (
+                Epilogue::BiasRows(&bias[..at]),
+                Epilogue::BiasRows(&bias[at..]),
+            ),
+            Epilogue::BiasReluRows(bias) => (
+                Epilogue::BiasReluRows(&bias[..at]),
+                Epilogue::BiasReluRows(&bias[at..]),
+            ),
+            columns_or_scale => (columns_or_scale, columns_or_scale),
+        }
+    }
+
     /// The same epilogue for the transposed problem `C^T = B^T A^T`.
     fn transposed(self) -> Epilogue<'a, T> {
         match self {
@@ -44,14 +76,21 @@ impl<'a, T> Epilogue<'a, T> {
 }
 
 /// Element types the kernels are compiled for.
-pub trait GemmScalar: Float + Copy + Default + 'static {
+pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
+    /// One product on this thread, with `kernel`.
     #[doc(hidden)]
     fn run(
+        kernel: Kernel,
         a: ArrayView2<Self>,
         b: ArrayView2<Self>,
         epilogue: EpilogueArg<'_, Self>,
         c: ArrayViewMut2<Self>,
     );
+    /// The rows (MR) and the columns (NR) of one tile on `kernel`.
+    #[doc(hidden)]
+    fn tile_height(kernel: Kernel) -> usize;
+    #[doc(hidden)]
+    fn tile_width(kernel: Kernel) -> usize;
 }
 
 /// Opaque carrier of the epilogue through [`GemmScalar::run`].
@@ -65,13 +104,29 @@ thread_local! {
 }
 
 impl GemmScalar for f32 {
+    fn tile_height(kernel: Kernel) -> usize {
+        match kernel {
+            Kernel::Avx512 => 10,
+            Kernel::Avx2 => 5,
+            Kernel::Portable => 4,
+        }
+    }
+
+    fn tile_width(kernel: Kernel) -> usize {
+        match kernel {
+            Kernel::Avx512 => 32,
+            Kernel::Avx2 => 16,
+            Kernel::Portable => 8,
+        }
+    }
+
     fn run(
+        kernel: Kernel,
         a: ArrayView2<f32>,
         b: ArrayView2<f32>,
         epilogue: EpilogueArg<'_, f32>,
         c: ArrayViewMut2<f32>,
     ) {
-        let kernel = active();
         PACK_F32.with(|cell| {
             let (pa, pb) = &mut *cell.borrow_mut();
             let e = epilogue.0;
@@ -89,13 +144,29 @@ impl GemmScalar for f32 {
 }
 
 impl GemmScalar for f64 {
+    fn tile_height(kernel: Kernel) -> usize {
+        match kernel {
+            Kernel::Avx512 => 10,
+            Kernel::Avx2 => 4,
+            Kernel::Portable => 4,
+        }
+    }
+
+    fn tile_width(kernel: Kernel) -> usize {
+        match kernel {
+            Kernel::Avx512 => 16,
+            Kernel::Avx2 => 8,
+            Kernel::Portable => 4,
+        }
+    }
+
     fn run(
+        kernel: Kernel,
         a: ArrayView2<f64>,
         b: ArrayView2<f64>,
         epilogue: EpilogueArg<'_, f64>,
         c: ArrayViewMut2<f64>,
     ) {
-        let kernel = active();
         PACK_F64.with(|cell| {
             let (pa, pb) = &mut *cell.borrow_mut();
             let e = epilogue.0;
@@ -132,7 +203,14 @@ pub fn gemm<T: GemmScalar>(
     c: ArrayViewMut2<T>,
 ) {
     check_shapes(&a, &b, &c);
-    T::run(a, b, EpilogueArg(Epilogue::Scale { alpha, beta }), c)
+    split(
+        active(),
+        a,
+        b,
+        Epilogue::Scale { alpha, beta },
+        c,
+        available(),
+    )
 }
 
 /// `C = A B + bias`, the bias added to every row (C's old contents are never read).
@@ -154,7 +232,7 @@ pub fn gemm_bias<T: GemmScalar>(
         c.ncols()
     );
     let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
-    T::run(a, b, EpilogueArg(Epilogue::BiasCols(bias)), c)
+    split(active(), a, b, Epilogue::BiasCols(bias), c, available())
 }
 
 /// `C = max(A B + bias, 0)`: [`gemm_bias`] with the ReLU applied as each tile is stored.
@@ -176,7 +254,66 @@ pub fn gemm_bias_relu<T: GemmScalar>(
         c.ncols()
     );
     let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
-    T::run(a, b, EpilogueArg(Epilogue::BiasReluCols(bias)), c)
+    split(active(), a, b, Epilogue::BiasReluCols(bias), c, available())
+}
+
+/// Products split over threads so far in this process (tests check that a split happened).
+static SPLITS: AtomicU64 = AtomicU64::new(0);
+
+pub fn products_split() -> u64 {
+    SPLITS.load(Ordering::Relaxed)
+}
+
+/// Products smaller than this (multiply-adds) are not worth a second thread: on the
+/// 2-core virtual machines measured, splitting the first layers' products (k = 24, 0.6M)
+/// made them slower.
+const SPLIT_MIN: usize = 1 << 21;
+
+/// Splits a product over `ways` threads: by rows of C and A, or, when B is stored
+/// column-major (a layer's forward pass, `x W^T`) so that packing it is a transpose worth
+/// sharing, by columns of C and B at a multiple of the tile width. Each output element is
+/// still summed by one tile over k in order, so the bits do not depend on the split; a
+/// column split never leaves a half narrow enough for the dot-product path, which sums in
+/// another order. (Columns when B is row-major were measured slower than one thread.)
+fn split<T: GemmScalar>(
+    kernel: Kernel,
+    a: ArrayView2<'_, T>,
+    b: ArrayView2<'_, T>,
+    epilogue: Epilogue<'_, T>,
+    c: ArrayViewMut2<'_, T>,
+    ways: usize,
+) {
+    let (m, k) = a.dim();
+    let n = b.ncols();
+    if ways < 2 || m * n * k < SPLIT_MIN {
+        return T::run(kernel, a, b, EpilogueArg(epilogue), c);
+    }
+    SPLITS.fetch_add(1, Ordering::Relaxed);
+    let (first, second) = (ways / 2, ways - ways / 2);
+    let nr = T::tile_width(kernel);
+    let columns = n.div_ceil(nr) / 2 * nr;
+    if b.strides()[0] == 1 && columns > DOT_MAX_N && n - columns > DOT_MAX_N {
+        let (b_left, b_right) = b.split_at(Axis(1), columns);
+        let (c_left, c_right) = c.split_at(Axis(1), columns);
+        let (e_left, e_right) = epilogue.split_columns(columns);
+        rayon_core::join(
+            || split(kernel, a, b_left, e_left, c_left, first),
+            || split(kernel, a, b_right, e_right, c_right, second),
+        );
+        return;
+    }
+    let mr = T::tile_height(kernel);
+    let rows = m.div_ceil(mr) / 2 * mr;
+    if rows == 0 || rows >= m {
+        return T::run(kernel, a, b, EpilogueArg(epilogue), c);
+    }
+    let (a_top, a_bottom) = a.split_at(Axis(0), rows);
+    let (c_top, c_bottom) = c.split_at(Axis(0), rows);
+    let (e_top, e_bottom) = epilogue.split_rows(rows);
+    rayon_core::join(
+        || split(kernel, a_top, b, e_top, c_top, first),
+        || split(kernel, a_bottom, b, e_bottom, c_bottom, second),
+    );
 }
 
 /// Narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
@@ -420,6 +557,13 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
                     let start = (i0 + i) * n + j0;
                     store_row::<T, NR>(epilogue, &mut data[start..start + nr], row, i0 + i, j0);
                 }
+            } else if c.strides()[1] == 1 {
+                // Contiguous rows with gaps between them (the columns of a split product).
+                for (i, row) in acc.iter().enumerate().take(mr) {
+                    let mut out = c.slice_mut(s![i0 + i, j0..j0 + nr]);
+                    let out = out.as_slice_mut().expect("a contiguous row");
+                    store_row::<T, NR>(epilogue, out, row, i0 + i, j0);
+                }
             } else {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     for (j, &v) in row.iter().enumerate().take(nr) {
@@ -489,7 +633,9 @@ fn pack_panel<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, i0: usize, panel
     let (rows, k) = x.dim();
     let live = R.min(rows - i0);
     if live < R {
-        panel.fill(T::zero());
+        for slot in panel.chunks_exact_mut(R) {
+            slot[live..].fill(T::zero());
+        }
     }
     let [row_stride, col_stride] = [x.strides()[0], x.strides()[1]];
     if col_stride == 1 || k == 1 {

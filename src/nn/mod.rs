@@ -17,6 +17,7 @@ pub mod params;
 pub mod sequential;
 pub mod serialize;
 pub mod state_dict;
+pub mod threads;
 
 #[cfg(test)]
 pub(crate) mod gradcheck;

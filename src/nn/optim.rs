@@ -92,7 +92,7 @@ impl<T: Real> Adam<T> {
         let near_start = one_minus_beta1.abs() < T::of(0.5);
         let (values, grads) = params.split_mut();
         let (m, v) = (&mut self.state.exp_avg[..], &mut self.state.exp_avg_sq[..]);
-        let k = Kernel {
+        let k = Rule {
             l2,
             decoupled,
             near_start,
@@ -105,12 +105,15 @@ impl<T: Real> Adam<T> {
             bias_correction2_sqrt,
             eps,
         };
-        crate::nn::kernel::active().dispatch(AdamPass {
-            kernel: k,
-            values,
-            grads,
-            m,
-            v,
+        let kernel = crate::nn::kernel::active();
+        crate::nn::threads::elementwise([values, m, v], grads, &|[values, m, v], grads| {
+            kernel.dispatch(AdamPass {
+                rule: k,
+                values,
+                grads,
+                m,
+                v,
+            })
         });
     }
 }
@@ -118,7 +121,7 @@ impl<T: Real> Adam<T> {
 /// One Adam pass as a `pulp` operation: `with_simd` is always inlined into the function
 /// compiled for the detected instruction set (a closure would not be, reliably).
 struct AdamPass<'a, T> {
-    kernel: Kernel<T>,
+    rule: Rule<T>,
     values: &'a mut [T],
     grads: &'a [T],
     m: &'a mut [T],
@@ -130,13 +133,13 @@ impl<T: Real> pulp::WithSimd for AdamPass<'_, T> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.kernel.run(self.values, self.grads, self.m, self.v);
+        self.rule.run(self.values, self.grads, self.m, self.v);
     }
 }
 
 /// The element-wise Adam update, branch-free inside its loop so that it vectorizes.
 #[derive(Clone, Copy)]
-struct Kernel<T> {
+struct Rule<T> {
     l2: bool,
     decoupled: bool,
     near_start: bool,
@@ -150,7 +153,7 @@ struct Kernel<T> {
     eps: T,
 }
 
-impl<T: Real> Kernel<T> {
+impl<T: Real> Rule<T> {
     #[inline(always)]
     fn run(&self, values: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
         match (self.l2, self.decoupled, self.near_start) {

@@ -202,12 +202,19 @@ impl<T: Real> Params<T> {
         );
         let tau_t = T::of(tau);
         let keep = T::of(1.0 - tau);
-        crate::nn::kernel::active().dispatch(Polyak {
-            target: &mut self.values,
-            source: &source.values,
-            tau: tau_t,
-            keep,
-        });
+        let kernel = crate::nn::kernel::active();
+        crate::nn::threads::elementwise(
+            [&mut self.values[..]],
+            &source.values,
+            &|[target], source| {
+                kernel.dispatch(Polyak {
+                    target,
+                    source,
+                    tau: tau_t,
+                    keep,
+                })
+            },
+        );
     }
 
     /// Hard copy of every parameter value.
