@@ -15,12 +15,24 @@ use walker::nn::gemm::products_split;
 use walker::nn::kernel::{with_kernel, Kernel};
 use walker::rng::Pcg64;
 
-/// Every parameter and target parameter of both learners after three updates, as bits.
+/// Every parameter and target parameter of both learners after three updates, as bits
+/// (with subnormals kept, and flushed).
 fn updated_bits(kernel: Kernel) -> Vec<Vec<u32>> {
+    [false, true]
+        .into_iter()
+        .flat_map(|flush| updated_bits_with(kernel, flush))
+        .collect()
+}
+
+fn updated_bits_with(kernel: Kernel, flush: bool) -> Vec<Vec<u32>> {
     with_kernel(kernel, || {
         let mut rng = Pcg64::for_purpose(5, 5);
         let batch = random_batch(100, &mut rng);
-        let preset = |algo| AgentConfig::preset(Preset::Thesis, algo).learner();
+        let preset = |algo| {
+            let mut config = AgentConfig::preset(Preset::Thesis, algo);
+            config.flush_subnormals = flush;
+            config.learner()
+        };
         let mut t = td3::<f32>(&preset(Algo::Td3), &mut rng);
         let mut d = ddpg::<f32>(&preset(Algo::Ddpg), &mut rng);
         for _ in 0..3 {

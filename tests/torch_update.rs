@@ -53,6 +53,7 @@ fn update_config(file: &Loaded) -> UpdateConfig {
             clip: meta_f64(file, "noise_clip"),
         }),
         max_action: 1.0,
+        flush_subnormals: false,
         actor_optimizer: AdamConfig::new(meta_f64(file, "actor_lr")),
         critic_optimizer: AdamConfig::new(meta_f64(file, "critic_lr"))
             .with_weight_decay(meta_f64(file, "critic_weight_decay")),

@@ -129,6 +129,10 @@ pub struct AgentConfig {
     /// Stop when the mean of the last `stop_window` returns reaches this (0 or less: never).
     pub stop_mean_return: f64,
     pub stop_window: usize,
+    /// Set to 0 the subnormal Adam moments, weights and target weights each step leaves
+    /// (`nn::optim::flush_subnormal`): much faster on Intel CPUs, other bits than PyTorch's.
+    #[serde(default)]
+    pub flush_subnormals: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -324,9 +328,12 @@ impl AgentConfig {
                 policy_delay: self.policy_delay,
                 target_noise,
                 max_action: 1.0,
-                actor_optimizer: AdamConfig::new(self.actor_lr),
+                flush_subnormals: self.flush_subnormals,
+                actor_optimizer: AdamConfig::new(self.actor_lr)
+                    .with_flush_subnormals(self.flush_subnormals),
                 critic_optimizer: AdamConfig::new(self.critic_lr)
-                    .with_weight_decay(self.critic_weight_decay),
+                    .with_weight_decay(self.critic_weight_decay)
+                    .with_flush_subnormals(self.flush_subnormals),
             },
         }
     }

@@ -28,6 +28,8 @@ pub struct UpdateConfig {
     pub policy_delay: u64,
     pub target_noise: Option<TargetNoise>,
     pub max_action: f64,
+    /// Soft updates set subnormal target weights to 0 (as the optimizers do when theirs say).
+    pub flush_subnormals: bool,
     pub actor_optimizer: AdamConfig,
     pub critic_optimizer: AdamConfig,
 }
@@ -186,12 +188,16 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
             self.d_action.assign(&d_action);
             self.actor.backward(batch.obs.view(), self.d_action.view());
             self.actor_optimizer.step(self.actor.params_mut());
-            self.critic_target
-                .params_mut()
-                .soft_update_from(self.critic.params(), c.tau);
-            self.actor_target
-                .params_mut()
-                .soft_update_from(self.actor.params(), c.tau);
+            self.critic_target.params_mut().soft_update_from(
+                self.critic.params(),
+                c.tau,
+                c.flush_subnormals,
+            );
+            self.actor_target.params_mut().soft_update_from(
+                self.actor.params(),
+                c.tau,
+                c.flush_subnormals,
+            );
         }
         UpdateStats {
             critic_loss,

@@ -15,6 +15,8 @@ pub struct AdamConfig {
     /// AdamW: decay the weights directly instead of adding `weight_decay * param` to the
     /// gradient (PyTorch's `Adam(weight_decay=...)` is the L2 form, which the study used).
     pub decoupled: bool,
+    /// Set subnormal moments and weights to 0 after each step ([`flush_subnormal`]).
+    pub flush_subnormals: bool,
 }
 
 impl AdamConfig {
@@ -26,6 +28,14 @@ impl AdamConfig {
             eps: 1e-8,
             weight_decay: 0.0,
             decoupled: false,
+            flush_subnormals: false,
+        }
+    }
+
+    pub fn with_flush_subnormals(self, flush_subnormals: bool) -> AdamConfig {
+        AdamConfig {
+            flush_subnormals,
+            ..self
         }
     }
 
@@ -93,6 +103,7 @@ impl<T: Real> Adam<T> {
         let (values, grads) = params.split_mut();
         let (m, v) = (&mut self.state.exp_avg[..], &mut self.state.exp_avg_sq[..]);
         let k = Rule {
+            flush: c.flush_subnormals,
             l2,
             decoupled,
             near_start,
@@ -118,6 +129,25 @@ impl<T: Real> Adam<T> {
     }
 }
 
+/// `x`, or 0 when `x` is subnormal (below the smallest normal float in magnitude).
+///
+/// The moments of a unit whose gradient is exactly 0 (a ReLU that never fires) decay by
+/// beta1 and beta2 every step, and a weight under L2 decay (the study's DDPG critic) decays
+/// towards 0: left alone they sink into subnormal floats, on which Intel CPUs take a
+/// microcode assist for every vector instruction that touches one. Measured on DDPG's
+/// thesis preset: from 5 ms an update to 40 ms within three episodes. A subnormal moment or
+/// weight is below 1.2e-38, but zero is not the same bits: a run with the flush follows
+/// another trajectory than PyTorch's arithmetic (kept by default). Every kernel flushes
+/// alike, so a run with it is as reproducible as one without.
+#[inline(always)]
+pub fn flush_subnormal<T: Real>(x: T) -> T {
+    if x.abs() < T::min_positive_value() {
+        T::zero()
+    } else {
+        x
+    }
+}
+
 /// One Adam pass as a `pulp` operation: `with_simd` is always inlined into the function
 /// compiled for the detected instruction set (a closure would not be, reliably).
 struct AdamPass<'a, T> {
@@ -140,6 +170,7 @@ impl<T: Real> pulp::WithSimd for AdamPass<'_, T> {
 /// The element-wise Adam update, branch-free inside its loop so that it vectorizes.
 #[derive(Clone, Copy)]
 struct Rule<T> {
+    flush: bool,
     l2: bool,
     decoupled: bool,
     near_start: bool,
@@ -156,18 +187,27 @@ struct Rule<T> {
 impl<T: Real> Rule<T> {
     #[inline(always)]
     fn run(&self, values: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
-        match (self.l2, self.decoupled, self.near_start) {
-            (true, _, true) => self.pass::<true, false, true>(values, grads, m, v),
-            (true, _, false) => self.pass::<true, false, false>(values, grads, m, v),
-            (false, true, true) => self.pass::<false, true, true>(values, grads, m, v),
-            (false, true, false) => self.pass::<false, true, false>(values, grads, m, v),
-            (false, false, true) => self.pass::<false, false, true>(values, grads, m, v),
-            (false, false, false) => self.pass::<false, false, false>(values, grads, m, v),
+        if self.flush {
+            self.dispatch::<true>(values, grads, m, v)
+        } else {
+            self.dispatch::<false>(values, grads, m, v)
         }
     }
 
     #[inline(always)]
-    fn pass<const L2: bool, const DECOUPLED: bool, const NEAR_START: bool>(
+    fn dispatch<const FLUSH: bool>(&self, values: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+        match (self.l2, self.decoupled, self.near_start) {
+            (true, _, true) => self.pass::<true, false, true, FLUSH>(values, grads, m, v),
+            (true, _, false) => self.pass::<true, false, false, FLUSH>(values, grads, m, v),
+            (false, true, true) => self.pass::<false, true, true, FLUSH>(values, grads, m, v),
+            (false, true, false) => self.pass::<false, true, false, FLUSH>(values, grads, m, v),
+            (false, false, true) => self.pass::<false, false, true, FLUSH>(values, grads, m, v),
+            (false, false, false) => self.pass::<false, false, false, FLUSH>(values, grads, m, v),
+        }
+    }
+
+    #[inline(always)]
+    fn pass<const L2: bool, const DECOUPLED: bool, const NEAR_START: bool, const FLUSH: bool>(
         &self,
         values: &mut [T],
         grads: &[T],
@@ -194,6 +234,11 @@ impl<T: Real> Rule<T> {
             *v = *v * k.beta2 + k.one_minus_beta2 * g * g;
             let denom = v.sqrt() / k.bias_correction2_sqrt + k.eps;
             *p -= k.step_size * (*m / denom);
+            if FLUSH {
+                *m = flush_subnormal(*m);
+                *v = flush_subnormal(*v);
+                *p = flush_subnormal(*p);
+            }
         }
     }
 }
@@ -224,6 +269,44 @@ mod tests {
             );
         }
         assert_eq!(adam.state.step, 1);
+    }
+
+    /// The first moment of a weight whose gradient stops (a unit that no longer fires)
+    /// decays by beta1 each step into subnormal floats; with the flush it reaches 0
+    /// instead, and the other weight's numbers do not change.
+    #[test]
+    fn subnormals_are_kept_unless_flushed() {
+        let run = |flush: bool| {
+            let mut p = Params::<f32>::new();
+            p.add_vector("w", 2);
+            p.values_mut().copy_from_slice(&[0.5, 0.5]);
+            let mut adam = Adam::new(AdamConfig::new(0.01).with_flush_subnormals(flush), &p);
+            for step in 0..200 {
+                let first = if step == 0 { 1e-30 } else { 0.0 };
+                p.grads_mut().copy_from_slice(&[first, 0.25]);
+                adam.step(&mut p);
+            }
+            (p, adam)
+        };
+        let subnormal = |x: f32| x != 0.0 && x.abs() < f32::MIN_POSITIVE;
+        let (kept, kept_adam) = run(false);
+        let (flushed, flushed_adam) = run(true);
+        assert!(
+            subnormal(kept_adam.state.exp_avg[0]),
+            "{:e}",
+            kept_adam.state.exp_avg[0]
+        );
+        assert_eq!(flushed_adam.state.exp_avg[0], 0.0);
+        for x in flushed
+            .values()
+            .iter()
+            .chain(&flushed_adam.state.exp_avg)
+            .chain(&flushed_adam.state.exp_avg_sq)
+        {
+            assert!(!subnormal(*x), "{x:e} left subnormal");
+        }
+        assert_eq!(kept.values()[1], flushed.values()[1]);
+        assert_eq!(kept_adam.state.exp_avg[1], flushed_adam.state.exp_avg[1]);
     }
 
     #[test]

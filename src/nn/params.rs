@@ -195,7 +195,8 @@ impl<T: Real> Params<T> {
     ///
     /// # Panics
     /// When the two do not have the same layout.
-    pub fn soft_update_from(&mut self, source: &Params<T>, tau: f64) {
+    /// With `flush`, subnormal results are set to 0 ([`crate::nn::optim::flush_subnormal`]).
+    pub fn soft_update_from(&mut self, source: &Params<T>, tau: f64, flush: bool) {
         assert!(
             self.same_layout(source),
             "soft update between networks of different shapes"
@@ -212,6 +213,7 @@ impl<T: Real> Params<T> {
                     source,
                     tau: tau_t,
                     keep,
+                    flush,
                 })
             },
         );
@@ -236,6 +238,7 @@ struct Polyak<'a, T> {
     source: &'a [T],
     tau: T,
     keep: T,
+    flush: bool,
 }
 
 impl<T: Real> pulp::WithSimd for Polyak<'_, T> {
@@ -243,8 +246,15 @@ impl<T: Real> pulp::WithSimd for Polyak<'_, T> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        for (t, &s) in self.target.iter_mut().zip(self.source) {
-            *t = self.tau * s + self.keep * *t;
+        if self.flush {
+            // A target weight whose network's weight is 0 decays by `keep` every update.
+            for (t, &s) in self.target.iter_mut().zip(self.source) {
+                *t = crate::nn::optim::flush_subnormal(self.tau * s + self.keep * *t);
+            }
+        } else {
+            for (t, &s) in self.target.iter_mut().zip(self.source) {
+                *t = self.tau * s + self.keep * *t;
+            }
         }
     }
 }
@@ -275,7 +285,7 @@ mod tests {
         a.add_vector("x", 3);
         let mut b = a.clone();
         a.values_mut().copy_from_slice(&[1.0, 2.0, 3.0]);
-        b.soft_update_from(&a, 0.25);
+        b.soft_update_from(&a, 0.25, false);
         assert_eq!(b.values(), &[0.25, 0.5, 0.75]);
         b.copy_from(&a);
         assert_eq!(b.values(), a.values());
@@ -288,6 +298,6 @@ mod tests {
         a.add_vector("x", 3);
         let mut b = Params::<f64>::new();
         b.add_vector("x", 4);
-        b.soft_update_from(&a, 0.5);
+        b.soft_update_from(&a, 0.5, false);
     }
 }
