@@ -3,6 +3,7 @@
 
 pub mod curves;
 pub mod data;
+pub mod dissertation;
 pub mod render;
 mod summary;
 

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::data::RunData;
+use super::dissertation::{self, Figure};
 use crate::agent::evaluate::SOLVED_MEAN;
 use crate::agent::Algo;
 use crate::cli::compare::ComparePlan;
@@ -76,6 +77,8 @@ pub struct Summary {
     /// The effective configuration of each algorithm (its first seed's run).
     pub configs: Vec<(Algo, String)>,
     pub verdict: String,
+    /// The dissertation's figures beside this comparison's.
+    pub against_the_dissertation: Vec<Figure>,
 }
 
 fn pair(values: &[f64]) -> (f64, f64) {
@@ -183,7 +186,10 @@ impl Summary {
             algos,
             configs,
             verdict: String::new(),
+            against_the_dissertation: Vec::new(),
         };
+        summary.against_the_dissertation =
+            dissertation::figures(&plan.algos, runs, &summary.machine.cpu);
         summary.verdict = summary.verdict_text();
         summary
     }
@@ -307,8 +313,15 @@ impl Summary {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default()
         };
+        // The title names what ran: "DDPG vs TD3", or "TD3" alone.
+        let title = self
+            .algos
+            .iter()
+            .map(|a| a.algo.name().to_uppercase())
+            .collect::<Vec<_>>()
+            .join(" vs ");
         md.push_str(&format!(
-            "# DDPG vs TD3 on BipedalWalker{}-v3\n\n{} episodes per run, seeds {:?}, preset `{}`, physics {}.\n\n",
+            "# {title} on BipedalWalker{}-v3\n\n{} episodes per run, seeds {:?}, preset `{}`, physics {}.\n\n",
             if self.hardcore { "Hardcore" } else { "" },
             self.episodes,
             self.seeds,
@@ -442,6 +455,7 @@ impl Summary {
                 ));
             }
         }
+        md.push_str(&dissertation::markdown(&self.against_the_dissertation));
         if !gifs.is_empty() {
             md.push_str(
                 "\n## Gaits\n\nEach algorithm's best seed walking the first test course (seed ",

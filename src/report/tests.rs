@@ -195,3 +195,72 @@ fn when_both_cross_the_verdict_compares_env_steps_at_the_highest_common_threshol
         "{v}"
     );
 }
+
+/// The dissertation's figures: from scratch, the early scores are the rolling-100 means at
+/// episodes 200 (DDPG) and 100 (TD3) and the after-pretraining figures say they were not
+/// measured; runs started from pretrained networks measure those instead.
+#[test]
+fn against_the_dissertation_measures_what_the_protocol_allows() {
+    use super::dissertation::{figures, Measured};
+    // Switch at 150: episode 200 holds 50 of 250 and 50 of -150 (mean 50); episode 100 is
+    // 5 x 400 and 95 x -150 (mean -122.5).
+    let runs = vec![
+        run(Algo::Ddpg, 0, 300, 150, 0.0),
+        run(Algo::Ddpg, 1, 300, 150, 0.0),
+        run(Algo::Td3, 0, 300, 150, 0.0),
+    ];
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &runs, "cpu");
+    assert_eq!(f.len(), 5);
+    let value = |m: &Measured| match m {
+        Measured::Value { mean, seeds, .. } => Some((*mean, *seeds)),
+        Measured::NotMeasured { .. } => None,
+    };
+    assert_eq!(value(&f[0].measured), Some((50.0, 2)), "{:?}", f[0]);
+    assert!(f[1].dissertation.contains("250 within 500"));
+    assert_eq!(value(&f[1].measured), None);
+    assert_eq!(value(&f[2].measured), Some((-122.5, 1)));
+    assert_eq!(value(&f[3].measured), None);
+    // Three runs of 100 s each.
+    assert_eq!(value(&f[4].measured), Some((300.0 / 3600.0, 3)));
+    let md = super::dissertation::markdown(&f);
+    assert!(md.contains("## Against the dissertation"));
+    assert!(md.contains("not measured: these runs trained from scratch"));
+
+    // Pretrained runs: DDPG's best full window within 500 episodes is 250 (from episode
+    // 250 on), TD3 never reaches 300; the early scores are then not this protocol's.
+    let pretrained: Vec<RunData> = runs
+        .into_iter()
+        .map(|mut r| {
+            r.config.init_from = Some(crate::agent::config::InitFrom {
+                checkpoint: "pre".into(),
+                sha256: Default::default(),
+            });
+            r
+        })
+        .collect();
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained, "cpu");
+    assert_eq!(value(&f[0].measured), None);
+    assert_eq!(value(&f[1].measured), Some((250.0, 2)));
+    assert!(
+        matches!(&f[3].measured, Measured::NotMeasured { why } if why.contains("none of the 1 runs"))
+    );
+}
+
+#[test]
+fn the_title_names_what_ran() {
+    let td3 = vec![run(Algo::Td3, 0, 300, 150, 0.0)];
+    let md = Summary::build(&plan(vec![Algo::Td3], vec![0]), &td3).markdown(&td3, &[], &[]);
+    assert!(
+        md.starts_with("# TD3 on BipedalWalker-v3\n"),
+        "{}",
+        &md[..60]
+    );
+    let both = vec![
+        run(Algo::Ddpg, 0, 300, 150, 0.0),
+        run(Algo::Td3, 0, 300, 150, 0.0),
+    ];
+    let plan = plan(vec![Algo::Ddpg, Algo::Td3], vec![0]);
+    let md = Summary::build(&plan, &both).markdown(&both, &[], &[]);
+    assert!(md.starts_with("# DDPG vs TD3 on BipedalWalker-v3\n"));
+    assert!(md.contains("## Against the dissertation"));
+}
