@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Runs a walker-trained actor (safetensors, the study's module names) in Gymnasium's own
 BipedalWalker-v3 on the courses `walker eval` uses (the env reset with the seed once, then
-reset()), deterministically, and prints the same summary as `walker eval`.
+reset()), deterministically, and prints `walker eval`'s summary (plus the falls and the
+Gymnasium version). Hardcore courses (`BipedalWalkerHardcore-v3`, 2000 steps) only with
+--hardcore: unlike `walker eval --checkpoint`, an actor file does not say where it trained.
 
 A development tool like the fixture scripts (Gymnasium, Box2D 2.3 and PyTorch are not
 needed to build or test walker):
@@ -40,7 +42,7 @@ def actor_from(algo, path):
 
 
 def returns(actor, hardcore, seed, episodes):
-    env = gym.make("BipedalWalker-v3", hardcore=hardcore)
+    env = gym.make("BipedalWalkerHardcore-v3" if hardcore else "BipedalWalker-v3")
     out, falls = [], 0
     for k in range(episodes):
         obs, _ = env.reset(seed=seed if k == 0 else None)
@@ -66,6 +68,10 @@ def main():
     p.add_argument("--hardcore", action="store_true")
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
+    if a.episodes < 1:
+        p.error(f"--episodes {a.episodes}: must be at least 1")
+    if not 0 <= a.seed < 2**64:
+        p.error(f"--seed {a.seed}: must be an unsigned 64-bit integer")
     torch.set_num_threads(1)
     rets, falls = returns(actor_from(a.algo, a.actor), a.hardcore, a.seed, a.episodes)
     r = np.array(rets)

@@ -194,6 +194,8 @@ fn an_unknown_or_missing_kernel_is_refused_with_exit_2() {
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "{kernel}");
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(&format!("WALKER_KERNEL={kernel}: this CPU cannot run it")));
+        assert!(err.contains(&format!(
+            "WALKER_KERNEL=\"{kernel}\": this CPU cannot run it"
+        )));
     }
 }

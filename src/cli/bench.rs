@@ -100,7 +100,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }) = &args.target
     {
         let threads = *threads as usize;
+        let before = Steal::read();
         let timings = on_own_thread(|| crate::learn::bench::bench_products(*iterations, threads))?;
+        warn_if_stolen(before);
         for t in timings {
             if args.json {
                 out.line(&serde_json::to_value(&t)?)?;
@@ -201,6 +203,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         out.text(&format!("cpu: {cpu}, kernel {kernel}"))?;
     }
+    warn_about(steal);
+    out.flush()
+}
+
+/// Warns when the hypervisor took more than [`STEAL_WARNING`] of the CPU since `before`.
+fn warn_if_stolen(before: Option<Steal>) {
+    warn_about(Steal::read().and_then(|after| after.since(before.as_ref()?)));
+}
+
+fn warn_about(steal: Option<f64>) {
     if let Some(fraction) = steal.filter(|f| *f > STEAL_WARNING) {
         eprintln!(
             "warning: the hypervisor took {:.0}% of the CPU during this benchmark (steal in \
@@ -208,7 +220,6 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             fraction * 100.0
         );
     }
-    out.flush()
 }
 
 /// Runs one benchmark on a thread of its own: a thread can lead one learner pool in its

@@ -190,6 +190,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 .map_err(classify)?
         }
     };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if args.threads as usize > cores && !args.run.quiet {
+        eprintln!(
+            "warning: --threads {} on {cores} cores: the threads will take turns, which is slower",
+            args.threads
+        );
+    }
     trainer
         .set_threads(args.threads as usize)
         .map_err(classify)?;

@@ -156,7 +156,12 @@ pub fn bench_products(
 fn products_here(iterations: usize) -> Vec<ProductTiming> {
     let batch = 100;
     let mut out = Vec::new();
-    for kernel in Kernel::supported().filter(|k| *k != Kernel::Portable) {
+    for kernel in Kernel::supported() {
+        // The portable kernel's fused multiply-adds are in software on x86: far slower.
+        let iterations = match kernel {
+            Kernel::Portable if cfg!(target_arch = "x86_64") => (iterations / 50).max(2),
+            _ => iterations,
+        };
         with_kernel(kernel, || {
             for (inputs, outputs) in LAYERS {
                 let x = Array2::<f32>::from_shape_fn((batch, inputs), |(i, j)| {

@@ -1,12 +1,15 @@
-//! Single-threaded matrix multiply into caller-owned memory: `C = alpha * A B + beta * C`,
-//! or `C = A B + bias` with the bias broadcast over rows (a Linear layer's forward pass).
+//! Matrix multiply into caller-owned memory: `C = alpha * A B + beta * C`, or `C = A B + bias`
+//! with the bias broadcast over rows (a Linear layer's forward pass, optionally its ReLU),
+//! split over a learner's threads when it has more than one (`split`).
 //!
 //! ndarray's `general_mat_mul` (matrixmultiply) allocates its packing buffers on every call;
 //! the learners' updates must allocate nothing once warm, so this packs into per-thread
 //! buffers that only ever grow. The micro-kernel is plain Rust over fixed-size arrays, compiled
 //! once per [`Kernel`] (AVX-512, AVX2+FMA, portable) with a register tile sized for it, and
 //! chosen at run time (no `unsafe` here). It uses `mul_add` throughout and sums over k in
-//! order for every output element, so results depend neither on the kernel nor on blocking.
+//! order for every output element (outputs at most 4 wide are dot products of 8 partial sums
+//! in a fixed tree instead, chosen by shape alone), so results depend neither on the kernel,
+//! nor on blocking, nor on threads.
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};

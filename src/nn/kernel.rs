@@ -1,9 +1,9 @@
 //! Which instruction set the numeric kernels (matrix products, Adam, soft updates) are
 //! compiled for, chosen at run time for the CPU in hand.
 //!
-//! Every kernel computes the same bits: products sum over k in order with fused multiply-adds
-//! whatever the tile or vector width, and the element-wise passes are IEEE operations lane
-//! by lane. The choice changes speed only, so a run may be resumed on another machine.
+//! Every kernel computes the same bits: each product's output element is summed in one
+//! order fixed by the shapes (`gemm.rs`) with fused multiply-adds whatever the tile or vector
+//! width, and the element-wise passes are IEEE operations lane by lane. The choice changes speed only, so a run may be resumed on another machine.
 
 use std::cell::Cell;
 use std::sync::OnceLock;
@@ -26,7 +26,7 @@ pub enum Kernel {
 pub enum KernelError {
     #[error("{ENV}={0:?} is not a kernel; expected avx512, avx2 or portable")]
     Unknown(String),
-    #[error("{ENV}={kernel}: this CPU cannot run it (it can run: {supported})")]
+    #[error("{ENV}={kernel:?}: this CPU cannot run it (it can run: {supported})")]
     Unsupported {
         kernel: &'static str,
         supported: String,
@@ -121,9 +121,13 @@ impl std::fmt::Display for Kernel {
 
 /// The kernel [`ENV`] asks for (unset or empty: the fastest this CPU has).
 pub fn from_env() -> Result<Kernel, KernelError> {
-    match std::env::var(ENV) {
-        Ok(name) if !name.is_empty() => Kernel::require(&name),
-        _ => Ok(Kernel::best()),
+    match std::env::var_os(ENV) {
+        None => Ok(Kernel::best()),
+        Some(name) if name.is_empty() => Ok(Kernel::best()),
+        Some(name) => match name.to_str() {
+            Some(name) => Kernel::require(name),
+            None => Err(KernelError::Unknown(name.to_string_lossy().into_owned())),
+        },
     }
 }
 
@@ -195,7 +199,7 @@ mod tests {
         .to_string();
         assert_eq!(
             msg,
-            "WALKER_KERNEL=avx512: this CPU cannot run it (it can run: avx2, portable)"
+            "WALKER_KERNEL=\"avx512\": this CPU cannot run it (it can run: avx2, portable)"
         );
     }
 

@@ -11,7 +11,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Threads numeric work on this thread may be split over: those of the learner pool it
-/// works in, else 1.
+/// works in, else 1. (A thread stays registered with its pool's count after the learner
+/// that made the pool is dropped; splits then run one after the other, same bits.)
 pub fn available() -> usize {
     match rayon_core::current_thread_index() {
         Some(_) => rayon_core::current_num_threads(),
@@ -81,11 +82,18 @@ pub fn with_helpers_awake<R: Send>(f: impl FnOnce() -> R + Send) -> R {
         return f();
     }
     let done = AtomicBool::new(false);
+    // Set however `f` ends: a panic in it (or in a half product it split off) is passed on
+    // by `join` only once the helper has returned.
+    struct Done<'a>(&'a AtomicBool);
+    impl Drop for Done<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::Release);
+        }
+    }
     let (out, ()) = rayon_core::join(
         || {
-            let out = f();
-            done.store(true, Ordering::Release);
-            out
+            let _done = Done(&done);
+            f()
         },
         || {
             // Run by this thread itself when no helper took it before `f` ended (or while
@@ -94,9 +102,35 @@ pub fn with_helpers_awake<R: Send>(f: impl FnOnce() -> R + Send) -> R {
                 return;
             }
             while !done.load(Ordering::Acquire) {
-                rayon_core::yield_now();
+                if rayon_core::yield_now() != Some(rayon_core::Yield::Executed) {
+                    // Nothing to steal: let the OS run anything else that waits for a core
+                    // (an oversubscribed machine) before looking again.
+                    std::thread::yield_now();
+                }
             }
         },
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A panic inside an update on a pool of two reaches the caller instead of leaving the
+    /// helper polling forever.
+    #[test]
+    fn a_panic_inside_is_passed_on_not_hung() {
+        let outcome = std::thread::spawn(|| {
+            let _pool = pool_on_this_thread(2).unwrap();
+            let first = with_helpers_awake(|| 41 + 1);
+            let second = std::panic::catch_unwind(|| {
+                with_helpers_awake(|| -> u32 { panic!("inside the update") })
+            });
+            (first, second.is_err())
+        })
+        .join()
+        .unwrap();
+        assert_eq!(outcome, (42, true));
+    }
 }

@@ -182,7 +182,20 @@ fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
     }
 }
 
-fn training_time(runs: &[RunData], cpu: &str) -> Figure {
+fn training_time(runs: &[RunData]) -> Figure {
+    // The CPUs the runs were created on (config.toml), not the one writing the report.
+    let mut cpus: Vec<&str> = runs
+        .iter()
+        .map(|r| r.config.cpu.as_str())
+        .filter(|c| !c.is_empty())
+        .collect();
+    cpus.sort_unstable();
+    cpus.dedup();
+    let cpu = if cpus.is_empty() {
+        "an unrecorded CPU".to_string()
+    } else {
+        cpus.join(", ")
+    };
     let hours: f64 = runs.iter().map(|r| r.wall_seconds).sum::<f64>() / 3600.0;
     let episodes: u64 = runs
         .iter()
@@ -195,7 +208,7 @@ fn training_time(runs: &[RunData], cpu: &str) -> Figure {
             .into(),
         protocol: format!(
             "wall time of every run of this comparison added up ({episodes} episodes, {} runs), \
-             each run on one core of {cpu}",
+             on {cpu}",
             runs.len()
         ),
         measured: Measured::Value {
@@ -209,7 +222,7 @@ fn training_time(runs: &[RunData], cpu: &str) -> Figure {
 }
 
 /// Every figure of the dissertation that concerns the algorithms in `runs`.
-pub fn figures(algos: &[Algo], runs: &[RunData], cpu: &str) -> Vec<Figure> {
+pub fn figures(algos: &[Algo], runs: &[RunData]) -> Vec<Figure> {
     let mut out = Vec::new();
     for &algo in algos {
         let of: Vec<&RunData> = runs.iter().filter(|r| r.algo == algo).collect();
@@ -220,7 +233,7 @@ pub fn figures(algos: &[Algo], runs: &[RunData], cpu: &str) -> Vec<Figure> {
         out.push(early_score(algo, episode, &of));
         out.push(after_pretraining(algo, &of));
     }
-    out.push(training_time(runs, cpu));
+    out.push(training_time(runs));
     out
 }
 

@@ -188,8 +188,7 @@ impl Summary {
             verdict: String::new(),
             against_the_dissertation: Vec::new(),
         };
-        summary.against_the_dissertation =
-            dissertation::figures(&plan.algos, runs, &summary.machine.cpu);
+        summary.against_the_dissertation = dissertation::figures(&plan.algos, runs);
         summary.verdict = summary.verdict_text();
         summary
     }
@@ -470,7 +469,7 @@ impl Summary {
             }
         }
         md.push_str(&format!(
-            "\n## Machine\n\n{} ({} cores, {} kernel), {}; {}.\n",
+            "\n## Machine\n\nThis report was written on {} ({} cores, {} kernel), {}; {}. Each run's config.toml names the CPU and kernel it was trained on.\n",
             self.machine.cpu,
             self.machine.cores,
             self.machine.kernel,

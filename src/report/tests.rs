@@ -209,7 +209,7 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
         run(Algo::Ddpg, 1, 300, 150, 0.0),
         run(Algo::Td3, 0, 300, 150, 0.0),
     ];
-    let f = figures(&[Algo::Ddpg, Algo::Td3], &runs, "cpu");
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &runs);
     assert_eq!(f.len(), 5);
     let value = |m: &Measured| match m {
         Measured::Value { mean, seeds, .. } => Some((*mean, *seeds)),
@@ -222,6 +222,7 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
     assert_eq!(value(&f[3].measured), None);
     // Three runs of 100 s each.
     assert_eq!(value(&f[4].measured), Some((300.0 / 3600.0, 3)));
+    assert!(f[4].protocol.ends_with("on test"), "{}", f[4].protocol);
     let md = super::dissertation::markdown(&f);
     assert!(md.contains("## Against the dissertation"));
     assert!(md.contains("not measured: these runs trained from scratch"));
@@ -238,7 +239,7 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
             r
         })
         .collect();
-    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained, "cpu");
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained);
     assert_eq!(value(&f[0].measured), None);
     assert_eq!(value(&f[1].measured), Some((250.0, 2)));
     assert!(
