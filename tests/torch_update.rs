@@ -178,7 +178,7 @@ fn check_moments(
             let theirs = vector(file, &key);
             let scale = theirs.iter().fold(0.0f32, |a, b| a.max(b.abs()));
             assert!(scale > 0.0, "{what} {key}: all zero");
-            for (i, (a, b)) in ours[spec.range()].iter().zip(&theirs).enumerate() {
+            for (i, (a, b)) in spec.logical(ours).iter().zip(&theirs).enumerate() {
                 assert!(
                     (a - b).abs() <= 1e-4 * scale,
                     "{what} {key}[{i}]: ours {a} vs PyTorch {b} (largest {scale})"

@@ -154,8 +154,8 @@ impl Learner {
                 ("critic", l.critic.params(), &l.critic_optimizer.state),
             ] {
                 for spec in params.specs() {
-                    out.push(TensorData::new(format!("{role}.{}.exp_avg", spec.name), &spec.shape, &state.exp_avg[spec.range()]));
-                    out.push(TensorData::new(format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape, &state.exp_avg_sq[spec.range()]));
+                    out.push(TensorData::new(format!("{role}.{}.exp_avg", spec.name), &spec.shape, &spec.logical(&state.exp_avg)));
+                    out.push(TensorData::new(format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape, &spec.logical(&state.exp_avg_sq)));
                 }
             }
             out
@@ -179,8 +179,8 @@ impl Learner {
                     if v.iter().any(|x| x.is_nan() || *x < 0.0 || !x.is_finite()) || m.iter().any(|x| !x.is_finite()) {
                         return Err(file.invalid(format!("tensor '{role}.{}' holds invalid optimizer moments", spec.name)));
                     }
-                    state.exp_avg[spec.range()].copy_from_slice(&m);
-                    state.exp_avg_sq[spec.range()].copy_from_slice(&v);
+                    spec.store(&mut state.exp_avg, &m);
+                    spec.store(&mut state.exp_avg_sq, &v);
                 }
                 staged.push(state);
             }

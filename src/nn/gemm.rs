@@ -206,6 +206,15 @@ pub fn gemm<T: GemmScalar>(
     c: ArrayViewMut2<T>,
 ) {
     check_shapes(&a, &b, &c);
+    // A column-major C (the gradient of a weight stored transposed): the transposed
+    // problem `C^T = B^T A^T` writes rows. Each element is the same sum in the same order
+    // (as long as C^T is not narrow enough for the dot-product path).
+    let (m, n) = c.dim();
+    if m > DOT_MAX_N && n > 1 && c.strides()[0] == 1 && c.t().is_standard_layout() {
+        let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
+        let scale = Epilogue::Scale { alpha, beta };
+        return split(active(), bt, at, scale, ct, available());
+    }
     split(
         active(),
         a,
@@ -361,7 +370,7 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
 }
 
 /// Outputs this narrow (a policy's 4 actions, a critic's 1 value) are dot products.
-const DOT_MAX_N: usize = 4;
+pub const DOT_MAX_N: usize = 4;
 /// Partial sums per dot product, one vector of f32.
 const LANES: usize = 8;
 /// `C[i, j] = A[i, :] . Bt[j, :]` for row-major A and Bt: eight partial sums over k (p = l

@@ -7,7 +7,7 @@ use super::params::{Params, Slot1, Slot2};
 use super::Real;
 use crate::rng::Pcg64;
 
-/// Uniform in [low, high) for every element of a tensor, in storage order.
+/// Uniform in [low, high) for every element of a slice, in order.
 pub fn uniform<T: Real>(values: &mut [T], low: f64, high: f64, rng: &mut Pcg64) {
     for v in values {
         *v = T::of(rng.random_range(low..high));
@@ -36,12 +36,7 @@ pub fn torch_linear_default<T: Real>(
 ) {
     let bound = 1.0 / (weight.cols as f64).sqrt();
     let values = params.values_mut();
-    uniform(
-        &mut values[weight.offset..weight.offset + weight.rows * weight.cols],
-        -bound,
-        bound,
-        rng,
-    );
+    uniform_in_order(weight, values, -bound, bound, rng);
     uniform(
         &mut values[bias.offset..bias.offset + bias.len],
         -bound,
@@ -53,12 +48,18 @@ pub fn torch_linear_default<T: Real>(
 /// Xavier (Glorot) normal: std = sqrt(2 / (fan_in + fan_out)).
 pub fn xavier_normal<T: Real>(params: &mut Params<T>, weight: Slot2, rng: &mut Pcg64) {
     let std = (2.0 / (weight.rows + weight.cols) as f64).sqrt();
-    let values = params.values_mut();
-    normal(
-        &mut values[weight.offset..weight.offset + weight.rows * weight.cols],
-        std,
-        rng,
-    );
+    let dist = Normal::new(0.0, std).expect("a finite, non-negative standard deviation");
+    for v in weight.view_mut(params.values_mut()).iter_mut() {
+        *v = T::of(dist.sample(rng));
+    }
+}
+
+/// Uniform draws into a matrix in PyTorch's element order (row-major `[out, in]`), whatever
+/// its storage: the same seed gives the same weights either way.
+fn uniform_in_order<T: Real>(slot: Slot2, values: &mut [T], low: f64, high: f64, rng: &mut Pcg64) {
+    for v in slot.view_mut(values).iter_mut() {
+        *v = T::of(rng.random_range(low..high));
+    }
 }
 
 pub fn slot2_uniform<T: Real>(
@@ -68,13 +69,7 @@ pub fn slot2_uniform<T: Real>(
     high: f64,
     rng: &mut Pcg64,
 ) {
-    let values = params.values_mut();
-    uniform(
-        &mut values[slot.offset..slot.offset + slot.rows * slot.cols],
-        low,
-        high,
-        rng,
-    );
+    uniform_in_order(slot, params.values_mut(), low, high, rng);
 }
 
 pub fn slot1_constant<T: Real>(params: &mut Params<T>, slot: Slot1, value: f64) {

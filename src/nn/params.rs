@@ -1,6 +1,6 @@
 //! All parameters of one network in one flat buffer, with their gradients beside them.
 
-use ndarray::{ArrayView1, ArrayView2, ArrayViewMut1, ArrayViewMut2};
+use ndarray::{ArrayView1, ArrayView2, ArrayViewMut1, ArrayViewMut2, ShapeBuilder};
 
 use super::Real;
 
@@ -18,11 +18,43 @@ pub fn qualified(module: &str, leaf: &str) -> String {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TensorSpec {
     pub name: String,
+    /// The tensor's shape as PyTorch has it (a Linear weight `[out, in]`).
     pub shape: Vec<usize>,
     pub offset: usize,
+    /// Stored as the transpose of `shape` (a matrix only): the layout the products want.
+    pub transposed: bool,
 }
 
 impl TensorSpec {
+    /// The tensor's elements in row-major order of `shape` (PyTorch's), from its buffer.
+    pub fn logical<T: Copy>(&self, buffer: &[T]) -> Vec<T> {
+        let stored = &buffer[self.range()];
+        match (self.transposed, self.shape.as_slice()) {
+            (true, &[rows, cols]) => (0..rows * cols)
+                .map(|q| stored[(q % cols) * rows + q / cols])
+                .collect(),
+            _ => stored.to_vec(),
+        }
+    }
+
+    /// Writes `logical` (row-major order of `shape`) into the tensor's place in `buffer`.
+    ///
+    /// # Panics
+    /// When `logical` is not the tensor's length.
+    pub fn store<T: Copy>(&self, buffer: &mut [T], logical: &[T]) {
+        assert_eq!(logical.len(), self.len(), "{}: wrong length", self.name);
+        let range = self.range();
+        let stored = &mut buffer[range];
+        match (self.transposed, self.shape.as_slice()) {
+            (true, &[rows, cols]) => {
+                for (q, &v) in logical.iter().enumerate() {
+                    stored[(q % cols) * rows + q / cols] = v;
+                }
+            }
+            _ => stored.copy_from_slice(logical),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.shape.iter().product()
     }
@@ -36,12 +68,14 @@ impl TensorSpec {
     }
 }
 
-/// A matrix parameter: `rows x cols` at `offset` (a Linear weight is `[out, in]`, as PyTorch).
+/// A matrix parameter: `rows x cols` at `offset` (a Linear weight is `[out, in]`, as PyTorch),
+/// stored row-major, or column-major when `transposed` (its views are `rows x cols` either way).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Slot2 {
     pub offset: usize,
     pub rows: usize,
     pub cols: usize,
+    pub transposed: bool,
 }
 
 /// A vector parameter of `len` at `offset`.
@@ -52,9 +86,18 @@ pub struct Slot1 {
 }
 
 impl Slot2 {
+    fn shape(&self) -> ndarray::StrideShape<ndarray::Ix2> {
+        let (rows, cols) = (self.rows, self.cols);
+        if self.transposed {
+            (rows, cols).strides((1, rows))
+        } else {
+            (rows, cols).into()
+        }
+    }
+
     pub fn view<'a, T>(&self, data: &'a [T]) -> ArrayView2<'a, T> {
         ArrayView2::from_shape(
-            (self.rows, self.cols),
+            self.shape(),
             &data[self.offset..self.offset + self.rows * self.cols],
         )
         .expect("slot lies inside its buffer")
@@ -62,7 +105,7 @@ impl Slot2 {
 
     pub fn view_mut<'a, T>(&self, data: &'a mut [T]) -> ArrayViewMut2<'a, T> {
         ArrayViewMut2::from_shape(
-            (self.rows, self.cols),
+            self.shape(),
             &mut data[self.offset..self.offset + self.rows * self.cols],
         )
         .expect("slot lies inside its buffer")
@@ -103,7 +146,7 @@ impl<T: Real> Params<T> {
         Params::default()
     }
 
-    fn push(&mut self, name: &str, shape: Vec<usize>) -> usize {
+    fn push(&mut self, name: &str, shape: Vec<usize>, transposed: bool) -> usize {
         assert!(
             self.specs.iter().all(|s| s.name != name),
             "parameter '{name}' registered twice"
@@ -116,21 +159,34 @@ impl<T: Real> Params<T> {
             name: name.to_string(),
             shape,
             offset,
+            transposed,
         });
         offset
     }
 
     pub fn add_matrix(&mut self, name: &str, rows: usize, cols: usize) -> Slot2 {
         Slot2 {
-            offset: self.push(name, vec![rows, cols]),
+            offset: self.push(name, vec![rows, cols], false),
             rows,
             cols,
+            transposed: false,
+        }
+    }
+
+    /// A `rows x cols` matrix stored column-major (its transpose row-major); state dicts
+    /// and [`Params::tensor`] still give it `rows x cols`, row-major.
+    pub fn add_matrix_transposed(&mut self, name: &str, rows: usize, cols: usize) -> Slot2 {
+        Slot2 {
+            offset: self.push(name, vec![rows, cols], true),
+            rows,
+            cols,
+            transposed: true,
         }
     }
 
     pub fn add_vector(&mut self, name: &str, len: usize) -> Slot1 {
         Slot1 {
-            offset: self.push(name, vec![len]),
+            offset: self.push(name, vec![len], false),
             len,
         }
     }
@@ -177,12 +233,14 @@ impl<T: Real> Params<T> {
         self.specs.iter().find(|s| s.name == name)
     }
 
-    pub fn tensor(&self, name: &str) -> Option<&[T]> {
-        self.spec(name).map(|s| &self.values[s.range()])
+    /// A tensor's values, row-major in its (PyTorch) shape.
+    pub fn tensor(&self, name: &str) -> Option<Vec<T>> {
+        self.spec(name).map(|s| s.logical(&self.values))
     }
 
-    pub fn grad(&self, name: &str) -> Option<&[T]> {
-        self.spec(name).map(|s| &self.grads[s.range()])
+    /// A tensor's gradient, row-major in its (PyTorch) shape.
+    pub fn grad(&self, name: &str) -> Option<Vec<T>> {
+        self.spec(name).map(|s| s.logical(&self.grads))
     }
 
     /// True when both hold the same tensors (names and shapes) in the same layout.
@@ -263,6 +321,32 @@ impl<T: Real> pulp::WithSimd for Polyak<'_, T> {
 mod tests {
     use super::*;
 
+    /// A matrix stored transposed is viewed, listed and written as `rows x cols` row-major
+    /// (PyTorch's order), while its buffer holds the transpose.
+    #[test]
+    fn a_transposed_matrix_keeps_its_logical_shape() {
+        let mut p = Params::<f64>::new();
+        let w = p.add_matrix_transposed("fc.weight", 2, 3);
+        let spec = p.spec("fc.weight").unwrap().clone();
+        spec.store(p.values_mut(), &[0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        assert_eq!(p.values(), &[0.0, 10.0, 1.0, 11.0, 2.0, 12.0]);
+        assert_eq!(w.view(p.values())[(1, 2)], 12.0);
+        assert_eq!(w.view(p.values()).row(1).to_vec(), vec![10.0, 11.0, 12.0]);
+        assert_eq!(
+            p.tensor("fc.weight").unwrap(),
+            vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]
+        );
+        let state = crate::nn::state_dict::state_dict(&p, &[]);
+        assert_eq!(state[0].shape, vec![2, 3]);
+        assert_eq!(
+            state[0].bytes,
+            [0.0f64, 1.0, 2.0, 10.0, 11.0, 12.0]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect::<Vec<u8>>()
+        );
+    }
+
     #[test]
     fn slots_view_their_part_of_the_buffer() {
         let mut p = Params::<f64>::new();
@@ -275,7 +359,7 @@ mod tests {
             .for_each(|(i, v)| *v = i as f64);
         assert_eq!(w.view(p.values())[(1, 2)], 5.0);
         assert_eq!(b.view(p.values())[1], 7.0);
-        assert_eq!(p.tensor("fc.bias").unwrap(), &[6.0, 7.0]);
+        assert_eq!(p.tensor("fc.bias").unwrap(), vec![6.0, 7.0]);
         assert!(p.tensor("nope").is_none());
     }
 

@@ -12,7 +12,7 @@ pub fn state_dict<T: Real>(params: &Params<T>, batch_norms: &[&BatchNorm1d<T>]) 
     let mut out: Vec<TensorData> = params
         .specs()
         .iter()
-        .map(|s| TensorData::new(s.name.clone(), &s.shape, &params.values()[s.range()]))
+        .map(|s| TensorData::new(s.name.clone(), &s.shape, &s.logical(params.values())))
         .collect();
     for bn in batch_norms {
         let n = bn.features();
@@ -58,7 +58,7 @@ pub fn load_state_dict<T: Real>(
     for spec in params.specs() {
         let name = format!("{prefix}{}", spec.name);
         let data = file.tensor::<T>(&name, &spec.shape)?;
-        values[spec.range()].copy_from_slice(&data);
+        spec.store(&mut values, &data);
         expected.push(name);
     }
     let mut stats = Vec::with_capacity(batch_norms.len());

@@ -4,10 +4,18 @@
 use ndarray::{ArrayView2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
-use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu};
+use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, DOT_MAX_N};
 use crate::nn::layers::activation::{Pointwise, ReluFn};
 use crate::nn::params::{Params, Slot1, Slot2};
 use crate::nn::Real;
+
+/// Whether a layer keeps its weight as `W^T` row-major. Layers of at most [`DOT_MAX_N`]
+/// outputs or inputs keep `W` row-major: their narrow products are dot products over W's
+/// rows, summed in another order than the tiles', and which path a product takes must not
+/// change with the storage (the bits of every committed run depend on it).
+pub fn weight_stored_transposed(inputs: usize, outputs: usize) -> bool {
+    inputs > DOT_MAX_N && outputs > DOT_MAX_N
+}
 
 #[derive(Debug, Clone)]
 pub struct Linear<T> {
@@ -22,14 +30,19 @@ pub struct Linear<T> {
 }
 
 impl<T: Real> Linear<T> {
-    /// Registers `{name}.weight` `[outputs, inputs]` and `{name}.bias` `[outputs]`.
+    /// Registers `{name}.weight` `[outputs, inputs]` and `{name}.bias` `[outputs]`. A layer
+    /// wider than a few units either way stores its weight transposed (`[in, out]`
+    /// row-major), so that the forward product reads it without a transpose
+    /// ([`weight_stored_transposed`]); state dicts keep PyTorch's `[out, in]`.
     pub fn new(params: &mut Params<T>, name: &str, inputs: usize, outputs: usize) -> Linear<T> {
+        let weight_name = crate::nn::params::qualified(name, "weight");
+        let weight = if weight_stored_transposed(inputs, outputs) {
+            params.add_matrix_transposed(&weight_name, outputs, inputs)
+        } else {
+            params.add_matrix(&weight_name, outputs, inputs)
+        };
         Linear {
-            weight: params.add_matrix(
-                &crate::nn::params::qualified(name, "weight"),
-                outputs,
-                inputs,
-            ),
+            weight,
             bias: params.add_vector(&crate::nn::params::qualified(name, "bias"), outputs),
             relu: false,
             out: RowBuf::default(),
