@@ -5,6 +5,7 @@ pub mod curves;
 pub mod data;
 pub mod dissertation;
 pub mod render;
+pub mod statistics;
 mod summary;
 
 use std::path::Path;

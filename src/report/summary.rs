@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::data::RunData;
 use super::dissertation::{self, Figure};
+use super::statistics::{self, Estimate};
 use crate::agent::evaluate::SOLVED_MEAN;
 use crate::agent::Algo;
 use crate::cli::compare::ComparePlan;
@@ -49,6 +50,8 @@ pub struct AlgoSummary {
     pub crossings: Vec<Crossing>,
     pub best_mean_100: (f64, f64),
     pub test_mean: (f64, f64),
+    /// Interquartile mean of the seeds' solved-test means, with its 95% bootstrap interval.
+    pub test_iqm: Option<Estimate>,
     pub solved_seeds: usize,
     pub wall_seconds: (f64, f64),
     pub updates_per_s: (f64, f64),
@@ -79,6 +82,17 @@ pub struct Summary {
     pub verdict: String,
     /// The dissertation's figures beside this comparison's.
     pub against_the_dissertation: Vec<Figure>,
+    /// With two algorithms: the probability that the second's solved-test score beats the
+    /// first's (`"TD3 > DDPG"`), with its 95% bootstrap interval.
+    pub probability_of_improvement: Option<(String, Estimate)>,
+}
+
+/// Each algorithm's own bootstrap stream: its intervals do not depend on what else ran.
+fn algo_stream(algo: Algo) -> u64 {
+    match algo {
+        Algo::Ddpg => 1,
+        Algo::Td3 => 2,
+    }
 }
 
 fn pair(values: &[f64]) -> (f64, f64) {
@@ -147,11 +161,13 @@ impl Summary {
                     .collect();
                 let col =
                     |f: &dyn Fn(&SeedResult) -> f64| pair(&seeds.iter().map(f).collect::<Vec<_>>());
+                let tests: Vec<f64> = seeds.iter().map(|s| s.test_mean).collect();
                 AlgoSummary {
                     algo,
                     crossings,
                     best_mean_100: col(&|s| s.best_mean_100),
                     test_mean: col(&|s| s.test_mean),
+                    test_iqm: statistics::iqm_estimate(&tests, algo_stream(algo)),
                     solved_seeds: seeds.iter().filter(|s| s.solved).count(),
                     wall_seconds: col(&|s| s.wall_seconds),
                     updates_per_s: col(&|s| s.updates_per_s),
@@ -187,7 +203,16 @@ impl Summary {
             configs,
             verdict: String::new(),
             against_the_dissertation: Vec::new(),
+            probability_of_improvement: None,
         };
+        if let [first, second] = summary.algos.as_slice() {
+            let scores = |a: &AlgoSummary| a.seeds.iter().map(|s| s.test_mean).collect::<Vec<_>>();
+            summary.probability_of_improvement =
+                statistics::improvement_estimate(&scores(second), &scores(first), 100).map(|e| {
+                    let name = |a: &AlgoSummary| a.algo.name().to_uppercase();
+                    (format!("{} > {}", name(second), name(first)), e)
+                });
+        }
         summary.against_the_dissertation = dissertation::figures(&plan.algos, runs);
         summary.verdict = summary.verdict_text();
         summary
@@ -426,6 +451,11 @@ impl Summary {
                 format!("{:.1} +- {:.1}", a.seeds[0].test_mean, a.seeds[0].test_std)
             }
         });
+        row(
+            &mut md,
+            "solved test, interquartile mean over seeds",
+            &|a| a.test_iqm.map_or("-".into(), |e| e.text(1)),
+        );
         row(&mut md, "seeds solved (test mean >= 300)", &|a| {
             format!("{} / {}", a.solved_seeds, a.seeds.len())
         });
@@ -435,6 +465,16 @@ impl Summary {
         row(&mut md, "updates/s", &|a| {
             format!("{:.0}", a.updates_per_s.0)
         });
+        if let Some((which, e)) = &self.probability_of_improvement {
+            md.push_str(&format!(
+                "\nProbability of improvement on the solved test, P({}): {}. Intervals: \
+                 percentile bootstrap over seeds ({} resamples, seeded: the same runs give the \
+                 same intervals), as rliable computes them (Agarwal et al. 2021).\n",
+                which,
+                e.text(2),
+                statistics::RESAMPLES
+            ));
+        }
         md.push_str("\n## Runs\n\n| run | episodes | env steps | best rolling-100 | solved test (mean +- std) | stop rule | wall | updates/s |\n|---|---|---|---|---|---|---|---|\n");
         for a in &self.algos {
             for s in &a.seeds {

@@ -265,3 +265,43 @@ fn the_title_names_what_ran() {
     assert!(md.starts_with("# DDPG vs TD3 on BipedalWalker-v3\n"));
     assert!(md.contains("## Against the dissertation"));
 }
+
+/// The field's statistics in the summary: IQM of the solved-test means with an interval over
+/// three seeds, P(TD3 > DDPG) with its own, the same numbers twice; one seed: no interval.
+#[test]
+fn iqm_and_probability_of_improvement_over_seeds() {
+    let runs: Vec<RunData> = [(Algo::Ddpg, -120.0), (Algo::Td3, 250.0)]
+        .into_iter()
+        .flat_map(|(algo, base)| {
+            (0..3).map(move |seed| run(algo, seed, 300, 150, base + 10.0 * seed as f64))
+        })
+        .collect();
+    let plan3 = plan(vec![Algo::Ddpg, Algo::Td3], vec![0, 1, 2]);
+    let s = Summary::build(&plan3, &runs);
+    let td3 = s.algos[1].test_iqm.unwrap();
+    assert_eq!(td3.value, 260.0);
+    let (lo, hi) = td3.ci95.unwrap();
+    assert!(
+        (250.0..=260.0).contains(&lo) && (260.0..=270.0).contains(&hi),
+        "{td3:?}"
+    );
+    let (which, p) = s.probability_of_improvement.clone().unwrap();
+    assert_eq!(which, "TD3 > DDPG");
+    assert_eq!((p.value, p.ci95), (1.0, Some((1.0, 1.0))));
+    let again = Summary::build(&plan3, &runs);
+    assert_eq!(again.algos[1].test_iqm, s.algos[1].test_iqm);
+    let md = s.markdown(&runs, &[], &[]);
+    assert!(
+        md.contains("| solved test, interquartile mean over seeds | -110.0 ["),
+        "{md}"
+    );
+    assert!(md.contains("P(TD3 > DDPG): 1.00 [1.00, 1.00] (95% CI, 3 seeds)"));
+
+    let one = vec![run(Algo::Td3, 0, 300, 150, 250.0)];
+    let s = Summary::build(&plan(vec![Algo::Td3], vec![0]), &one);
+    assert_eq!(s.algos[0].test_iqm.unwrap().ci95, None);
+    assert!(s.probability_of_improvement.is_none());
+    assert!(s
+        .markdown(&one, &[], &[])
+        .contains("250.0 (one seed: no interval exists)"));
+}
