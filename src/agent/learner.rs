@@ -88,8 +88,8 @@ impl Learner {
     /// may be resumed with another. A thread can be given threads once
     /// ([`crate::nn::threads::pool_on_this_thread`]).
     pub fn set_threads(&mut self, threads: usize) -> Result<(), rayon_core::ThreadPoolBuildError> {
-        if threads > 1 {
-            self.pool = Some(crate::nn::threads::pool_on_this_thread(threads)?);
+        if let Some(pool) = crate::nn::threads::pool_for(threads)? {
+            self.pool = Some(pool);
         }
         Ok(())
     }

@@ -65,10 +65,7 @@ pub fn bench_learners(
     ddpg_config: &LearnerConfig,
     threads: usize,
 ) -> Result<LearnerBench, rayon_core::ThreadPoolBuildError> {
-    let _pool = match threads {
-        0 | 1 => None,
-        n => Some(crate::nn::threads::pool_on_this_thread(n)?),
-    };
+    let _pool = crate::nn::threads::pool_for(threads)?;
     Ok(bench_here(updates, td3_config, ddpg_config))
 }
 
@@ -144,10 +141,7 @@ pub fn bench_products(
     iterations: usize,
     threads: usize,
 ) -> Result<Vec<ProductTiming>, rayon_core::ThreadPoolBuildError> {
-    let _pool = match threads {
-        0 | 1 => None,
-        n => Some(crate::nn::threads::pool_on_this_thread(n)?),
-    };
+    let _pool = crate::nn::threads::pool_for(threads)?;
     Ok(crate::nn::threads::with_helpers_awake(|| {
         products_here(iterations)
     }))

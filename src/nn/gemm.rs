@@ -235,15 +235,7 @@ pub fn gemm_bias<T: GemmScalar>(
     bias: ArrayView1<T>,
     c: ArrayViewMut2<T>,
 ) {
-    check_shapes(&a, &b, &c);
-    assert_eq!(
-        bias.len(),
-        c.ncols(),
-        "gemm: bias has {} entries for {} columns",
-        bias.len(),
-        c.ncols()
-    );
-    let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
+    let bias = checked_bias(&a, &b, &bias, &c);
     split(active(), a, b, Epilogue::BiasCols(bias), c, available())
 }
 
@@ -257,7 +249,18 @@ pub fn gemm_bias_relu<T: GemmScalar>(
     bias: ArrayView1<T>,
     c: ArrayViewMut2<T>,
 ) {
-    check_shapes(&a, &b, &c);
+    let bias = checked_bias(&a, &b, &bias, &c);
+    split(active(), a, b, Epilogue::BiasReluCols(bias), c, available())
+}
+
+/// The bias of a bias epilogue as a slice, once the shapes are checked.
+fn checked_bias<'a, T: GemmScalar>(
+    a: &ArrayView2<T>,
+    b: &ArrayView2<T>,
+    bias: &ArrayView1<'a, T>,
+    c: &ArrayViewMut2<T>,
+) -> &'a [T] {
+    check_shapes(a, b, c);
     assert_eq!(
         bias.len(),
         c.ncols(),
@@ -265,8 +268,7 @@ pub fn gemm_bias_relu<T: GemmScalar>(
         bias.len(),
         c.ncols()
     );
-    let bias = bias.to_slice().expect("gemm: the bias must be contiguous");
-    split(active(), a, b, Epilogue::BiasReluCols(bias), c, available())
+    bias.to_slice().expect("gemm: the bias must be contiguous")
 }
 
 /// Products split over threads so far in this process (tests check that a split happened).

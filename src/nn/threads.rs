@@ -72,6 +72,15 @@ pub fn pool_on_this_thread(
         .build()
 }
 
+/// [`pool_on_this_thread`] for more than one thread; None for one (no pool at all).
+pub fn pool_for(
+    threads: usize,
+) -> Result<Option<rayon_core::ThreadPool>, rayon_core::ThreadPoolBuildError> {
+    (threads > 1)
+        .then(|| pool_on_this_thread(threads))
+        .transpose()
+}
+
 /// Runs `f` on this thread while another thread of its pool polls for the work `f`
 /// splits off. Outside a pool (or in a pool of one) it just runs `f`.
 pub fn with_helpers_awake<R: Send>(f: impl FnOnce() -> R + Send) -> R {
