@@ -3,6 +3,7 @@
 
 pub mod actor;
 pub mod bench;
+pub mod best;
 pub mod checkpoint;
 pub mod config;
 pub mod evaluate;

@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use sha2::{Digest, Sha256};
 
+use super::best::{self, BestEval};
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
 use super::config::{AgentConfig, Algo, ConfigError, InitFrom, RunConfig};
 use super::evaluate;
@@ -80,6 +81,8 @@ pub enum TrainError {
     Load(CheckpointError),
     #[error("writing the checkpoint")]
     Save(#[source] CheckpointError),
+    #[error("keeping the best evaluation's actor")]
+    SaveBest(#[source] crate::nn::serialize::SerializeError),
     #[error(transparent)]
     Replay(#[from] ReplayError),
     #[error("{}: a saved generator state", path.display())]
@@ -111,6 +114,7 @@ impl TrainError {
         match self {
             TrainError::Lock(LockError::Io { .. })
             | TrainError::Save(_)
+            | TrainError::SaveBest(_)
             | TrainError::Io { .. }
             | TrainError::Threads { .. }
             | TrainError::Env(_) => false,
@@ -139,11 +143,13 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
 }
 
 /// Files a run writes besides its CSVs and config, removed when it starts over.
-const RUN_OUTPUTS: [&str; 4] = [
+const RUN_OUTPUTS: [&str; 6] = [
     "checkpoint",
     "checkpoint.tmp",
     "checkpoint.old",
     "solved.json",
+    "solved-best.json",
+    best::BEST_ACTOR_FILE,
 ];
 
 /// What one finished episode reports to whoever watches.
@@ -189,6 +195,8 @@ pub struct Trainer {
     returns: Vec<f64>,
     stopped: bool,
     wall_before: f64,
+    /// The best periodic evaluation's mean so far (its actor is in `best-actor.safetensors`).
+    best_eval_mean: Option<f64>,
     /// Held for the trainer's life: one writer per run folder.
     _lock: FolderLock,
 }
@@ -269,6 +277,7 @@ impl Trainer {
             returns: Vec::new(),
             stopped: false,
             wall_before: 0.0,
+            best_eval_mean: None,
             dir: dir.to_path_buf(),
             env,
             learner,
@@ -373,6 +382,7 @@ impl Trainer {
             returns: state.returns.clone(),
             stopped: state.stopped,
             wall_before: 0.0,
+            best_eval_mean: None,
             dir: dir.to_path_buf(),
             env,
             learner,
@@ -381,25 +391,30 @@ impl Trainer {
             config,
             _lock: lock,
         };
-        trainer.wall_before = trainer.truncate_csvs()?;
+        (trainer.wall_before, trainer.best_eval_mean) = trainer.truncate_csvs()?;
         trainer.write_config()?;
         // A cached solved test belongs to the actor it tested: gone once training goes on.
-        let solved = dir.join("solved.json");
-        if !trainer.is_complete() && solved.exists() {
-            fs::remove_file(&solved).map_err(io(&solved))?;
+        for name in ["solved.json", "solved-best.json"] {
+            let solved = dir.join(name);
+            if !trainer.is_complete() && solved.exists() {
+                fs::remove_file(&solved).map_err(io(&solved))?;
+            }
         }
         Ok(trainer)
     }
 
-    /// Drops CSV rows past the checkpoint; returns the wall seconds the run had used.
+    /// Drops CSV rows past the checkpoint; returns the wall seconds the run had used and
+    /// the best evaluation mean up to the checkpoint (a best actor kept after it is from
+    /// episodes that will be played again, identically, and written again).
     /// metrics.csv must then hold exactly the checkpoint's episodes, with its returns and
     /// env steps: a truncated or edited file is refused before anything is rewritten.
-    fn truncate_csvs(&self) -> Result<f64, TrainError> {
+    fn truncate_csvs(&self) -> Result<(f64, Option<f64>), TrainError> {
         let inconsistent = |what: String| TrainError::Inconsistent {
             dir: self.dir.clone(),
             what,
         };
         let mut wall = 0.0;
+        let mut best_eval_mean = None;
         let mut kept_files = Vec::new();
         for (name, header) in [
             ("metrics.csv", METRICS_HEADER),
@@ -439,6 +454,13 @@ impl Trainer {
                 if name == "timing.csv" {
                     wall = fields[1].parse().unwrap_or(wall);
                 }
+                if name == "eval.csv" {
+                    if let Ok(mean) = fields[2].parse::<f64>() {
+                        if best::improves(best_eval_mean, mean) {
+                            best_eval_mean = Some(mean);
+                        }
+                    }
+                }
                 kept.push_str(line);
                 kept.push('\n');
             }
@@ -453,7 +475,7 @@ impl Trainer {
         for (p, kept) in kept_files {
             write_atomic(&p, kept.as_bytes())?;
         }
-        Ok(wall)
+        Ok((wall, best_eval_mean))
     }
 
     /// Splits each update's products over `threads` threads; the run's files come out the
@@ -643,6 +665,17 @@ impl Trainer {
                         summary.episodes
                     ),
                 )?;
+                if best::improves(self.best_eval_mean, summary.mean) {
+                    let chosen = BestEval {
+                        episode: self.episode,
+                        env_steps: self.env_steps,
+                        mean: summary.mean,
+                        std: summary.std,
+                        episodes: summary.episodes,
+                    };
+                    best::save(&self.dir, &self.learner, &chosen).map_err(TrainError::SaveBest)?;
+                    self.best_eval_mean = Some(summary.mean);
+                }
                 eval = Some(summary);
             }
             if stop && mean_last(&self.returns, agent.stop_window) >= agent.stop_mean_return {

@@ -159,3 +159,94 @@ fn ddpg_thesis_noise_at_an_episode_start_continues_the_last_state() {
         t.noise.state
     );
 }
+
+/// A small TD3 run evaluated after every episode (the real time limit: a resumed run gets
+/// the real env), checkpointed after each.
+fn evaluated_config(episodes: u64) -> RunConfig {
+    let mut c = config(Algo::Td3, Preset::Thesis, episodes);
+    c.agent.actor_hidden = [16, 16];
+    c.agent.critic_hidden = [16, 16];
+    c.agent.batch_size = 16;
+    c.eval_every = 1;
+    c.eval_episodes = 1;
+    c.checkpoint_every = 1;
+    c
+}
+
+fn eval_means(dir: &Path) -> Vec<(u64, f64)> {
+    fs::read_to_string(dir.join("eval.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[2].parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn the_best_evaluation_keeps_its_actor_and_a_resume_keeps_the_same_one() {
+    let episodes = 8;
+    let whole = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(whole.path(), evaluated_config(episodes), false, None).unwrap();
+    run(&mut t);
+    drop(t);
+    let means = eval_means(whole.path());
+    assert_eq!(means.len(), episodes as usize);
+    // The first of the highest means (a tie keeps the earlier actor).
+    let (best_episode, best_mean) = means
+        .iter()
+        .copied()
+        .fold(None, |acc: Option<(u64, f64)>, (e, m)| match acc {
+            Some((_, b)) if m <= b => acc,
+            _ => Some((e, m)),
+        })
+        .unwrap();
+    let kept = best::read_eval(&best::path(whole.path())).unwrap();
+    assert_eq!((kept.episode, kept.mean), (best_episode, best_mean));
+    assert!(
+        means.iter().any(|&(_, m)| m != best_mean),
+        "every evaluation scored the same: the test cannot tell which actor was kept"
+    );
+
+    // The kept actor is the actor after that episode: a run of exactly that many episodes
+    // ends with it.
+    let short = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(short.path(), evaluated_config(best_episode), false, None).unwrap();
+    run(&mut t);
+    let copy = tempfile::tempdir().unwrap();
+    best::save(copy.path(), &t.learner, &kept).unwrap();
+    drop(t);
+    let read = |d: &Path| fs::read(best::path(d)).unwrap();
+    assert!(
+        read(copy.path()) == read(whole.path()),
+        "the kept actor is not episode {best_episode}'s"
+    );
+
+    // Interrupted halfway and resumed: the same best actor, the same evaluations.
+    let resumed = tempfile::tempdir().unwrap();
+    let mut t =
+        Trainer::create(resumed.path(), evaluated_config(episodes / 2), false, None).unwrap();
+    run(&mut t);
+    drop(t);
+    let mut t = Trainer::resume(resumed.path(), Some(episodes), None).unwrap();
+    run(&mut t);
+    drop(t);
+    assert!(
+        read(resumed.path()) == read(whole.path()),
+        "a resume changed the kept actor"
+    );
+    assert_eq!(eval_means(resumed.path()), means);
+}
+
+#[test]
+fn without_evaluations_no_best_actor_is_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = evaluated_config(2);
+    c.eval_every = 0;
+    let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
+    run(&mut t);
+    assert!(!best::path(dir.path()).exists());
+    assert_eq!(best::of_run(dir.path()).unwrap(), None);
+}

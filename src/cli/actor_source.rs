@@ -23,6 +23,10 @@ pub struct ActorSource {
     /// scripts/results/).
     #[arg(long, value_name = "FILE.safetensors", requires = "algo")]
     pub actor: Option<PathBuf>,
+    /// With --checkpoint: the actor of the run's best periodic evaluation
+    /// (best-actor.safetensors, kept by runs trained with --eval-every) instead of the final one.
+    #[arg(long, requires = "checkpoint")]
+    pub best: bool,
 }
 
 impl ActorSource {
@@ -33,6 +37,22 @@ impl ActorSource {
     /// The actor, and the configuration of its run when it comes from one.
     pub fn load(&self) -> Result<(TrainedActor, Option<RunConfig>)> {
         match (&self.checkpoint, self.algo, &self.actor) {
+            (Some(dir), _, _) if self.best => {
+                let file = crate::agent::best::path(dir);
+                if !file.is_file() {
+                    return Err(bad_input!(
+                        "--checkpoint {} --best: no {} there (the run kept no best actor: was it trained with --eval-every?)",
+                        dir.display(),
+                        crate::agent::best::BEST_ACTOR_FILE
+                    ));
+                }
+                let config_path = dir.join("config.toml");
+                let text = std::fs::read_to_string(&config_path)
+                    .map_err(|e| bad_input!("{}: {e}", config_path.display()))?;
+                let config = RunConfig::from_toml(&text, &config_path.display().to_string())
+                    .map_err(|e| bad_input!("{e}"))?;
+                Ok((TrainedActor::from_file(config.algo, &file)?, Some(config)))
+            }
             (Some(dir), _, _) => Ok(TrainedActor::from_checkpoint(dir)?),
             (None, Some(algo), Some(file)) => Ok((TrainedActor::from_file(algo, file)?, None)),
             _ => Err(bad_input!(

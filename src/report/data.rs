@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{anyhow, Context, Result};
 use serde::{Deserialize, Serialize};
 
+use crate::agent::best::{self, BestEval};
 use crate::agent::evaluate::{self, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
 
@@ -43,7 +44,38 @@ pub struct RunData {
     pub evals: Vec<EvalRow>,
     pub wall_seconds: f64,
     pub updates: u64,
+    /// The solved test of the final actor.
     pub solved: Option<Summary>,
+    /// The best periodic evaluation, when the run kept its actor (`--eval-every`).
+    pub best: Option<BestEval>,
+    /// The solved test of that actor.
+    pub solved_best: Option<Summary>,
+}
+
+/// Which of a run's actors a solved test plays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tested {
+    /// The actor at the end of training (the checkpoint's).
+    Final,
+    /// The actor of the best periodic evaluation (`best-actor.safetensors`).
+    Best,
+}
+
+impl Tested {
+    /// Where its solved test is cached.
+    fn cache(self) -> &'static str {
+        match self {
+            Tested::Final => "solved.json",
+            Tested::Best => "solved-best.json",
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Tested::Final => "final actor",
+            Tested::Best => "best-evaluation actor",
+        }
+    }
 }
 
 /// `solved.json`: the solved test's summary, its seed and every episode's return.
@@ -163,16 +195,18 @@ impl RunData {
         let state = crate::agent::checkpoint::locate(dir)
             .map(|c| crate::agent::checkpoint::read_state(&c))
             .transpose()?;
-        let solved_path = dir.join("solved.json");
-        let solved = if solved_path.is_file() {
-            let text = fs::read_to_string(&solved_path)
-                .with_context(|| format!("reading {}", solved_path.display()))?;
+        let cached = |tested: Tested| -> Result<Option<Summary>> {
+            let path = dir.join(tested.cache());
+            if !path.is_file() {
+                return Ok(None);
+            }
+            let text =
+                fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
             let file: SolvedFile = serde_json::from_str(&text)
-                .with_context(|| format!("reading {}", solved_path.display()))?;
-            Some(file.summary)
-        } else {
-            None
+                .with_context(|| format!("reading {}", path.display()))?;
+            Ok(Some(file.summary))
         };
+        let best = best::of_run(dir)?;
         Ok(RunData {
             dir: dir.to_path_buf(),
             algo,
@@ -183,8 +217,41 @@ impl RunData {
             evals,
             wall_seconds,
             updates: state.map_or(0, |s| s.updates),
-            solved,
+            solved: cached(Tested::Final)?,
+            solved_best: if best.is_some() {
+                cached(Tested::Best)?
+            } else {
+                None
+            },
+            best,
         })
+    }
+
+    /// The solved test of `tested`, when it has been run.
+    pub fn test(&self, tested: Tested) -> Option<Summary> {
+        match tested {
+            Tested::Final => self.solved,
+            Tested::Best => self.solved_best,
+        }
+    }
+
+    /// The solved tests still to run: the final actor's, and the best one's where kept.
+    pub fn missing_tests(&self) -> Vec<Tested> {
+        let mut missing = Vec::new();
+        if self.solved.is_none() {
+            missing.push(Tested::Final);
+        }
+        if self.best.is_some() && self.solved_best.is_none() {
+            missing.push(Tested::Best);
+        }
+        missing
+    }
+
+    pub fn set_test(&mut self, tested: Tested, summary: Summary) {
+        match tested {
+            Tested::Final => self.solved = Some(summary),
+            Tested::Best => self.solved_best = Some(summary),
+        }
     }
 
     pub fn solved_mean(&self) -> f64 {
@@ -225,16 +292,22 @@ impl RunData {
     }
 }
 
-/// The solved test of a run's final actor, cached in `DIR/solved.json` (written whole or
-/// not at all); None when `stop` was set before it finished.
+/// The solved test of one of a run's actors, cached in `DIR/solved.json` (the final actor)
+/// or `DIR/solved-best.json` (the best evaluation's), written whole or not at all; None when
+/// `stop` was set before it finished.
 pub fn solved_test(
-    dir: &Path,
-    hardcore: bool,
+    run: &RunData,
+    tested: Tested,
     seed: u64,
     episodes: u64,
     stop: &AtomicBool,
 ) -> Result<Option<Summary>> {
-    let (mut actor, _) = TrainedActor::from_checkpoint(dir)?;
+    let dir = run.dir.as_path();
+    let hardcore = run.hardcore;
+    let mut actor = match tested {
+        Tested::Final => TrainedActor::from_checkpoint(dir)?.0,
+        Tested::Best => TrainedActor::from_file(run.algo, &best::path(dir))?,
+    };
     let Some(returns) = evaluate::returns_until(&mut actor, hardcore, seed, episodes, stop)? else {
         return Ok(None);
     };
@@ -244,7 +317,7 @@ pub fn solved_test(
         seed,
         returns,
     };
-    let path = dir.join("solved.json");
+    let path = dir.join(tested.cache());
     crate::files::write_atomic(
         &path,
         (serde_json::to_string_pretty(&file)? + "\n").as_bytes(),

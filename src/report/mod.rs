@@ -5,6 +5,7 @@ pub mod curves;
 pub mod data;
 pub mod dissertation;
 pub mod render;
+pub mod selection;
 pub mod statistics;
 mod summary;
 
@@ -13,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 
-pub use data::RunData;
+pub use data::{RunData, Tested};
 pub use summary::{AlgoSummary, Summary};
 
 use crate::cli::compare::{run_dir, ComparePlan};
@@ -42,8 +43,8 @@ pub fn write_all(
         }
     }
     // Solved tests, in parallel over runs (each is deterministic on its own).
-    let missing: Vec<usize> = (0..runs.len())
-        .filter(|&i| runs[i].solved.is_none())
+    let missing: Vec<(usize, Tested)> = (0..runs.len())
+        .flat_map(|i| runs[i].missing_tests().into_iter().map(move |t| (i, t)))
         .collect();
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
@@ -54,26 +55,35 @@ pub fn write_all(
         for _ in 0..workers.min(missing.len().max(1)) {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                let Some(&i) = missing.get(k) else { break };
+                let Some(&(i, tested)) = missing.get(k) else {
+                    break;
+                };
                 let run = &runs[i];
                 log(&format!(
-                    "solved test: {} seed {}, {} episodes",
-                    run.algo, run.seed, plan.test_episodes
+                    "solved test: {} seed {}, {}, {} episodes",
+                    run.algo,
+                    run.seed,
+                    tested.label(),
+                    plan.test_episodes
                 ));
-                let result = data::solved_test(
-                    &run.dir,
-                    run.hardcore,
-                    plan.test_seed,
-                    plan.test_episodes,
-                    stop,
-                );
-                results.lock().expect("results lock").push((i, result));
+                let result =
+                    data::solved_test(run, tested, plan.test_seed, plan.test_episodes, stop);
+                results
+                    .lock()
+                    .expect("results lock")
+                    .push((i, tested, result));
             });
         }
     });
-    for (i, result) in results.into_inner().expect("results lock") {
-        let solved = result.with_context(|| format!("solved test of {}", runs[i].dir.display()))?;
-        runs[i].solved = Some(solved.ok_or(Interrupted)?);
+    for (i, tested, result) in results.into_inner().expect("results lock") {
+        let solved = result.with_context(|| {
+            format!(
+                "solved test of the {} of {}",
+                tested.label(),
+                runs[i].dir.display()
+            )
+        })?;
+        runs[i].set_test(tested, solved.ok_or(Interrupted)?);
     }
     let summary = Summary::build(plan, &runs);
     write(

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::data::RunData;
 use super::dissertation::{self, Figure};
+use super::selection::{self, BestOverSeeds, BestResult};
 use super::statistics::{self, Estimate};
 use crate::agent::evaluate::SOLVED_MEAN;
 use crate::agent::Algo;
@@ -31,6 +32,8 @@ pub struct SeedResult {
     pub updates: u64,
     pub updates_per_s: f64,
     pub stopped_by_rule: bool,
+    /// The actor of its best periodic evaluation, when it kept one (`--eval-every`).
+    pub best: Option<BestResult>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -55,6 +58,8 @@ pub struct AlgoSummary {
     pub solved_seeds: usize,
     pub wall_seconds: (f64, f64),
     pub updates_per_s: (f64, f64),
+    /// The best-evaluation actors' solved tests over seeds, when every seed kept one.
+    pub best: Option<BestOverSeeds>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -120,6 +125,7 @@ fn seed_result(run: &RunData) -> SeedResult {
             0.0
         },
         stopped_by_rule: last.is_some_and(|e| e.episode < run.config.episodes),
+        best: selection::best_result(run),
     }
 }
 
@@ -171,6 +177,7 @@ impl Summary {
                     solved_seeds: seeds.iter().filter(|s| s.solved).count(),
                     wall_seconds: col(&|s| s.wall_seconds),
                     updates_per_s: col(&|s| s.updates_per_s),
+                    best: selection::over_seeds(&seeds, algo_stream(algo)),
                     seeds,
                 }
             })
@@ -494,6 +501,7 @@ impl Summary {
                 ));
             }
         }
+        md.push_str(&selection::markdown(&self.algos, self.test_episodes));
         md.push_str(&dissertation::markdown(&self.against_the_dissertation));
         if !gifs.is_empty() {
             md.push_str(

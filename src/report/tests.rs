@@ -73,6 +73,8 @@ fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> Run
             episodes: 100,
             solved: test_mean >= evaluate::SOLVED_MEAN,
         }),
+        best: None,
+        solved_best: None,
     }
 }
 
@@ -304,4 +306,54 @@ fn iqm_and_probability_of_improvement_over_seeds() {
     assert!(s
         .markdown(&one, &[], &[])
         .contains("250.0 (one seed: no interval exists)"));
+}
+
+#[test]
+fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
+    let p = plan(vec![Algo::Td3], vec![0, 1]);
+    let mut runs = vec![
+        run(Algo::Td3, 0, 300, 50, 250.0),
+        run(Algo::Td3, 1, 300, 50, 280.0),
+    ];
+    // Without best actors: no section, no best figures.
+    let without = Summary::build(&p, &runs);
+    assert!(without.algos[0].best.is_none());
+    assert!(!without
+        .markdown(&runs, &[], &[])
+        .contains("Final and best actors"));
+    for (r, test) in runs.iter_mut().zip([310.0, 305.0]) {
+        r.best = Some(crate::agent::best::BestEval {
+            episode: 200 + r.seed,
+            env_steps: 2000,
+            mean: 301.5,
+            std: 2.0,
+            episodes: 10,
+        });
+        r.solved_best = Some(evaluate::Summary {
+            mean: test,
+            std: 4.0,
+            min: test - 5.0,
+            max: test + 5.0,
+            episodes: 100,
+            solved: true,
+        });
+    }
+    let summary = Summary::build(&p, &runs);
+    let td3 = &summary.algos[0];
+    assert_eq!(td3.solved_seeds, 0, "the final actors did not pass");
+    let best = td3.best.expect("every seed kept a best actor");
+    assert_eq!(best.solved_seeds, 2);
+    assert_eq!(best.test_iqm.unwrap().value, 307.5);
+    assert_eq!(td3.seeds[1].best.unwrap().episode, 201);
+    let md = summary.markdown(&runs, &[], &[]);
+    assert!(md.contains("## Final and best actors"), "{md}");
+    assert!(
+        md.contains(
+            "| td3 seed 1 | 280.0 +- 5.0 | 201 (301.5 +- 2.0 over 10) | 305.0 +- 4.0 (solved) |"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("best-evaluation actor IQM 307.5"), "{md}");
+    let json = serde_json::to_value(&summary).unwrap();
+    assert_eq!(json["algos"][0]["seeds"][0]["best"]["test_mean"], 310.0);
 }
