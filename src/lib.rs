@@ -3,12 +3,15 @@
 //! * [`physics`]: the one safe wrapper over Box2D (`box2d-sys`).
 //! * [`rng`]: numpy's SeedSequence/PCG64/Generator, bit for bit.
 //! * [`env`](mod@env): Gymnasium's BipedalWalker-v3, normal and hardcore.
+//! * [`agent`]: TD3 and DDPG runs; [`experiment`]: many runs of a comparison, on this
+//!   machine or a Slurm cluster; [`report`]: what the comparison's runs say.
 
 #![deny(unsafe_code)]
 
 pub mod agent;
 pub mod cli;
 pub mod env;
+pub mod experiment;
 pub mod files;
 pub mod learn;
 pub mod nn;
@@ -17,3 +20,14 @@ pub mod policy;
 pub mod report;
 pub mod rng;
 pub mod stats;
+
+/// The version, the commit and the physics backend, as `walker --version` prints them and
+/// reports record them.
+pub const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("WALKER_GIT_COMMIT"),
+    ", physics ",
+    env!("WALKER_PHYSICS_BACKEND"),
+    ")"
+);

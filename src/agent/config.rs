@@ -375,7 +375,9 @@ pub struct RunConfig {
 #[serde(deny_unknown_fields)]
 pub struct InitFrom {
     pub checkpoint: String,
-    /// Network role (`actor`, `actor_target`, ...) -> SHA-256 of its file, hex.
+    /// Network role (`actor`, `actor_target`, ...) -> SHA-256 of its file, hex. Empty in a
+    /// planned run whose source has not finished yet: filled in when the run starts.
+    #[serde(default)]
     pub sha256: std::collections::BTreeMap<String, String>,
 }
 

@@ -201,6 +201,49 @@ pub struct Trainer {
     _lock: FolderLock,
 }
 
+/// Where a new run's networks come from besides its seed.
+enum Init<'a> {
+    /// The final checkpoint of the run in this folder (hashes recorded now).
+    Source(&'a Path),
+    /// The files a planned run recorded (hashes checked; recorded now when it planned
+    /// none, its source not having finished then).
+    Recorded(&'a InitFrom),
+}
+
+/// Creates and locks a run folder; whether it was empty (a lock file and temporaries left
+/// by a kill do not count). Refused when not empty unless `force`.
+fn claim(dir: &Path, force: bool) -> Result<(FolderLock, bool), TrainError> {
+    let folder = |source| TrainError::Folder {
+        path: dir.to_path_buf(),
+        source,
+    };
+    fs::create_dir_all(dir).map_err(folder)?;
+    let lock = FolderLock::acquire(dir)?;
+    let mut contents = fs::read_dir(dir).map_err(folder)?;
+    let empty = !contents.any(|e| {
+        e.map_or(true, |e| {
+            let name = e.file_name();
+            name != LOCK_FILE && !crate::files::is_temporary(&name.to_string_lossy())
+        })
+    });
+    if !empty && !force {
+        return Err(TrainError::NotEmpty(dir.to_path_buf()));
+    }
+    remove_stale_temporaries(dir)?;
+    Ok((lock, empty))
+}
+
+fn write_csv_headers(dir: &Path) -> Result<(), TrainError> {
+    for (name, header) in [
+        ("metrics.csv", METRICS_HEADER),
+        ("timing.csv", TIMING_HEADER),
+        ("eval.csv", EVAL_HEADER),
+    ] {
+        write_atomic(&dir.join(name), format!("{header}\n").as_bytes())?;
+    }
+    Ok(())
+}
+
 fn mean_last(values: &[f64], n: usize) -> f64 {
     let tail = &values[values.len().saturating_sub(n)..];
     if tail.is_empty() {
@@ -221,28 +264,47 @@ impl Trainer {
     /// configuration valid, its replay buffer allocated, its initial networks loaded).
     pub fn create(
         dir: &Path,
-        mut config: RunConfig,
+        config: RunConfig,
         force: bool,
         init_from: Option<&Path>,
     ) -> Result<Trainer, TrainError> {
         config.agent.validate()?;
-        let folder = |source| TrainError::Folder {
-            path: dir.to_path_buf(),
-            source,
-        };
-        fs::create_dir_all(dir).map_err(folder)?;
-        let lock = FolderLock::acquire(dir)?;
-        let mut contents = fs::read_dir(dir).map_err(folder)?;
-        let empty = !contents.any(|e| {
-            e.map_or(true, |e| {
-                let name = e.file_name();
-                name != LOCK_FILE && !crate::files::is_temporary(&name.to_string_lossy())
-            })
-        });
-        if !empty && !force {
+        let (lock, empty) = claim(dir, force)?;
+        Trainer::start(dir, lock, config, init_from.map(Init::Source), !empty)
+    }
+
+    /// Writes a run's configuration into `dir` (new or empty) without training: a planned
+    /// run, which `walker train --resume DIR` starts (as each engine of `walker compare`
+    /// does). With `init_from`, the run will start from that run's final checkpoint, which
+    /// need not exist yet (a pretraining run planned beside it); its files' SHA-256 are
+    /// recorded when the run starts.
+    pub fn plan(
+        dir: &Path,
+        mut config: RunConfig,
+        init_from: Option<&Path>,
+    ) -> Result<(), TrainError> {
+        config.agent.validate()?;
+        let (_lock, empty) = claim(dir, false)?;
+        if !empty {
             return Err(TrainError::NotEmpty(dir.to_path_buf()));
         }
-        remove_stale_temporaries(dir)?;
+        config.init_from = init_from.map(|source| InitFrom {
+            checkpoint: source.display().to_string(),
+            sha256: Default::default(),
+        });
+        write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        write_csv_headers(dir)
+    }
+
+    /// The run from episode 0: `dir` is locked, and holds old outputs to clear when
+    /// `clear` (a forced start over, or a planned run that never checkpointed).
+    fn start(
+        dir: &Path,
+        lock: FolderLock,
+        mut config: RunConfig,
+        init: Option<Init<'_>>,
+        clear: bool,
+    ) -> Result<Trainer, TrainError> {
         let seed = config.seed;
         let replay = Replay::new(config.agent.buffer_size)?;
         let mut env = BipedalWalker::new(config.hardcore)?;
@@ -252,10 +314,29 @@ impl Trainer {
             &config.agent,
             &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
         );
-        if let Some(source) = init_from {
-            config.init_from = Some(load_initial_networks(source, config.algo, &mut learner)?);
+        match init {
+            None => {}
+            Some(Init::Source(source)) => {
+                config.init_from = Some(load_initial_networks(source, config.algo, &mut learner)?);
+            }
+            Some(Init::Recorded(recorded)) => {
+                let source = Path::new(&recorded.checkpoint);
+                let found = load_initial_networks(source, config.algo, &mut learner)?;
+                if recorded.sha256.is_empty() {
+                    // Planned before its source existed: the files are those of now.
+                    config.init_from = Some(found);
+                } else if found.sha256 != recorded.sha256 {
+                    return Err(TrainError::Inconsistent {
+                        dir: dir.to_path_buf(),
+                        what: format!(
+                            "its initial networks in {} are not the files it was planned with (their SHA-256 differ from config.toml's)",
+                            source.display()
+                        ),
+                    });
+                }
+            }
         }
-        if !empty {
+        if clear {
             for name in RUN_OUTPUTS {
                 let p = dir.join(name);
                 if p.is_dir() {
@@ -285,14 +366,7 @@ impl Trainer {
             _lock: lock,
         };
         trainer.write_config()?;
-        for (name, header) in [
-            ("metrics.csv", METRICS_HEADER),
-            ("timing.csv", TIMING_HEADER),
-            ("eval.csv", EVAL_HEADER),
-        ] {
-            let p = dir.join(name);
-            write_atomic(&p, format!("{header}\n").as_bytes())?;
-        }
+        write_csv_headers(dir)?;
         Ok(trainer)
     }
 
@@ -331,8 +405,21 @@ impl Trainer {
                 asked,
             });
         }
-        let ckpt =
-            checkpoint::locate(dir).ok_or_else(|| TrainError::NoCheckpoint(dir.to_path_buf()))?;
+        let Some(ckpt) = checkpoint::locate(dir) else {
+            // A planned run, or one killed before its first checkpoint: it starts (again)
+            // from episode 0 as configured, which gives the same bits as if it never stopped.
+            if let Some(total) = episodes {
+                config.episodes = total;
+            }
+            let recorded = config.init_from.clone();
+            return Trainer::start(
+                dir,
+                lock,
+                config,
+                recorded.as_ref().map(Init::Recorded),
+                true,
+            );
+        };
         let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
         if state.algo != config.algo {
             return Err(TrainError::AlgoMismatch {

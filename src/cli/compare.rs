@@ -1,23 +1,24 @@
 //! `walker compare`: the study's experiment, every algorithm for every seed, then the report.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde::{Deserialize, Serialize};
 
-use super::progress::{interrupt_flag, Progress};
-use super::train::{classify, drive, RunOptions};
+use super::progress::{interrupt_flag, Progress, RunProgress};
+use super::train::{classify, RunOptions};
 use crate::agent::lock::{FolderLock, LOCK_FILE};
-use crate::agent::{Algo, Outcome, Trainer};
+use crate::agent::{Algo, Trainer};
 use crate::bad_input;
+use crate::experiment::local::{Ended, Event, LocalEngine};
+use crate::experiment::{run_dir, state, ComparePlan, Phase};
 use crate::report;
 
 #[derive(Debug, Args)]
 #[command(
-    about = "Train every algorithm for every seed, then write report.md, curves, GIFs and summary.json",
+    about = "Train every algorithm for every seed (each run its own process), then write report.md, curves, GIFs and summary.json",
     after_help = "Example: walker compare ddpg td3 --episodes 500"
 )]
 pub struct CompareArgs {
@@ -41,6 +42,11 @@ pub struct CompareArgs {
     /// Start over in an existing --out folder.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Before each measured run, a pretraining run of this many episodes whose final
+    /// networks it starts from (the study's protocol: --pretrain-episodes 1500 --episodes
+    /// 500); the replay buffer, the noise and the optimizers start afresh.
+    #[arg(long, value_name = "N", default_value_t = 0, conflicts_with = "resume")]
+    pretrain_episodes: u64,
     /// Deterministic episodes of the final solved test of each run.
     #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     test_episodes: u64,
@@ -76,34 +82,12 @@ fn parse_seeds(s: &str) -> Result<Seeds, String> {
     }
 }
 
-/// What the comparison was asked to do, kept in its folder for --resume.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ComparePlan {
-    pub algos: Vec<Algo>,
-    pub seeds: Vec<u64>,
-    pub episodes: u64,
-    pub test_episodes: u64,
-    pub test_seed: u64,
-}
-
-pub fn run_dir(dir: &Path, algo: Algo, seed: u64) -> PathBuf {
-    dir.join(format!("{algo}-seed{seed}"))
-}
-
-fn read_plan(dir: &Path) -> Result<ComparePlan> {
-    let path = dir.join("compare.toml");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| bad_input!("{}: {e} (not a comparison's folder?)", path.display()))?;
-    toml::from_str(&text).map_err(|e| bad_input!("{}: {e}", path.display()))
-}
-
 pub fn run(args: &CompareArgs) -> Result<()> {
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
     let (dir, plan, fresh) = match &args.resume {
         Some(dir) => {
-            let mut plan = read_plan(dir)?;
+            let mut plan = ComparePlan::read(dir).map_err(|e| bad_input!("--resume: {e}"))?;
             if let Some(episodes) = args.run.episodes {
                 plan.episodes = episodes;
             }
@@ -134,6 +118,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 algos,
                 seeds: args.seeds.0.clone(),
                 episodes,
+                pretrain_episodes: args.pretrain_episodes,
                 test_episodes: args.test_episodes,
                 test_seed: super::eval::DEFAULT_TEST_SEED,
             };
@@ -145,136 +130,24 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     // One comparison at a time in a folder (each run also locks its own).
     let _lock = FolderLock::acquire(&dir)?;
     if fresh {
-        let others: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .with_context(|| format!("reading {}", dir.display()))?
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name() != LOCK_FILE)
-            .map(|e| e.path())
-            .collect();
-        if !others.is_empty() && !args.force {
-            return Err(bad_input!(
-                "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
-                dir.display()
-            ));
+        clear_for_a_new_comparison(&dir, args.force)?;
+        plan.write(&dir)?;
+        plan_runs(&dir, &plan, args)?;
+    } else {
+        // A resume may ask for more episodes, never fewer than a run already has.
+        for run in plan.measured_runs() {
+            let done = state::of_run(&run_dir(&dir, &run), plan.episodes).checkpointed();
+            if done > plan.episodes {
+                return Err(bad_input!(
+                    "--episodes {}: the run {} already has {done} episodes",
+                    plan.episodes,
+                    run_dir(&dir, &run).display()
+                ));
+            }
         }
-        // A run folder is deleted only with its lock held: not while a `train --resume`
-        // writes there. All locks first, so that nothing is deleted if one is held.
-        let run_locks = others
-            .iter()
-            .filter(|p| p.join(LOCK_FILE).is_file())
-            .map(|p| FolderLock::acquire(p))
-            .collect::<Result<Vec<_>, _>>()?;
-        for p in &others {
-            let removed = if p.is_dir() {
-                std::fs::remove_dir_all(p)
-            } else {
-                std::fs::remove_file(p)
-            };
-            removed.with_context(|| format!("clearing {}", p.display()))?;
-        }
-        drop(run_locks);
+        plan.write(&dir)?;
     }
-    // The plan as it now stands: written before a new comparison's runs, and for a resume
-    // (where --episodes changes it) only once every run has accepted it.
-    let plan_path = dir.join("compare.toml");
-    let write_plan = || {
-        crate::files::write_atomic(&plan_path, toml::to_string_pretty(&plan)?.as_bytes())
-            .with_context(|| format!("writing {}", plan_path.display()))
-    };
-    if fresh {
-        write_plan()?;
-    }
-
-    // One job per (algorithm, seed): a new run, a run to resume, or one already finished.
-    let mut jobs = Vec::new();
-    for &algo in &plan.algos {
-        for &seed in &plan.seeds {
-            let run = run_dir(&dir, algo, seed);
-            let trainer = if crate::agent::checkpoint::locate(&run).is_some() {
-                let trainer =
-                    Trainer::resume(&run, Some(plan.episodes), Some(algo)).map_err(classify)?;
-                (!trainer.is_complete()).then_some(trainer)
-            } else if fresh {
-                let config = args.run.run_config(algo, seed, plan.episodes)?;
-                Some(Trainer::create(&run, config, true, None).map_err(classify)?)
-            } else {
-                // Planned but never checkpointed: start it as it was configured.
-                let path = run.join("config.toml");
-                let text = std::fs::read_to_string(&path).map_err(|e| {
-                    bad_input!("{}: {e} (a planned run without its config)", path.display())
-                })?;
-                let mut config =
-                    crate::agent::RunConfig::from_toml(&text, &path.display().to_string())
-                        .map_err(|e| bad_input!("{e}"))?;
-                config.episodes = plan.episodes;
-                Some(Trainer::create(&run, config, true, None).map_err(classify)?)
-            };
-            jobs.push((algo, seed, trainer));
-        }
-    }
-    if !fresh {
-        write_plan()?;
-    }
-    let total: u64 = jobs.iter().map(|_| plan.episodes).sum();
-    let done: u64 = jobs
-        .iter()
-        .map(|(_, _, t)| t.as_ref().map_or(plan.episodes, |t| t.episode()))
-        .sum();
-    let total_bar = progress.total(total, done);
-    let workers = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get() as u64))
-        .max(1) as usize;
-    let queue = Mutex::new(
-        jobs.into_iter()
-            .filter_map(|(a, s, t)| t.map(|t| (a, s, t)))
-            .collect::<Vec<_>>(),
-    );
-    let failures = Mutex::new(Vec::<anyhow::Error>::new());
-    let interrupted = AtomicBool::new(false);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let next = queue.lock().expect("queue lock").pop();
-                let Some((algo, seed, mut trainer)) = next else {
-                    break;
-                };
-                let label = format!("{algo} seed {seed}");
-                let before = trainer.episode();
-                match drive(&mut trainer, &label, &progress, &interrupt) {
-                    Ok(Outcome::Interrupted) => interrupted.store(true, Ordering::SeqCst),
-                    Ok(_) => {}
-                    Err(e) => failures
-                        .lock()
-                        .expect("failure lock")
-                        .push(e.context(format!("run {label}"))),
-                }
-                if let Some(bar) = &total_bar {
-                    bar.inc(trainer.episode() - before);
-                }
-                if interrupt.load(Ordering::SeqCst) {
-                    break;
-                }
-            });
-        }
-    });
-    if let Some(bar) = &total_bar {
-        bar.finish();
-    }
-    if let Some(e) = failures
-        .into_inner()
-        .expect("failure lock")
-        .into_iter()
-        .next()
-    {
-        return Err(e);
-    }
-    if interrupted.load(Ordering::SeqCst) || interrupt.load(Ordering::SeqCst) {
-        return Err(anyhow::anyhow!(
-            "interrupted; checkpoints saved; continue with: walker compare --resume {}",
-            dir.display()
-        ));
-    }
+    train_all(&dir, &plan, args, &progress, &interrupt)?;
     progress.println("training done; solved tests, report, curves and GIFs next");
     let log = |line: &str| progress.println(line);
     match report::write_all(&dir, &plan, &log, &interrupt) {
@@ -288,6 +161,144 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     }
     if !args.run.quiet {
         eprintln!("report: {}", dir.join("report.md").display());
+    }
+    Ok(())
+}
+
+/// A new comparison's folder must be empty, or is emptied with `force`: everything in it
+/// removed, but only once every run folder's lock is held (not while a `train --resume`
+/// writes there), and nothing at all when one is held.
+fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
+    let others: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name() != LOCK_FILE)
+        .map(|e| e.path())
+        .collect();
+    if !others.is_empty() && !force {
+        return Err(bad_input!(
+            "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
+            dir.display()
+        ));
+    }
+    let run_locks = others
+        .iter()
+        .filter(|p| p.join(LOCK_FILE).is_file())
+        .map(|p| FolderLock::acquire(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    for p in &others {
+        let removed = if p.is_dir() {
+            std::fs::remove_dir_all(p)
+        } else {
+            std::fs::remove_file(p)
+        };
+        removed.with_context(|| format!("clearing {}", p.display()))?;
+    }
+    drop(run_locks);
+    Ok(())
+}
+
+/// Writes every run's config.toml: the first run of each chain from the flags, a measured
+/// run after pretraining the same, starting from its pretraining run's final networks.
+fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
+    for run in plan.runs() {
+        let config = args
+            .run
+            .run_config(run.algo, run.seed, plan.episodes_of(&run))?;
+        let source = (run.phase == Phase::Measured && plan.pretrain_episodes > 0)
+            .then(|| run_dir(dir, &run.pretraining()));
+        Trainer::plan(&run_dir(dir, &run), config, source.as_deref()).map_err(classify)?;
+    }
+    Ok(())
+}
+
+/// Trains what is left of every run, each in its own `walker train` process.
+fn train_all(
+    dir: &Path,
+    plan: &ComparePlan,
+    args: &CompareArgs,
+    progress: &Progress,
+    interrupt: &AtomicBool,
+) -> Result<()> {
+    let runs = plan.runs();
+    let total: u64 = runs.iter().map(|r| plan.episodes_of(r)).sum();
+    let done: u64 = runs
+        .iter()
+        .map(|r| {
+            let now = state::of_run(&run_dir(dir, r), plan.episodes_of(r));
+            // A run the stop rule ended counts as all its episodes.
+            if now.is_complete() {
+                plan.episodes_of(r)
+            } else {
+                now.checkpointed()
+            }
+        })
+        .sum();
+    let total_bar = progress.total(total, done);
+    let workers = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get() as u64))
+        .max(1) as usize;
+    let engine = LocalEngine {
+        exe: std::env::current_exe().context("locating the walker executable")?,
+        workers,
+        interrupt,
+    };
+    let mut bars: HashMap<String, (RunProgress, u64, u64)> = HashMap::new();
+    let outcome = engine.run(dir, plan, &mut |event| match event {
+        Event::Started { run, done, of } => {
+            bars.insert(run.name(), (progress.run(&run.label(), of, done), done, of));
+        }
+        Event::Progress { run, done } => {
+            if let Some((bar, shown, of)) = bars.get_mut(&run.name()) {
+                let msg = state::last_episode(&run_dir(dir, run))
+                    .map(|(_, ret, mean_100)| format!("last {ret:>7.1}, mean100 {mean_100:>7.1}"))
+                    .unwrap_or_default();
+                bar.advance(done, *of, &msg);
+                if let Some(total) = &total_bar {
+                    total.inc(done.saturating_sub(*shown));
+                }
+                *shown = done;
+            }
+        }
+        Event::Ended { run, how } => {
+            if let Some((bar, shown, of)) = bars.remove(&run.name()) {
+                if let (Some(total), Ended::Complete) = (&total_bar, how) {
+                    // The stop rule may end a run early: its remaining episodes count done.
+                    total.inc(of.saturating_sub(shown));
+                }
+                bar.finish(match how {
+                    Ended::Complete => "finished",
+                    Ended::Interrupted => "interrupted; checkpoint saved",
+                    Ended::Failed => "failed",
+                });
+            }
+        }
+    })?;
+    if let Some(bar) = &total_bar {
+        bar.finish();
+    }
+    let failed = outcome.failures.len();
+    if let Some(first) = outcome.failures.into_iter().next() {
+        let more = if failed > 1 {
+            format!(
+                " ({} more runs failed; see their logs in {})",
+                failed - 1,
+                dir.join("logs").display()
+            )
+        } else {
+            String::new()
+        };
+        return Err(anyhow::Error::new(first).context(format!(
+            "a run failed{more}; the others are kept, and walker compare --resume {} retries what is left",
+            dir.display()
+        )));
+    }
+    if outcome.interrupted || interrupt.load(Ordering::SeqCst) {
+        return Err(anyhow::anyhow!(
+            "interrupted; checkpoints saved; continue with: walker compare --resume {}",
+            dir.display()
+        ));
     }
     Ok(())
 }

@@ -33,6 +33,9 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if let Some(e) = cause.downcast_ref::<TrainError>() {
         return Some(e.is_bad_input());
     }
+    if let Some(e) = cause.downcast_ref::<crate::experiment::ExperimentError>() {
+        return Some(e.is_bad_input());
+    }
     if let Some(e) = cause.downcast_ref::<LockError>() {
         return Some(matches!(e, LockError::Held { .. }));
     }

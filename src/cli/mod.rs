@@ -16,14 +16,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub const LONG_VERSION: &str = concat!(
-    env!("CARGO_PKG_VERSION"),
-    " (commit ",
-    env!("WALKER_GIT_COMMIT"),
-    ", physics ",
-    env!("WALKER_PHYSICS_BACKEND"),
-    ")"
-);
+pub use crate::LONG_VERSION;
 
 #[derive(Debug, Parser)]
 #[command(

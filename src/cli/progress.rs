@@ -103,6 +103,18 @@ impl RunProgress {
         }
     }
 
+    /// `done` episodes written, `msg` beside them (a run watched from outside its process).
+    pub fn advance(&self, done: u64, episodes: u64, msg: &str) {
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(done);
+                bar.set_message(msg.to_string());
+            }
+            None if !self.quiet => eprintln!("{} episode {done}/{episodes}: {msg}", self.label),
+            None => {}
+        }
+    }
+
     pub fn finish(&self, msg: &str) {
         match &self.bar {
             Some(bar) => bar.finish_with_message(msg.to_string()),

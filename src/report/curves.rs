@@ -1,7 +1,9 @@
 //! Learning curves in the spirit of the study's figures 6.1-6.4: score against episode and
-//! against env steps, one line per algorithm (mean over seeds of the rolling-10 return),
-//! a band from the lowest to the highest seed, and the 300 line marked. Drawn with plotters
-//! as SVG; the PNG is that SVG rasterised (resvg), so both show the same picture.
+//! against env steps (interpolated onto a common grid), one line per algorithm (mean over
+//! seeds of the rolling-10 return) with a 95% bootstrap band of that mean (seeded: the same
+//! runs draw the same band), and the 300 line marked. Under the study's protocol the
+//! pretraining phase is drawn greyed left of 0, the measured phase from 0 on. Drawn with
+//! plotters as SVG; the PNG is that SVG rasterised (resvg), so both show the same picture.
 
 use std::path::{Path, PathBuf};
 
@@ -9,8 +11,13 @@ use anyhow::{anyhow, Result};
 use plotters::prelude::*;
 
 use super::data::RunData;
+use super::statistics;
 use super::summary::Summary;
 use crate::agent::Algo;
+use crate::rng::Pcg64;
+
+/// Bootstrap resamples per point of a band (a curve has hundreds of points).
+const BAND_RESAMPLES: usize = 400;
 
 const WIDTH: u32 = 1400;
 const HEIGHT: u32 = 520;
@@ -25,6 +32,8 @@ fn color(algo: Algo) -> RGBColor {
 /// Per algorithm: x values and (mean, low, high) of the rolling-10 return over seeds.
 struct Curve {
     algo: Algo,
+    /// A pretraining phase, drawn greyed.
+    greyed: bool,
     points: Vec<(f64, f64, f64, f64)>,
     /// Deterministic evaluations (x, mean over seeds), where every seed has one.
     evals: Vec<(f64, f64)>,
@@ -62,38 +71,55 @@ fn rolling(values: &[f64], n: usize) -> Vec<f64> {
         .collect()
 }
 
-fn band(columns: &[Vec<f64>]) -> (f64, f64, f64) {
-    let n = columns.len() as f64;
-    let mean = columns.iter().map(|c| c[0]).sum::<f64>() / n;
-    let low = columns.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min);
-    let high = columns
-        .iter()
-        .map(|c| c[0])
-        .fold(f64::NEG_INFINITY, f64::max);
+/// The mean over seeds and its 95% bootstrap interval (none for one seed).
+fn band(values: &[f64], rng: &mut Pcg64) -> (f64, f64, f64) {
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let (low, high) =
+        statistics::mean_interval(values, rng, BAND_RESAMPLES).unwrap_or((mean, mean));
     (mean, low, high)
 }
 
-fn by_episode(algo: Algo, runs: &[&RunData]) -> Curve {
+/// Each curve's own bootstrap stream.
+fn band_rng(algo: Algo, panel: u64, greyed: bool) -> Pcg64 {
+    let algo = match algo {
+        Algo::Ddpg => 1,
+        Algo::Td3 => 2,
+    };
+    statistics::generator(0xC0_0000 + algo * 16 + panel * 2 + u64::from(greyed))
+}
+
+/// Where a phase starts on the x axis: pretraining ends at 0, the measured phase starts there.
+#[derive(Clone, Copy)]
+struct Phase {
+    greyed: bool,
+}
+
+fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
+    let mut rng = band_rng(algo, 0, phase.greyed);
     let series: Vec<Vec<f64>> = runs
         .iter()
         .map(|r| rolling(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10))
         .collect();
     let len = series.iter().map(Vec::len).min().unwrap_or(0);
+    let offset = if phase.greyed { -(len as f64) } else { 0.0 };
     let points = (0..len)
         .map(|i| {
-            let (m, lo, hi) = band(&series.iter().map(|s| vec![s[i]]).collect::<Vec<_>>());
-            ((i + 1) as f64, m, lo, hi)
+            let column: Vec<f64> = series.iter().map(|s| s[i]).collect();
+            let (m, lo, hi) = band(&column, &mut rng);
+            ((i + 1) as f64 + offset, m, lo, hi)
         })
         .collect();
     Curve {
         algo,
+        greyed: phase.greyed,
         points,
-        evals: evals(runs, |e| e.episode as f64),
+        evals: evals(runs, |e| e.episode as f64 + offset),
     }
 }
 
 /// The rolling-10 return as a step function of env steps, sampled on a common grid.
-fn by_steps(algo: Algo, runs: &[&RunData]) -> Curve {
+fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
+    let mut rng = band_rng(algo, 1, phase.greyed);
     let max_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0);
     let series: Vec<(Vec<u64>, Vec<f64>)> = runs
         .iter()
@@ -106,27 +132,33 @@ fn by_steps(algo: Algo, runs: &[&RunData]) -> Curve {
         })
         .collect();
     let grid = 300;
+    let offset = if phase.greyed {
+        -(max_steps as f64)
+    } else {
+        0.0
+    };
     let points = (1..=grid)
         .filter_map(|g| {
             let x = max_steps as f64 * g as f64 / grid as f64;
-            let values: Vec<Vec<f64>> = series
+            let values: Vec<f64> = series
                 .iter()
                 .filter_map(|(steps, vals)| {
                     let i = steps.partition_point(|&s| (s as f64) <= x);
-                    (i > 0).then(|| vec![vals[i - 1]])
+                    (i > 0).then(|| vals[i - 1])
                 })
                 .collect();
             (values.len() == series.len()).then(|| {
-                let (m, lo, hi) = band(&values);
-                (x, m, lo, hi)
+                let (m, lo, hi) = band(&values, &mut rng);
+                (x + offset, m, lo, hi)
             })
         })
         .collect();
     // Seeds take different numbers of steps per episode; mark evaluations at the mean.
     Curve {
         algo,
+        greyed: phase.greyed,
         points,
-        evals: evals(runs, |e| e.env_steps as f64),
+        evals: evals(runs, |e| e.env_steps as f64 + offset),
     }
 }
 
@@ -142,6 +174,7 @@ where
     let pts = curves.iter().flat_map(|c| c.points.iter());
     let marks = curves.iter().flat_map(|c| c.evals.iter());
     let x_max = pts.clone().map(|p| p.0).fold(1.0, f64::max);
+    let x_min = pts.clone().map(|p| p.0).fold(0.0, f64::min);
     let y_min = pts
         .clone()
         .map(|p| p.2)
@@ -158,7 +191,7 @@ where
         .margin(14)
         .x_label_area_size(42)
         .y_label_area_size(58)
-        .build_cartesian_2d(0.0..x_max, y_min..y_max)
+        .build_cartesian_2d(x_min..x_max, y_min..y_max)
         .map_err(|e| anyhow!("{e:?}"))?;
     chart
         .configure_mesh()
@@ -169,9 +202,24 @@ where
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
+    if x_min < 0.0 {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(x_min, y_min), (0.0, y_max)],
+                RGBColor(120, 120, 120).mix(0.08).filled(),
+            )))
+            .map_err(|e| anyhow!("{e:?}"))?
+            .label("pretraining (greyed; the measured phase starts at 0)")
+            .legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 18, y + 5)],
+                    RGBColor(200, 200, 200).filled(),
+                )
+            });
+    }
     chart
         .draw_series(DashedLineSeries::new(
-            vec![(0.0, 300.0), (x_max, 300.0)],
+            vec![(x_min, 300.0), (x_max, 300.0)],
             8,
             5,
             ShapeStyle::from(&BLACK).stroke_width(1),
@@ -180,7 +228,19 @@ where
         .label("solved: 300")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
     for c in curves {
-        let col = color(c.algo);
+        let col = if c.greyed {
+            let RGBColor(r, g, b) = color(c.algo);
+            // Halfway to grey: the same hue, clearly not the measured phase.
+            let grey = |v: u8| ((v as u16 + 160) / 2) as u8;
+            RGBColor(grey(r), grey(g), grey(b))
+        } else {
+            color(c.algo)
+        };
+        let name = if c.greyed {
+            format!("{} (pretraining)", c.algo.name().to_uppercase())
+        } else {
+            c.algo.name().to_uppercase()
+        };
         let upper: Vec<(f64, f64)> = c.points.iter().map(|p| (p.0, p.3)).collect();
         let lower: Vec<(f64, f64)> = c.points.iter().rev().map(|p| (p.0, p.2)).collect();
         let polygon: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
@@ -195,7 +255,7 @@ where
                 ShapeStyle::from(&col).stroke_width(2),
             ))
             .map_err(|e| anyhow!("{e:?}"))?
-            .label(c.algo.name().to_uppercase())
+            .label(name.clone())
             .legend(move |(x, y)| {
                 PathElement::new(
                     vec![(x, y), (x + 18, y)],
@@ -210,10 +270,7 @@ where
                     }),
                 )
                 .map_err(|e| anyhow!("{e:?}"))?
-                .label(format!(
-                    "{} deterministic evaluation",
-                    c.algo.name().to_uppercase()
-                ))
+                .label(format!("{name} deterministic evaluation"))
                 .legend(move |(x, y)| {
                     Circle::new((x + 9, y), 4, ShapeStyle::from(&col).stroke_width(2))
                 });
@@ -229,20 +286,33 @@ where
     Ok(())
 }
 
-/// The SVG text of the two panels.
-pub fn svg(summary: &Summary, runs: &[RunData]) -> Result<String> {
+/// The SVG text of the two panels; `pretraining` holds the pretraining runs under the
+/// study's protocol (empty otherwise).
+pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Result<String> {
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
         let panels = root.split_evenly((1, 2));
         let algos: Vec<Algo> = summary.algos.iter().map(|a| a.algo).collect();
-        let group = |algo: Algo| runs.iter().filter(|r| r.algo == algo).collect::<Vec<_>>();
-        let by_ep: Vec<Curve> = algos.iter().map(|&a| by_episode(a, &group(a))).collect();
-        let by_st: Vec<Curve> = algos.iter().map(|&a| by_steps(a, &group(a))).collect();
+        fn group(runs: &[RunData], algo: Algo) -> Vec<&RunData> {
+            runs.iter().filter(|r| r.algo == algo).collect()
+        }
+        let (measured, greyed) = (Phase { greyed: false }, Phase { greyed: true });
+        let mut by_ep = Vec::new();
+        let mut by_st = Vec::new();
+        for &a in &algos {
+            let before = group(pretraining, a);
+            if !before.is_empty() {
+                by_ep.push(by_episode(a, &before, greyed));
+                by_st.push(by_steps(a, &before, greyed));
+            }
+            by_ep.push(by_episode(a, &group(runs, a), measured));
+            by_st.push(by_steps(a, &group(runs, a), measured));
+        }
         let seeds = summary.seeds.len();
         let band = if seeds > 1 {
-            format!(" (mean of {seeds} seeds, band: min-max)")
+            format!(" (mean of {seeds} seeds, band: 95% bootstrap CI of the mean)")
         } else {
             String::new()
         };
@@ -303,8 +373,13 @@ pub fn rasterise(svg: &str, path: &Path) -> Result<()> {
 }
 
 /// Writes curves.svg and curves.png; returns their paths.
-pub fn write(dir: &Path, summary: &Summary, runs: &[RunData]) -> Result<Vec<PathBuf>> {
-    let text = svg(summary, runs)?;
+pub fn write(
+    dir: &Path,
+    summary: &Summary,
+    runs: &[RunData],
+    pretraining: &[RunData],
+) -> Result<Vec<PathBuf>> {
+    let text = svg(summary, runs, pretraining)?;
     let svg_path = dir.join("curves.svg");
     crate::files::write_atomic(&svg_path, text.as_bytes())
         .map_err(|e| anyhow!("{}: {e}", svg_path.display()))?;

@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 pub use data::{RunData, Tested};
 pub use summary::{AlgoSummary, Summary};
 
-use crate::cli::compare::{run_dir, ComparePlan};
+use crate::experiment::{run_dir, ComparePlan};
 
 /// The report stopped because `stop` was set; what it finished is kept (each run's
 /// solved test in its `solved.json`), and writing it again continues from there.
@@ -35,11 +35,14 @@ pub fn write_all(
     stop: &AtomicBool,
 ) -> Result<()> {
     let mut runs = Vec::new();
-    for &algo in &plan.algos {
-        for &seed in &plan.seeds {
-            let run = run_dir(dir, algo, seed);
-            let data = RunData::load(&run, algo, seed)?;
-            runs.push(data);
+    for run in plan.measured_runs() {
+        runs.push(RunData::load(&run_dir(dir, &run), run.algo, run.seed)?);
+    }
+    let mut pretraining = Vec::new();
+    if plan.pretrain_episodes > 0 {
+        for run in plan.measured_runs() {
+            let before = run.pretraining();
+            pretraining.push(RunData::load(&run_dir(dir, &before), run.algo, run.seed)?);
         }
     }
     // Solved tests, in parallel over runs (each is deterministic on its own).
@@ -90,7 +93,8 @@ pub fn write_all(
         &dir.join("summary.json"),
         &(serde_json::to_string_pretty(&summary)? + "\n"),
     )?;
-    let curve_files = curves::write(dir, &summary, &runs).context("drawing the learning curves")?;
+    let curve_files =
+        curves::write(dir, &summary, &runs, &pretraining).context("drawing the learning curves")?;
     let mut gifs = Vec::new();
     for &algo in &plan.algos {
         if stop.load(Ordering::SeqCst) {

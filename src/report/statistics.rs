@@ -89,6 +89,27 @@ fn resample(values: &[f64], rng: &mut Pcg64, into: &mut Vec<f64>) {
     into.extend((0..values.len()).map(|_| values[rng.random_range(0..values.len())]));
 }
 
+/// A report generator for one purpose (`stream`): the same runs give the same intervals.
+pub fn generator(stream: u64) -> Pcg64 {
+    Pcg64::for_purpose(stream, BOOTSTRAP_STREAM)
+}
+
+/// The 95% percentile-bootstrap interval of the mean of `values` (one per seed), from
+/// `resamples` resamples; None with fewer than two values.
+pub fn mean_interval(values: &[f64], rng: &mut Pcg64, resamples: usize) -> Option<(f64, f64)> {
+    if values.len() < 2 {
+        return None;
+    }
+    let mut sample = Vec::with_capacity(values.len());
+    let stats = (0..resamples)
+        .map(|_| {
+            resample(values, rng, &mut sample);
+            sample.iter().sum::<f64>() / sample.len() as f64
+        })
+        .collect();
+    Some(percentile_interval(stats))
+}
+
 /// The IQM of `scores` (one per seed) with its bootstrap interval; `stream` tells apart the
 /// report's intervals so that each is reproducible on its own.
 pub fn iqm_estimate(scores: &[f64], stream: u64) -> Option<Estimate> {
@@ -182,5 +203,25 @@ mod tests {
         assert_eq!(p.value, 1.0);
         assert_eq!(p.ci95, Some((1.0, 1.0)));
         assert_eq!(p.seeds, 3);
+    }
+
+    #[test]
+    fn a_mean_interval_brackets_the_mean_and_needs_two_values() {
+        let values = [10.0, 20.0, 30.0, 40.0];
+        let (lo, hi) = mean_interval(&values, &mut generator(1), 1000).unwrap();
+        assert!(
+            (10.0..25.0).contains(&lo) && hi > 25.0 && hi <= 40.0,
+            "{lo} {hi}"
+        );
+        assert_eq!(
+            mean_interval(&values, &mut generator(1), 1000),
+            Some((lo, hi)),
+            "seeded: reproducible"
+        );
+        assert_eq!(
+            mean_interval(&[5.0, 5.0], &mut generator(2), 100),
+            Some((5.0, 5.0))
+        );
+        assert_eq!(mean_interval(&[5.0], &mut generator(2), 100), None);
     }
 }

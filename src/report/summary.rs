@@ -10,7 +10,7 @@ use super::selection::{self, BestOverSeeds, BestResult};
 use super::statistics::{self, Estimate};
 use crate::agent::evaluate::SOLVED_MEAN;
 use crate::agent::Algo;
-use crate::cli::compare::ComparePlan;
+use crate::experiment::ComparePlan;
 use crate::stats::mean_std;
 
 /// Rolling-100 means whose first crossing the report tabulates.
@@ -204,7 +204,7 @@ impl Summary {
                 kernel: crate::nn::kernel::active().name().to_string(),
                 cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
                 physics: crate::physics::backend_name().to_string(),
-                walker: crate::cli::LONG_VERSION.to_string(),
+                walker: crate::LONG_VERSION.to_string(),
             },
             algos,
             configs,

@@ -9,7 +9,7 @@ use super::summary::THRESHOLDS;
 use super::Summary;
 use crate::agent::evaluate;
 use crate::agent::{AgentConfig, Algo, Preset, RunConfig};
-use crate::cli::compare::ComparePlan;
+use crate::experiment::ComparePlan;
 
 /// Episodes of 10 env steps each; returns: 400 for episodes 1-5 (a partial window that must
 /// not count as crossing anything), -150 up to `switch`, 250 after it.
@@ -104,6 +104,7 @@ fn plan(algos: Vec<Algo>, seeds: Vec<u64>) -> ComparePlan {
     ComparePlan {
         algos,
         seeds,
+        pretrain_episodes: 0,
         episodes: 300,
         test_episodes: 100,
         test_seed: 1000,

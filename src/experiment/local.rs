@@ -1,0 +1,262 @@
+//! The local engine: a pool of `workers` slots on this machine, each running one chain
+//! of runs (a pretraining run, then its measured run) as `walker train --resume RUN`
+//! child processes, one after the other. The pool only starts processes and watches
+//! their folders; everything a run does is `walker train`'s.
+
+use std::fs::{self, File, OpenOptions};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use super::state;
+use super::{log_tail, run_dir, ComparePlan, ExperimentError, RunSpec};
+
+/// How often the pool looks at its children and their metrics.
+const POLL: Duration = Duration::from_millis(200);
+/// Log lines a failure report shows.
+pub const TAIL_LINES: usize = 12;
+
+/// What the pool tells whoever shows progress.
+pub enum Event<'a> {
+    /// `run` (episodes `of`) started at episode `done`.
+    Started {
+        run: &'a RunSpec,
+        done: u64,
+        of: u64,
+    },
+    /// `run` has written `done` episodes.
+    Progress { run: &'a RunSpec, done: u64 },
+    /// `run` ended: complete, interrupted (checkpoint saved) or failed.
+    Ended { run: &'a RunSpec, how: Ended },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ended {
+    Complete,
+    Interrupted,
+    Failed,
+}
+
+/// How the pool's work ended.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Interrupted before every run completed (checkpoints saved).
+    pub interrupted: bool,
+    /// Runs that failed, each with its log's end; their chains stopped there.
+    pub failures: Vec<ExperimentError>,
+}
+
+pub struct LocalEngine<'a> {
+    /// The `walker` executable the runs are started with.
+    pub exe: PathBuf,
+    pub workers: usize,
+    /// Set by Ctrl-C or SIGTERM: the children are asked to stop (SIGTERM: each finishes
+    /// its episode and checkpoints) and no new run starts.
+    pub interrupt: &'a AtomicBool,
+}
+
+/// The log of a run's process: `DIR/logs/NAME.log` (outside the run folder, which stays
+/// what `walker train` wrote whichever engine ran it).
+pub fn log_path(dir: &Path, run: &RunSpec) -> PathBuf {
+    dir.join("logs").join(format!("{}.log", run.name()))
+}
+
+struct Slot {
+    chain: Vec<RunSpec>,
+    step: usize,
+    child: Child,
+    shown: u64,
+}
+
+impl LocalEngine<'_> {
+    /// Trains every run of `plan` in `dir` that is not complete. Each run must be planned
+    /// (its config.toml written) or checkpointed before.
+    pub fn run(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        events: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Outcome, ExperimentError> {
+        let logs = dir.join("logs");
+        fs::create_dir_all(&logs).map_err(|source| ExperimentError::Io {
+            path: logs.clone(),
+            source,
+        })?;
+        let mut queue: Vec<Vec<RunSpec>> = plan.chains();
+        queue.reverse(); // popped from the end: chains start in plan order
+        let mut slots: Vec<Slot> = Vec::new();
+        let mut failures = Vec::new();
+        let mut forwarded = false;
+        loop {
+            let stopping = self.interrupt.load(Ordering::SeqCst);
+            while !stopping && slots.len() < self.workers {
+                let Some(chain) = queue.pop() else { break };
+                if let Some(slot) = self.start_chain(dir, plan, chain, 0, events)? {
+                    slots.push(slot);
+                }
+            }
+            if stopping && !forwarded {
+                for slot in &slots {
+                    ask_to_stop(&slot.child);
+                }
+                forwarded = true;
+            }
+            let mut k = 0;
+            while k < slots.len() {
+                let slot = &mut slots[k];
+                let run = slot.chain[slot.step];
+                let run_folder = run_dir(dir, &run);
+                let done = state::episodes_written(&run_folder);
+                if done != slot.shown {
+                    slot.shown = done;
+                    events(Event::Progress { run: &run, done });
+                }
+                let Some(status) =
+                    slot.child
+                        .try_wait()
+                        .map_err(|source| ExperimentError::Spawn {
+                            run: run.label(),
+                            source,
+                        })?
+                else {
+                    k += 1;
+                    continue;
+                };
+                let slot = slots.swap_remove(k);
+                let complete = state::of_run(&run_folder, plan.episodes_of(&run)).is_complete();
+                if status.success() && complete {
+                    events(Event::Ended {
+                        run: &run,
+                        how: Ended::Complete,
+                    });
+                    let next = slot.step + 1;
+                    if !self.interrupt.load(Ordering::SeqCst) && next < slot.chain.len() {
+                        if let Some(s) = self.start_chain(dir, plan, slot.chain, next, events)? {
+                            slots.push(s);
+                        }
+                    }
+                } else if self.interrupt.load(Ordering::SeqCst) {
+                    events(Event::Ended {
+                        run: &run,
+                        how: Ended::Interrupted,
+                    });
+                } else {
+                    events(Event::Ended {
+                        run: &run,
+                        how: Ended::Failed,
+                    });
+                    let log = log_path(dir, &run);
+                    failures.push(ExperimentError::RunFailed {
+                        run: run.label(),
+                        status: match status.code() {
+                            Some(code) => format!("exit code {code}"),
+                            None => "killed by a signal".into(),
+                        },
+                        tail: log_tail(&log, TAIL_LINES),
+                        log,
+                    });
+                }
+            }
+            if slots.is_empty() && (queue.is_empty() || self.interrupt.load(Ordering::SeqCst)) {
+                break;
+            }
+            std::thread::sleep(POLL);
+        }
+        let interrupted = self.interrupt.load(Ordering::SeqCst)
+            && plan
+                .runs()
+                .iter()
+                .any(|r| !state::of_run(&run_dir(dir, r), plan.episodes_of(r)).is_complete());
+        Ok(Outcome {
+            interrupted,
+            failures,
+        })
+    }
+
+    /// Starts the first run of `chain` from `step` on that is not complete; None when all
+    /// are.
+    fn start_chain(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        chain: Vec<RunSpec>,
+        mut step: usize,
+        events: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Option<Slot>, ExperimentError> {
+        while step < chain.len() {
+            let run = chain[step];
+            let folder = run_dir(dir, &run);
+            let episodes = plan.episodes_of(&run);
+            let now = state::of_run(&folder, episodes);
+            if now.is_complete() {
+                step += 1;
+                continue;
+            }
+            events(Event::Started {
+                run: &run,
+                done: now.checkpointed(),
+                of: episodes,
+            });
+            let child = self.spawn(dir, &run, &folder, episodes)?;
+            return Ok(Some(Slot {
+                chain,
+                step,
+                child,
+                shown: now.checkpointed(),
+            }));
+        }
+        Ok(None)
+    }
+
+    fn spawn(
+        &self,
+        dir: &Path,
+        run: &RunSpec,
+        folder: &Path,
+        episodes: u64,
+    ) -> Result<Child, ExperimentError> {
+        let log = log_path(dir, run);
+        let open = |path: &Path| -> Result<File, ExperimentError> {
+            OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .map_err(|source| ExperimentError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })
+        };
+        let out = open(&log)?;
+        let err = out.try_clone().map_err(|source| ExperimentError::Io {
+            path: log.clone(),
+            source,
+        })?;
+        Command::new(&self.exe)
+            .arg("train")
+            .arg("--quiet")
+            .arg("--episodes")
+            .arg(episodes.to_string())
+            .arg("--resume")
+            .arg(folder)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .map_err(|source| ExperimentError::Spawn {
+                run: run.label(),
+                source,
+            })
+    }
+}
+
+/// Asks a child to finish its episode and checkpoint (SIGTERM, through `kill`: this crate
+/// has no unsafe code outside the physics wrapper). A child already gone is no error.
+fn ask_to_stop(child: &Child) {
+    let _ = Command::new("kill")
+        .arg("-TERM")
+        .arg(child.id().to_string())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+}

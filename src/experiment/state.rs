@@ -1,0 +1,84 @@
+//! Where a run stands, read from its folder alone: what every engine and `--status` use,
+//! so that a run started anywhere (this machine, a Slurm node) is judged the same way.
+
+use std::path::Path;
+
+use crate::agent::checkpoint;
+use crate::agent::RunConfig;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// No folder, or no configuration in it.
+    Missing,
+    /// Configured, no checkpoint yet (it starts from episode 0).
+    Planned,
+    /// Checkpointed at `episode`, more to do.
+    Partial { episode: u64 },
+    /// All episodes done, the stop rule met, or the env-step bound reached.
+    Complete { episode: u64 },
+}
+
+impl RunState {
+    pub fn is_complete(self) -> bool {
+        matches!(self, RunState::Complete { .. })
+    }
+
+    /// Episodes a restart keeps.
+    pub fn checkpointed(self) -> u64 {
+        match self {
+            RunState::Partial { episode } | RunState::Complete { episode } => episode,
+            RunState::Missing | RunState::Planned => 0,
+        }
+    }
+}
+
+/// The run in `dir`, for a plan of `episodes` episodes (a resume may ask for more than the
+/// run's own config.toml says). Unreadable files count as missing: the engine that runs it
+/// next reports why.
+pub fn of_run(dir: &Path, episodes: u64) -> RunState {
+    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else {
+        return RunState::Missing;
+    };
+    let Ok(config) = RunConfig::from_toml(&text, "config.toml") else {
+        return RunState::Missing;
+    };
+    let Some(state) = checkpoint::locate(dir).and_then(|c| checkpoint::read_state(&c).ok()) else {
+        return RunState::Planned;
+    };
+    let bound = config.max_env_steps;
+    let complete =
+        state.episode >= episodes || state.stopped || (bound > 0 && state.env_steps >= bound);
+    if complete {
+        RunState::Complete {
+            episode: state.episode,
+        }
+    } else {
+        RunState::Partial {
+            episode: state.episode,
+        }
+    }
+}
+
+/// Episodes the run's metrics.csv holds now: the live count while it trains (rows past
+/// the checkpoint included).
+pub fn episodes_written(dir: &Path) -> u64 {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
+        .unwrap_or(0)
+}
+
+/// The last episode metrics.csv holds: (episode, return, rolling-100 mean).
+pub fn last_episode(dir: &Path) -> Option<(u64, f64, f64)> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).ok()?;
+    let line = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .last()?;
+    let f: Vec<&str> = line.split(',').collect();
+    Some((
+        f.first()?.parse().ok()?,
+        f.get(2)?.parse().ok()?,
+        f.get(5)?.parse().ok()?,
+    ))
+}

@@ -1,0 +1,156 @@
+//! `walker compare` as an experiment: the study's pretraining protocol, runs as their own
+//! processes (an interrupt reaches them, a failed run is reported with its log and does not
+//! stop the others), and resume across phases.
+
+mod common;
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::cli::{checkpointed_episode, ok, same, walker, SMALL};
+
+/// A run's config.toml with the comparison's folder written as `CMP`: the record of where
+/// a measured run's networks came from names its own comparison.
+fn config_of(run: &Path, cmp: &Path) -> String {
+    fs::read_to_string(run.join("config.toml"))
+        .unwrap()
+        .replace(&cmp.display().to_string(), "CMP")
+}
+
+fn protocol(out: &Path) -> Command {
+    let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("walker"));
+    cmd.args([
+        "compare",
+        "td3",
+        "--pretrain-episodes",
+        "40",
+        "--episodes",
+        "3",
+        "--test-episodes",
+        "1",
+        "--checkpoint-every",
+        "1",
+        "--quiet",
+        "--out",
+    ])
+    .arg(out)
+    .args(SMALL);
+    cmd
+}
+
+#[test]
+fn the_pretraining_protocol_interrupted_and_resumed_equals_one_run_through() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    ok(&protocol(&whole).output().unwrap());
+    let (pre, measured) = (whole.join("td3-seed0-pretrain"), whole.join("td3-seed0"));
+    assert_eq!(checkpointed_episode(&pre), 40);
+    assert_eq!(checkpointed_episode(&measured), 3);
+    // The measured run started from the pretraining run's final networks, recorded with
+    // their hashes; the report draws both phases and measures the second.
+    let config = config_of(&measured, &whole);
+    assert!(
+        config.contains("checkpoint = \"CMP/td3-seed0-pretrain/checkpoint\""),
+        "{config}"
+    );
+    assert!(config.contains("actor_target = \""), "{config}");
+    let report = fs::read_to_string(whole.join("report.md")).unwrap();
+    assert!(report.contains("after 1500 of pretraining"), "{report}");
+    let svg = fs::read_to_string(whole.join("curves.svg")).unwrap();
+    assert!(
+        svg.contains("TD3 (pretraining)"),
+        "the curves lack the pretraining phase"
+    );
+    let plan = fs::read_to_string(whole.join("compare.toml")).unwrap();
+    assert!(plan.contains("pretrain_episodes = 40"), "{plan}");
+
+    // Interrupted in the pretraining phase (the signal to compare alone: it passes it on
+    // to the run's process), then resumed: the same bits in both phases.
+    let cut = dir.path().join("cut");
+    let child = protocol(&cut)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pre_cut = cut.join("td3-seed0-pretrain");
+    let start = Instant::now();
+    while checkpointed_episode(&pre_cut) < 1 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let result = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(err.contains("walker compare --resume"), "{err}");
+    let stopped_at = checkpointed_episode(&pre_cut);
+    assert!(
+        stopped_at < 40,
+        "the interrupt came too late to test anything"
+    );
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&cut)
+        .output()
+        .unwrap());
+    same(&pre, &pre_cut);
+    same(&measured, &cut.join("td3-seed0"));
+    assert_eq!(
+        config_of(&measured, &whole),
+        config_of(&cut.join("td3-seed0"), &cut)
+    );
+}
+
+#[test]
+fn a_failed_run_is_reported_with_its_log_and_the_others_finish() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    ok(&walker()
+        .args([
+            "compare",
+            "ddpg",
+            "td3",
+            "--episodes",
+            "1",
+            "--test-episodes",
+            "1",
+        ])
+        .args(["--checkpoint-every", "1", "--quiet", "--out"])
+        .arg(&out)
+        .args(SMALL)
+        .output()
+        .unwrap());
+    // An edited metrics file: `walker train --resume` refuses the run.
+    let metrics = out.join("ddpg-seed0/metrics.csv");
+    let text = fs::read_to_string(&metrics).unwrap();
+    fs::write(&metrics, text.replacen("1,", "7,", 1)).unwrap();
+    let resumed = walker()
+        .args([
+            "compare",
+            "--quiet",
+            "--episodes",
+            "2",
+            "--jobs",
+            "1",
+            "--resume",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(1), "{err}");
+    assert!(err.contains("ddpg seed 0 failed (exit code 2)"), "{err}");
+    assert!(err.contains("logs/ddpg-seed0.log"), "{err}");
+    assert!(
+        err.contains("metrics.csv"),
+        "the log's last lines say why: {err}"
+    );
+    assert!(err.contains("walker compare --resume"), "{err}");
+    assert_eq!(checkpointed_episode(&out.join("td3-seed0")), 2);
+    assert_eq!(checkpointed_episode(&out.join("ddpg-seed0")), 1);
+}
