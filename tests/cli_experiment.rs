@@ -65,6 +65,18 @@ fn the_pretraining_protocol_interrupted_and_resumed_equals_one_run_through() {
     );
     let plan = fs::read_to_string(whole.join("compare.toml")).unwrap();
     assert!(plan.contains("pretrain_episodes = 40"), "{plan}");
+    // A measured run's folder gone: planned again from its pretraining run, the same bits.
+    let kept = common::cli::files(&measured);
+    fs::remove_dir_all(&measured).unwrap();
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&whole)
+        .output()
+        .unwrap());
+    assert!(
+        common::cli::files(&measured) == kept,
+        "a re-planned run differs"
+    );
 
     // Interrupted in the pretraining phase (the signal to compare alone: it passes it on
     // to the run's process), then resumed: the same bits in both phases.

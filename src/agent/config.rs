@@ -421,16 +421,22 @@ mod tests {
         let fixed = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
         assert_eq!(fixed.ou_increments, Increments::Normal);
         assert!(fixed.ou_reset_each_episode && !fixed.time_limit_is_terminal);
-        // Corrected differs from thesis only where the bugs were.
+        // Corrected differs from thesis only where the bugs were, and flushes subnormals.
         let mut expect = ddpg.clone();
         expect.ou_increments = Increments::Normal;
         expect.ou_reset_each_episode = true;
         expect.clip_actions = true;
         expect.time_limit_is_terminal = false;
+        expect.flush_subnormals = true;
         assert_eq!(fixed, expect);
         let mut t = td3.clone();
         t.time_limit_is_terminal = false;
+        t.flush_subnormals = true;
         assert_eq!(AgentConfig::preset(Preset::Corrected, Algo::Td3), t);
+        assert!(
+            !td3.flush_subnormals && !ddpg.flush_subnormals,
+            "thesis keeps PyTorch's default"
+        );
     }
 
     #[test]

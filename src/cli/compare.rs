@@ -23,7 +23,7 @@ use crate::report;
 )]
 pub struct CompareArgs {
     /// Algorithms to compare (td3, ddpg).
-    #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present = "resume")]
+    #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present_any = ["resume", "status"])]
     algos: Vec<Algo>,
     #[command(flatten)]
     run: RunOptions,
@@ -47,6 +47,44 @@ pub struct CompareArgs {
     /// 500); the replay buffer, the noise and the optimizers start afresh.
     #[arg(long, value_name = "N", default_value_t = 0, conflicts_with = "resume")]
     pretrain_episodes: u64,
+    /// Where the runs train: local (this machine, --jobs at once) or slurm (one job array,
+    /// submitted with sbatch; a shared filesystem is assumed).
+    #[arg(long, value_enum, default_value_t = EngineName::Local, conflicts_with = "resume")]
+    engine: EngineName,
+    /// With --engine slurm: one more #SBATCH line for the array, e.g. --sbatch=--partition=gpu
+    /// (repeatable).
+    #[arg(
+        long,
+        value_name = "ARG",
+        allow_hyphen_values = true,
+        conflicts_with = "resume"
+    )]
+    sbatch: Vec<String>,
+    /// With --engine slurm: each task's time limit (Slurm's syntax); walker is warned two
+    /// minutes before it, checkpoints, and the task is requeued.
+    #[arg(
+        long,
+        value_name = "TIME",
+        default_value = "24:00:00",
+        conflicts_with = "resume"
+    )]
+    time: String,
+    /// With --engine slurm: CPUs per array task.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..), conflicts_with = "resume")]
+    cpus_per_task: u32,
+    /// With --engine slurm: array tasks running at once (default: all).
+    #[arg(long, value_name = "P", value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
+    parallel: Option<u64>,
+    /// With --engine slurm: print the batch script and the runs it trains; submit and write nothing.
+    #[arg(long, conflicts_with = "resume")]
+    dry_run: bool,
+    /// With --engine slurm (or --resume of a Slurm comparison): wait for the array to finish,
+    /// then write the report.
+    #[arg(long)]
+    pub wait: bool,
+    /// Show where each run of the comparison in DIR stands, and exit.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "wait"])]
+    status: Option<PathBuf>,
     /// Deterministic episodes of the final solved test of each run.
     #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     test_episodes: u64,
@@ -82,7 +120,32 @@ fn parse_seeds(s: &str) -> Result<Seeds, String> {
     }
 }
 
+/// Where the runs of a comparison train.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EngineName {
+    Local,
+    Slurm,
+}
+
 pub fn run(args: &CompareArgs) -> Result<()> {
+    if let Some(dir) = &args.status {
+        return super::compare_slurm::print_status(dir);
+    }
+    let slurm_flags = [
+        ("--dry-run", args.dry_run),
+        ("--sbatch", !args.sbatch.is_empty()),
+        ("--parallel", args.parallel.is_some()),
+    ];
+    if args.engine == EngineName::Local {
+        if let Some((flag, _)) = slurm_flags.iter().find(|(_, given)| *given) {
+            return Err(bad_input!("{flag} is for --engine slurm"));
+        }
+        if args.wait && args.resume.is_none() {
+            return Err(bad_input!(
+                "--wait is for --engine slurm (a local comparison always waits)"
+            ));
+        }
+    }
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
     let (dir, plan, fresh) = match &args.resume {
@@ -125,6 +188,15 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             (dir, plan, true)
         }
     };
+    let slurm = if fresh {
+        args.engine == EngineName::Slurm
+    } else {
+        crate::experiment::slurm::is_slurm(&dir)
+    };
+    if slurm && args.dry_run {
+        // Nothing is written: the script as it would be, for a comparison in `dir`.
+        return super::compare_slurm::dry_run(&dir, &plan, args);
+    }
     std::fs::create_dir_all(&dir)
         .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
     // One comparison at a time in a folder (each run also locks its own).
@@ -146,8 +218,17 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             }
         }
         plan.write(&dir)?;
+        crate::experiment::replan_missing(&dir, &plan)?;
     }
-    train_all(&dir, &plan, args, &progress, &interrupt)?;
+    if slurm {
+        let finished =
+            super::compare_slurm::submit_or_wait(&dir, &plan, args, fresh, &progress, &interrupt)?;
+        if !finished {
+            return Ok(());
+        }
+    } else {
+        train_all(&dir, &plan, args, &progress, &interrupt)?;
+    }
     progress.println("training done; solved tests, report, curves and GIFs next");
     let log = |line: &str| progress.println(line);
     match report::write_all(&dir, &plan, &log, &interrupt) {
@@ -198,9 +279,22 @@ fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
+/// The array's options from the flags.
+pub fn array_options(
+    args: &CompareArgs,
+    plan: &ComparePlan,
+) -> crate::experiment::slurm::ArrayOptions {
+    crate::experiment::slurm::ArrayOptions {
+        parallel: args.parallel.map_or(plan.chains().len(), |p| p as usize),
+        cpus_per_task: args.cpus_per_task,
+        time: args.time.clone(),
+        sbatch: args.sbatch.clone(),
+    }
+}
+
 /// Writes every run's config.toml: the first run of each chain from the flags, a measured
 /// run after pretraining the same, starting from its pretraining run's final networks.
-fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
+pub fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
     for run in plan.runs() {
         let config = args
             .run

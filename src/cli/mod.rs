@@ -4,6 +4,7 @@ mod act;
 mod actor_source;
 mod bench;
 pub mod compare;
+mod compare_slurm;
 pub mod error;
 mod eval;
 mod output;

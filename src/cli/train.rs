@@ -15,7 +15,8 @@ use crate::bad_input;
 #[derive(Debug, Clone, Args)]
 pub struct RunOptions {
     /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
-    /// limit and a fixed Ornstein-Uhlenbeck noise, everything else the same.
+    /// limit, a fixed Ornstein-Uhlenbeck noise and subnormals flushed to zero, everything
+    /// else the same.
     #[arg(long, default_value = "thesis", value_parser = parse_preset, conflicts_with = "resume")]
     pub preset: Preset,
     /// A TOML file whose fields ([td3] / [ddpg] tables, or bare) override the preset's.

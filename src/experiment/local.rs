@@ -9,8 +9,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use super::state;
-use super::{log_tail, run_dir, ComparePlan, ExperimentError, RunSpec};
+use super::state::{self, RunState};
+use super::{log_tail, run_dir, ComparePlan, ExperimentError, Phase, RunSpec};
 
 /// How often the pool looks at its children and their metrics.
 const POLL: Duration = Duration::from_millis(200);
@@ -188,10 +188,16 @@ impl LocalEngine<'_> {
             let run = chain[step];
             let folder = run_dir(dir, &run);
             let episodes = plan.episodes_of(&run);
-            let now = state::of_run(&folder, episodes);
+            let mut now = state::of_run(&folder, episodes);
             if now.is_complete() {
                 step += 1;
                 continue;
+            }
+            if now == RunState::Missing && run.phase == Phase::Measured && step > 0 {
+                // A measured run after pretraining is configured as its pretraining run
+                // was: planned again if its folder went missing.
+                super::plan_from_pretraining(dir, &run, episodes)?;
+                now = RunState::Planned;
             }
             events(Event::Started {
                 run: &run,

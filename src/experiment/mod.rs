@@ -8,9 +8,13 @@
 
 pub mod local;
 pub mod plan;
+pub mod slurm;
 pub mod state;
 
-use std::path::PathBuf;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use crate::agent::{RunConfig, Trainer};
 
 pub use plan::{run_dir, ComparePlan, Phase, RunSpec, PLAN_FILE};
 pub use state::RunState;
@@ -39,6 +43,8 @@ pub enum ExperimentError {
         #[source]
         source: std::io::Error,
     },
+    #[error("{command}: {reason}")]
+    Slurm { command: String, reason: String },
     #[error("{run} failed ({status}); the end of its log {}:\n{tail}", log.display())]
     RunFailed {
         run: String,
@@ -56,6 +62,7 @@ impl ExperimentError {
             ExperimentError::NoPlan { .. } | ExperimentError::BadPlan { .. } => true,
             ExperimentError::Io { .. }
             | ExperimentError::Spawn { .. }
+            | ExperimentError::Slurm { .. }
             | ExperimentError::RunFailed { .. } => false,
         }
     }
@@ -66,4 +73,48 @@ pub fn log_tail(path: &std::path::Path, n: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let lines: Vec<&str> = text.lines().collect();
     lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+/// Plans the measured run `run` from its pretraining run's configuration (the same
+/// settings, `episodes` episodes, networks from the pretraining run's final checkpoint).
+pub fn plan_from_pretraining(
+    dir: &Path,
+    run: &RunSpec,
+    episodes: u64,
+) -> Result<(), ExperimentError> {
+    let source = run_dir(dir, &run.pretraining());
+    let path = source.join("config.toml");
+    let text = fs::read_to_string(&path).map_err(|e| ExperimentError::Io {
+        path: path.clone(),
+        source: e,
+    })?;
+    let mut config = RunConfig::from_toml(&text, &path.display().to_string()).map_err(|e| {
+        ExperimentError::BadPlan {
+            path: path.clone(),
+            reason: e.to_string(),
+        }
+    })?;
+    config.episodes = episodes;
+    config.init_from = None;
+    Trainer::plan(&run_dir(dir, run), config, Some(&source)).map_err(|e| ExperimentError::BadPlan {
+        path: run_dir(dir, run),
+        reason: format!("cannot plan the run: {e}"),
+    })
+}
+
+/// Plans again every measured run whose folder went missing, from its pretraining run
+/// (a run without pretraining cannot be: its flags are not kept).
+pub fn replan_missing(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentError> {
+    if plan.pretrain_episodes == 0 {
+        return Ok(());
+    }
+    for run in plan.measured_runs() {
+        if state::of_run(&run_dir(dir, &run), plan.episodes) == RunState::Missing
+            && state::of_run(&run_dir(dir, &run.pretraining()), plan.pretrain_episodes)
+                != RunState::Missing
+        {
+            plan_from_pretraining(dir, &run, plan.episodes)?;
+        }
+    }
+    Ok(())
 }

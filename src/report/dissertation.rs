@@ -117,8 +117,10 @@ fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
         ),
         Algo::Td3 => (
             format!("300 within 400 episodes after {PRETRAIN_EPISODES} of pretraining"),
-            "first episode whose rolling-100 mean reaches 300, within 400 episodes of a run \
-             started from a pretrained run's networks (walker train --init-from)",
+            "first episode whose score (the mean of the last 10 returns, fewer before episode \
+             10: what the study's listing prints and stops on) reaches 300, within 400 \
+             episodes of a run started from a pretrained run's networks (walker train \
+             --init-from)",
         ),
     };
     let measured = if !runs.iter().all(|r| pretrained(r)) {
@@ -144,9 +146,12 @@ fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
             Algo::Td3 => {
                 let first: Vec<f64> = runs
                     .iter()
-                    .filter_map(|r| r.first_reaching(300.0))
-                    .filter(|(episode, _)| *episode <= 400)
-                    .map(|(episode, _)| episode as f64)
+                    .filter_map(|r| {
+                        r.episodes
+                            .iter()
+                            .find(|e| e.mean_10 >= 300.0 && e.episode <= 400)
+                    })
+                    .map(|e| e.episode as f64)
                     .collect();
                 match value(&first, runs.len(), "") {
                     Measured::Value {
@@ -222,18 +227,27 @@ fn training_time(runs: &[RunData]) -> Figure {
 }
 
 /// Every figure of the dissertation that concerns the algorithms in `runs`.
-pub fn figures(algos: &[Algo], runs: &[RunData]) -> Vec<Figure> {
+/// `pretraining`: the runs of the protocol's first phase (`compare --pretrain-episodes`),
+/// empty for a comparison from scratch. They trained from scratch: the early scores are
+/// theirs, and their time counts in the total.
+pub fn figures(algos: &[Algo], runs: &[RunData], pretraining: &[RunData]) -> Vec<Figure> {
     let mut out = Vec::new();
     for &algo in algos {
         let of: Vec<&RunData> = runs.iter().filter(|r| r.algo == algo).collect();
+        let first: Vec<&RunData> = pretraining.iter().filter(|r| r.algo == algo).collect();
         let episode = match algo {
             Algo::Ddpg => 200,
             Algo::Td3 => 100,
         };
-        out.push(early_score(algo, episode, &of));
+        out.push(early_score(
+            algo,
+            episode,
+            if first.is_empty() { &of } else { &first },
+        ));
         out.push(after_pretraining(algo, &of));
     }
-    out.push(training_time(runs));
+    let all: Vec<RunData> = pretraining.iter().chain(runs).cloned().collect();
+    out.push(training_time(&all));
     out
 }
 

@@ -88,7 +88,7 @@ pub fn write_all(
         })?;
         runs[i].set_test(tested, solved.ok_or(Interrupted)?);
     }
-    let summary = Summary::build(plan, &runs);
+    let summary = Summary::build(plan, &runs, &pretraining);
     write(
         &dir.join("summary.json"),
         &(serde_json::to_string_pretty(&summary)? + "\n"),

@@ -134,7 +134,8 @@ fn opt(v: Option<f64>) -> Option<f64> {
 }
 
 impl Summary {
-    pub fn build(plan: &ComparePlan, runs: &[RunData]) -> Summary {
+    /// `pretraining`: the first phase's runs under the study's protocol (empty otherwise).
+    pub fn build(plan: &ComparePlan, runs: &[RunData], pretraining: &[RunData]) -> Summary {
         let algos: Vec<AlgoSummary> = plan
             .algos
             .iter()
@@ -220,7 +221,7 @@ impl Summary {
                     (format!("{} > {}", name(second), name(first)), e)
                 });
         }
-        summary.against_the_dissertation = dissertation::figures(&plan.algos, runs);
+        summary.against_the_dissertation = dissertation::figures(&plan.algos, runs, pretraining);
         summary.verdict = summary.verdict_text();
         summary
     }

@@ -121,7 +121,11 @@ fn crossings_means_spreads_and_solved_counts_over_seeds() {
     for seed in 0..3 {
         runs.push(run(Algo::Ddpg, seed, 300, 300, -120.0 + seed as f64));
     }
-    let s = Summary::build(&plan(vec![Algo::Ddpg, Algo::Td3], vec![0, 1, 2]), &runs);
+    let s = Summary::build(
+        &plan(vec![Algo::Ddpg, Algo::Td3], vec![0, 1, 2]),
+        &runs,
+        &[],
+    );
     let td3 = s.algos.iter().find(|a| a.algo == Algo::Td3).unwrap();
     let ddpg = s.algos.iter().find(|a| a.algo == Algo::Ddpg).unwrap();
     for (k, j) in FIRST_J.iter().enumerate() {
@@ -184,7 +188,7 @@ fn when_both_cross_the_verdict_compares_env_steps_at_the_highest_common_threshol
         run(Algo::Td3, 0, 300, 150, 310.0),
         run(Algo::Ddpg, 0, 300, 190, 250.0),
     ];
-    let s = Summary::build(&plan(vec![Algo::Ddpg, Algo::Td3], vec![0]), &runs);
+    let s = Summary::build(&plan(vec![Algo::Ddpg, Algo::Td3], vec![0]), &runs, &[]);
     let v = &s.verdict;
     // Both reach 250 (TD3 at 250, DDPG at 290): TD3 first, in env steps.
     assert!(
@@ -212,7 +216,7 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
         run(Algo::Ddpg, 1, 300, 150, 0.0),
         run(Algo::Td3, 0, 300, 150, 0.0),
     ];
-    let f = figures(&[Algo::Ddpg, Algo::Td3], &runs);
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &runs, &[]);
     assert_eq!(f.len(), 5);
     let value = |m: &Measured| match m {
         Measured::Value { mean, seeds, .. } => Some((*mean, *seeds)),
@@ -233,6 +237,7 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
     // Pretrained runs: DDPG's best full window within 500 episodes is 250 (from episode
     // 250 on), TD3 never reaches 300; the early scores are then not this protocol's.
     let pretrained: Vec<RunData> = runs
+        .clone()
         .into_iter()
         .map(|mut r| {
             r.config.init_from = Some(crate::agent::config::InitFrom {
@@ -242,18 +247,24 @@ fn against_the_dissertation_measures_what_the_protocol_allows() {
             r
         })
         .collect();
-    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained);
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained, &[]);
     assert_eq!(value(&f[0].measured), None);
     assert_eq!(value(&f[1].measured), Some((250.0, 2)));
-    assert!(
-        matches!(&f[3].measured, Measured::NotMeasured { why } if why.contains("none of the 1 runs"))
-    );
+    // TD3's score is the study's: the mean of the last 10 returns, of fewer before episode
+    // 10, so episode 1's 400 reaches 300 (its stop rule would end the run there).
+    assert_eq!(value(&f[3].measured), Some((1.0, 1)), "{:?}", f[3]);
+    // With the protocol's pretraining runs (from scratch): the early scores are theirs,
+    // and their time counts in the total.
+    let f = figures(&[Algo::Ddpg, Algo::Td3], &pretrained, &runs);
+    assert_eq!(value(&f[0].measured), Some((50.0, 2)));
+    assert_eq!(value(&f[2].measured), Some((-122.5, 1)));
+    assert_eq!(value(&f[4].measured), Some((600.0 / 3600.0, 6)));
 }
 
 #[test]
 fn the_title_names_what_ran() {
     let td3 = vec![run(Algo::Td3, 0, 300, 150, 0.0)];
-    let md = Summary::build(&plan(vec![Algo::Td3], vec![0]), &td3).markdown(&td3, &[], &[]);
+    let md = Summary::build(&plan(vec![Algo::Td3], vec![0]), &td3, &[]).markdown(&td3, &[], &[]);
     assert!(
         md.starts_with("# TD3 on BipedalWalker-v3\n"),
         "{}",
@@ -264,7 +275,7 @@ fn the_title_names_what_ran() {
         run(Algo::Td3, 0, 300, 150, 0.0),
     ];
     let plan = plan(vec![Algo::Ddpg, Algo::Td3], vec![0]);
-    let md = Summary::build(&plan, &both).markdown(&both, &[], &[]);
+    let md = Summary::build(&plan, &both, &[]).markdown(&both, &[], &[]);
     assert!(md.starts_with("# DDPG vs TD3 on BipedalWalker-v3\n"));
     assert!(md.contains("## Against the dissertation"));
 }
@@ -280,7 +291,7 @@ fn iqm_and_probability_of_improvement_over_seeds() {
         })
         .collect();
     let plan3 = plan(vec![Algo::Ddpg, Algo::Td3], vec![0, 1, 2]);
-    let s = Summary::build(&plan3, &runs);
+    let s = Summary::build(&plan3, &runs, &[]);
     let td3 = s.algos[1].test_iqm.unwrap();
     assert_eq!(td3.value, 260.0);
     let (lo, hi) = td3.ci95.unwrap();
@@ -291,7 +302,7 @@ fn iqm_and_probability_of_improvement_over_seeds() {
     let (which, p) = s.probability_of_improvement.clone().unwrap();
     assert_eq!(which, "TD3 > DDPG");
     assert_eq!((p.value, p.ci95), (1.0, Some((1.0, 1.0))));
-    let again = Summary::build(&plan3, &runs);
+    let again = Summary::build(&plan3, &runs, &[]);
     assert_eq!(again.algos[1].test_iqm, s.algos[1].test_iqm);
     let md = s.markdown(&runs, &[], &[]);
     assert!(
@@ -301,7 +312,7 @@ fn iqm_and_probability_of_improvement_over_seeds() {
     assert!(md.contains("P(TD3 > DDPG): 1.00 [1.00, 1.00] (95% CI, 3 seeds)"));
 
     let one = vec![run(Algo::Td3, 0, 300, 150, 250.0)];
-    let s = Summary::build(&plan(vec![Algo::Td3], vec![0]), &one);
+    let s = Summary::build(&plan(vec![Algo::Td3], vec![0]), &one, &[]);
     assert_eq!(s.algos[0].test_iqm.unwrap().ci95, None);
     assert!(s.probability_of_improvement.is_none());
     assert!(s
@@ -317,7 +328,7 @@ fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
         run(Algo::Td3, 1, 300, 50, 280.0),
     ];
     // Without best actors: no section, no best figures.
-    let without = Summary::build(&p, &runs);
+    let without = Summary::build(&p, &runs, &[]);
     assert!(without.algos[0].best.is_none());
     assert!(!without
         .markdown(&runs, &[], &[])
@@ -339,7 +350,7 @@ fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
             solved: true,
         });
     }
-    let summary = Summary::build(&p, &runs);
+    let summary = Summary::build(&p, &runs, &[]);
     let td3 = &summary.algos[0];
     assert_eq!(td3.solved_seeds, 0, "the final actors did not pass");
     let best = td3.best.expect("every seed kept a best actor");

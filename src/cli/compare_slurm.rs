@@ -1,0 +1,209 @@
+//! `walker compare --engine slurm`, `--status`, `--dry-run` and `--wait`: the flags and what
+//! they print; the engine itself is `experiment::slurm`.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+
+use super::compare::{array_options, CompareArgs};
+use super::progress::Progress;
+use crate::agent::lock::LOCK_FILE;
+use crate::bad_input;
+use crate::experiment::local::TAIL_LINES;
+use crate::experiment::slurm::{self, Status};
+use crate::experiment::{run_dir, state, ComparePlan, RunState};
+
+/// How often --wait looks at the queue and the run folders.
+const WAIT_POLL: Duration = Duration::from_secs(2);
+
+/// The walker executable the array runs: this one, by its absolute path (nodes see it on
+/// the shared filesystem).
+fn executable() -> Result<std::path::PathBuf> {
+    let exe = std::env::current_exe().context("locating the walker executable")?;
+    Ok(exe.canonicalize().unwrap_or(exe))
+}
+
+/// The comparison's folder as the nodes will see it: absolute.
+fn absolute(dir: &Path) -> std::path::PathBuf {
+    std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf())
+}
+
+pub fn dry_run(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
+    let options = array_options(args, plan);
+    let script = slurm::script(
+        &absolute(dir),
+        &executable()?,
+        plan.chains().len(),
+        &options,
+    );
+    println!(
+        "# {} (not written: --dry-run)\n{script}",
+        slurm::slurm_dir(dir).join(slurm::SCRIPT_FILE).display()
+    );
+    println!(
+        "# {} (not written: --dry-run)\n{}",
+        slurm::slurm_dir(dir).join(slurm::RUNS_FILE).display(),
+        slurm::runs_tsv(plan)
+    );
+    Ok(())
+}
+
+/// A new array is written and submitted; a resumed one has its failed or missing tasks
+/// resubmitted. With --wait, waits for the queue to empty. Returns whether every run is
+/// complete (the report comes next).
+pub fn submit_or_wait(
+    dir: &Path,
+    plan: &ComparePlan,
+    args: &CompareArgs,
+    fresh: bool,
+    progress: &Progress,
+    interrupt: &AtomicBool,
+) -> Result<bool> {
+    let hint = format!(
+        "follow it with: walker compare --status {0}; when it is done: walker compare --resume {0}",
+        dir.display()
+    );
+    if fresh {
+        let options = array_options(args, plan);
+        slurm::write_array(&absolute(dir), plan, &executable()?, &options)?;
+        let job = slurm::submit(dir, None)?;
+        progress.println(&format!(
+            "submitted job array {job} ({} tasks) from {}",
+            plan.chains().len(),
+            slurm::slurm_dir(dir).join(slurm::SCRIPT_FILE).display()
+        ));
+    } else {
+        // The plan's episodes may have changed (--resume --episodes).
+        slurm::write_runs(dir, plan)?;
+        let rows = slurm::status(dir, plan)?;
+        let tasks = slurm::to_resubmit(&rows);
+        if !tasks.is_empty() {
+            let job = slurm::submit(dir, Some(&tasks))?;
+            progress.println(&format!(
+                "resubmitted tasks {tasks:?} (runs failed or missing) as job {job}"
+            ));
+        } else if rows
+            .iter()
+            .all(|(_, _, s)| matches!(s, Status::Done { .. }))
+        {
+            return Ok(true);
+        }
+    }
+    if !args.wait {
+        progress.println(&hint);
+        return Ok(false);
+    }
+    wait(dir, plan, progress, interrupt)?;
+    let rows = slurm::status(dir, plan)?;
+    if rows
+        .iter()
+        .all(|(_, _, s)| matches!(s, Status::Done { .. }))
+    {
+        return Ok(true);
+    }
+    Err(anyhow::anyhow!(
+        "the array finished without every run done:\n{}walker compare --resume {} resubmits the failed runs",
+        slurm::status_text(dir, &rows, TAIL_LINES),
+        dir.display()
+    ))
+}
+
+/// Until none of the comparison's tasks is queued; progress from the run folders.
+fn wait(dir: &Path, plan: &ComparePlan, progress: &Progress, interrupt: &AtomicBool) -> Result<()> {
+    let runs = plan.runs();
+    let total: u64 = runs.iter().map(|r| plan.episodes_of(r)).sum();
+    let written = || -> u64 {
+        runs.iter()
+            .map(|r| {
+                let folder = run_dir(dir, r);
+                let of = plan.episodes_of(r);
+                if state::of_run(&folder, of).is_complete() {
+                    of
+                } else {
+                    state::episodes_written(&folder).min(of)
+                }
+            })
+            .sum()
+    };
+    let bar = progress.total(total, written());
+    let mut last_line = String::new();
+    loop {
+        if interrupt.load(Ordering::SeqCst) {
+            return Err(anyhow::anyhow!(
+                "stopped waiting; the array goes on in Slurm (walker compare --status {0}; --resume {0} --wait waits again)",
+                dir.display()
+            ));
+        }
+        let queued = slurm::queue(dir)?;
+        let done = written();
+        match &bar {
+            Some(bar) => bar.set_position(done),
+            None => {
+                let running = queued
+                    .iter()
+                    .filter(|q| q.1 == slurm::Queued::Running)
+                    .count();
+                let line = format!(
+                    "slurm: {running} tasks running, {} pending; {done} of {total} episodes",
+                    queued.len() - running
+                );
+                if line != last_line {
+                    progress.println(&line);
+                    last_line = line;
+                }
+            }
+        }
+        if queued.is_empty() {
+            break;
+        }
+        std::thread::sleep(WAIT_POLL);
+    }
+    if let Some(bar) = &bar {
+        bar.finish();
+    }
+    Ok(())
+}
+
+/// `walker compare --status DIR`, for either engine.
+pub fn print_status(dir: &Path) -> Result<()> {
+    let plan = ComparePlan::read(dir).map_err(|e| bad_input!("--status: {e}"))?;
+    if slurm::is_slurm(dir) {
+        let rows = slurm::status(dir, &plan)?;
+        print!("{}", slurm::status_text(dir, &rows, TAIL_LINES));
+        let jobs = slurm::jobs(dir);
+        println!(
+            "slurm: job{} {}",
+            if jobs.len() == 1 { "" } else { "s" },
+            jobs.join(", ")
+        );
+        return Ok(());
+    }
+    for run in plan.runs() {
+        let folder = run_dir(dir, &run);
+        let of = plan.episodes_of(&run);
+        let what = match state::of_run(&folder, of) {
+            RunState::Complete { episode } => format!("done ({episode} episodes)"),
+            _ if held(&folder) => format!(
+                "running (episode {} of {of})",
+                state::episodes_written(&folder)
+            ),
+            RunState::Partial { episode } => {
+                format!("interrupted (checkpointed at episode {episode} of {of})")
+            }
+            RunState::Planned => "planned (not started)".into(),
+            RunState::Missing => "missing".into(),
+        };
+        println!("{:<28} {what}", run.label());
+    }
+    Ok(())
+}
+
+/// Whether a live process holds the run folder's lock (the pid it wrote is running).
+fn held(folder: &Path) -> bool {
+    std::fs::read_to_string(folder.join(LOCK_FILE))
+        .ok()
+        .and_then(|t| t.trim().parse::<u32>().ok())
+        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
+}
