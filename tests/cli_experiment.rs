@@ -166,3 +166,53 @@ fn a_failed_run_is_reported_with_its_log_and_the_others_finish() {
     assert_eq!(checkpointed_episode(&out.join("td3-seed0")), 2);
     assert_eq!(checkpointed_episode(&out.join("ddpg-seed0")), 1);
 }
+
+#[test]
+fn a_grid_trains_every_combination_in_folders_named_from_its_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    ok(&walker()
+        .args(["compare", "td3", "--episodes", "1", "--seeds", "2", "--test-episodes", "1"])
+        .args(["--grid", "tau=0.005,0.02", "--grid", "critic_hidden=[16, 16],[32, 32]"])
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .args(["--set", "actor_hidden=[32, 32]", "--set", "buffer_size=5000"])
+        .output()
+        .unwrap());
+    for tau in ["0.005", "0.02"] {
+        for (hidden, name) in [("[16, 16]", "16x16"), ("[32, 32]", "32x32")] {
+            for seed in 0..2 {
+                let run = out.join(format!("td3-tau={tau}-critic_hidden={name}-seed{seed}"));
+                let config = fs::read_to_string(run.join("config.toml")).unwrap();
+                assert!(config.contains(&format!("tau = {tau}")), "{config}");
+                let widths = hidden.trim_matches(['[', ']']).replace(", ", ",\n    ");
+                assert!(config.contains(&widths), "{hidden} in {config}");
+                assert_eq!(checkpointed_episode(&run), 1);
+            }
+        }
+    }
+    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.starts_with("# TD3 tau=0.005 critic_hidden=[16, 16] vs "), "{report}");
+    assert!(report.contains("| td3 tau=0.02 critic_hidden=[32, 32] seed 1 |"), "{report}");
+    assert!(report.contains("Not compared: this comparison is a sweep"), "{report}");
+    let plan = fs::read_to_string(out.join("compare.toml")).unwrap();
+    assert!(plan.contains("[[grid]]"), "{plan}");
+
+    // Refused before anything is written: an unknown field, a bad value, a field twice.
+    for grid in [
+        &["--grid", "tua=0.1,0.2"][..],
+        &["--grid", "tau=0.1,fast"],
+        &["--grid", "tau=0.1", "--grid", "tau=0.2"],
+        &["--grid", "tau=0.1,0.1"],
+    ] {
+        let bad = dir.path().join("bad");
+        let refusal = walker()
+            .args(["compare", "td3", "--episodes", "1", "--quiet", "--out"])
+            .arg(&bad)
+            .args(grid)
+            .output()
+            .unwrap();
+        common::cli::refused(&refusal, "--grid");
+        assert!(!bad.exists(), "{grid:?} left a folder behind");
+    }
+}

@@ -13,6 +13,7 @@ use crate::agent::lock::{FolderLock, LOCK_FILE};
 use crate::agent::{Algo, Trainer};
 use crate::bad_input;
 use crate::experiment::local::{Ended, Event, LocalEngine};
+use crate::experiment::plan::GridAxis;
 use crate::experiment::{run_dir, state, ComparePlan, Phase};
 use crate::report;
 
@@ -42,6 +43,11 @@ pub struct CompareArgs {
     /// Start over in an existing --out folder.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Sweep a config field: --grid tau=0.005,0.01 (repeatable: every combination of the
+    /// values, each for every seed, is a run of its own, named from its values; a list value
+    /// keeps its brackets: --grid "actor_hidden=[64, 64],[256, 256]").
+    #[arg(long, value_name = "FIELD=V1,V2", value_parser = parse_grid, conflicts_with = "resume")]
+    grid: Vec<GridAxis>,
     /// Before each measured run, a pretraining run of this many episodes whose final
     /// networks it starts from (the study's protocol: --pretrain-episodes 1500 --episodes
     /// 500); the replay buffer, the noise and the optimizers start afresh.
@@ -92,6 +98,46 @@ pub struct CompareArgs {
 
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Seeds(pub Vec<u64>);
+
+/// `FIELD=V1,V2,...`, commas inside brackets kept with their value.
+fn parse_grid(s: &str) -> Result<GridAxis, String> {
+    let (field, values) = s
+        .split_once('=')
+        .ok_or_else(|| format!("'{s}' is not FIELD=V1,V2,..."))?;
+    let field = field.trim();
+    if field.is_empty() {
+        return Err(format!("'{s}' names no field"));
+    }
+    let mut out = Vec::new();
+    let (mut depth, mut current) = (0i32, String::new());
+    for c in values.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            _ => {}
+        }
+        if c == ',' && depth == 0 {
+            out.push(std::mem::take(&mut current));
+        } else {
+            current.push(c);
+        }
+    }
+    out.push(current);
+    let out: Vec<String> = out.into_iter().map(|v| v.trim().to_string()).collect();
+    if out.iter().any(String::is_empty) {
+        return Err(format!("'{s}' has an empty value"));
+    }
+    let mut unique = out.clone();
+    unique.sort();
+    unique.dedup();
+    if unique.len() != out.len() {
+        return Err(format!("'{s}' repeats a value"));
+    }
+    Ok(GridAxis {
+        field: field.to_string(),
+        values: out,
+    })
+}
 
 fn parse_seeds(s: &str) -> Result<Seeds, String> {
     if s.contains(',') {
@@ -184,7 +230,21 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 pretrain_episodes: args.pretrain_episodes,
                 test_episodes: args.test_episodes,
                 test_seed: super::eval::DEFAULT_TEST_SEED,
+                grid: args.grid.clone(),
             };
+            for (k, axis) in args.grid.iter().enumerate() {
+                if args.grid[..k].iter().any(|a| a.field == axis.field) {
+                    return Err(bad_input!("--grid {}: the field is swept twice", axis.field));
+                }
+            }
+            // Every grid point's values are valid for every algorithm.
+            for run in plan.first_runs() {
+                args.run
+                    .run_config(run.algo, 0, episodes)?
+                    .agent
+                    .with_overrides(&run.overrides())
+                    .map_err(|e| bad_input!("--grid {e}"))?;
+            }
             (dir, plan, true)
         }
     };
@@ -296,9 +356,13 @@ pub fn array_options(
 /// run after pretraining the same, starting from its pretraining run's final networks.
 pub fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
     for run in plan.runs() {
-        let config = args
+        let mut config = args
             .run
             .run_config(run.algo, run.seed, plan.episodes_of(&run))?;
+        config.agent = config
+            .agent
+            .with_overrides(&run.overrides())
+            .map_err(|e| bad_input!("--grid {e}"))?;
         let source = (run.phase == Phase::Measured && plan.pretrain_episodes > 0)
             .then(|| run_dir(dir, &run.pretraining()));
         Trainer::plan(&run_dir(dir, &run), config, source.as_deref()).map_err(classify)?;

@@ -105,7 +105,7 @@ impl LocalEngine<'_> {
             let mut k = 0;
             while k < slots.len() {
                 let slot = &mut slots[k];
-                let run = slot.chain[slot.step];
+                let run = slot.chain[slot.step].clone();
                 let run_folder = run_dir(dir, &run);
                 let done = state::episodes_written(&run_folder);
                 if done != slot.shown {
@@ -185,7 +185,7 @@ impl LocalEngine<'_> {
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Option<Slot>, ExperimentError> {
         while step < chain.len() {
-            let run = chain[step];
+            let run = chain[step].clone();
             let folder = run_dir(dir, &run);
             let episodes = plan.episodes_of(&run);
             let mut now = state::of_run(&folder, episodes);

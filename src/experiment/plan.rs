@@ -24,6 +24,34 @@ pub struct ComparePlan {
     pub pretrain_episodes: u64,
     pub test_episodes: u64,
     pub test_seed: u64,
+    /// A sweep (`--grid FIELD=V1,V2`): every combination of the axes' values is a group of
+    /// runs, one a seed; empty for none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub grid: Vec<GridAxis>,
+}
+
+/// One swept config field and its values, as given (`tau`, `["0.005", "0.01"]`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridAxis {
+    pub field: String,
+    pub values: Vec<String>,
+}
+
+/// A point of the grid: a value per swept field (empty without a grid).
+pub type Point = Vec<(String, String)>;
+
+/// A value as it may appear in a folder name: `[64, 64]` -> `64x64`, `0.01` -> `0.01`.
+fn for_name(value: &str) -> String {
+    value
+        .chars()
+        .filter(|c| !matches!(c, '[' | ']' | ' ' | '"' | '\''))
+        .map(|c| match c {
+            ',' => 'x',
+            c if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_' | '+') => c,
+            _ => '_',
+        })
+        .collect()
 }
 
 /// Which part of the study's protocol a run is.
@@ -36,52 +64,116 @@ pub enum Phase {
 }
 
 /// One training run of the comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RunSpec {
     pub algo: Algo,
     pub seed: u64,
     pub phase: Phase,
+    /// Its grid point's values (applied after the preset, --config and --set).
+    pub point: Point,
 }
 
 impl RunSpec {
-    /// Its folder's name inside the comparison's: `td3-seed0`, `td3-seed0-pretrain`.
+    /// Its folder's name inside the comparison's: `td3-seed0`, `td3-seed0-pretrain`,
+    /// `td3-tau=0.01-seed0` in a sweep.
     pub fn name(&self) -> String {
-        match self.phase {
-            Phase::Measured => format!("{}-seed{}", self.algo, self.seed),
-            Phase::Pretrain => format!("{}-seed{}-pretrain", self.algo, self.seed),
+        let mut name = self.algo.to_string();
+        for (field, value) in &self.point {
+            name.push_str(&format!("-{field}={}", for_name(value)));
         }
+        name.push_str(&format!("-seed{}", self.seed));
+        if self.phase == Phase::Pretrain {
+            name.push_str("-pretrain");
+        }
+        name
+    }
+
+    /// Its group in the report: `TD3`, or `TD3 tau=0.01` in a sweep.
+    pub fn group(&self) -> String {
+        let mut group = self.algo.name().to_uppercase();
+        for (field, value) in &self.point {
+            group.push_str(&format!(" {field}={value}"));
+        }
+        group
     }
 
     /// How progress and errors name it: `td3 seed 0`, `td3 seed 0 (pretraining)`.
     pub fn label(&self) -> String {
-        match self.phase {
-            Phase::Measured => format!("{} seed {}", self.algo, self.seed),
-            Phase::Pretrain => format!("{} seed {} (pretraining)", self.algo, self.seed),
+        let mut label = self.algo.to_string();
+        for (field, value) in &self.point {
+            label.push_str(&format!(" {field}={value}"));
         }
+        label.push_str(&format!(" seed {}", self.seed));
+        if self.phase == Phase::Pretrain {
+            label.push_str(" (pretraining)");
+        }
+        label
     }
 
     /// The pretraining run a measured run starts from, under a plan with pretraining.
     pub fn pretraining(&self) -> RunSpec {
         RunSpec {
             phase: Phase::Pretrain,
-            ..*self
+            ..self.clone()
         }
+    }
+
+    /// Its grid values as `--set` overrides (`tau=0.01`).
+    pub fn overrides(&self) -> Vec<String> {
+        self.point.iter().map(|(f, v)| format!("{f}={v}")).collect()
     }
 }
 
 impl ComparePlan {
-    /// The runs the report measures, algorithm by algorithm, seeds in order.
-    pub fn measured_runs(&self) -> Vec<RunSpec> {
-        self.algos
-            .iter()
-            .flat_map(|&algo| {
-                self.seeds.iter().map(move |&seed| RunSpec {
-                    algo,
-                    seed,
-                    phase: Phase::Measured,
+    /// Every combination of the grid's values, the first axis varying slowest; one empty
+    /// point without a grid.
+    pub fn points(&self) -> Vec<Point> {
+        let mut points: Vec<Point> = vec![Vec::new()];
+        for axis in &self.grid {
+            points = points
+                .into_iter()
+                .flat_map(|p| {
+                    axis.values.iter().map(move |v| {
+                        let mut next = p.clone();
+                        next.push((axis.field.clone(), v.clone()));
+                        next
+                    })
                 })
-            })
-            .collect()
+                .collect();
+        }
+        points
+    }
+
+    /// The runs the report measures: algorithm by algorithm, grid point by point, seeds
+    /// in order.
+    pub fn measured_runs(&self) -> Vec<RunSpec> {
+        let points = self.points();
+        let mut runs = Vec::new();
+        for &algo in &self.algos {
+            for point in &points {
+                for &seed in &self.seeds {
+                    runs.push(RunSpec {
+                        algo,
+                        seed,
+                        phase: Phase::Measured,
+                        point: point.clone(),
+                    });
+                }
+            }
+        }
+        runs
+    }
+
+    /// The report's groups in order: (algorithm, grid point, label).
+    pub fn groups(&self) -> Vec<(Algo, Point, String)> {
+        let mut groups: Vec<(Algo, Point, String)> = Vec::new();
+        for run in self.measured_runs() {
+            let label = run.group();
+            if !groups.iter().any(|g| g.2 == label) {
+                groups.push((run.algo, run.point, label));
+            }
+        }
+        groups
     }
 
     /// Per measured run, the runs it takes in order: its pretraining (when planned), then
@@ -114,7 +206,7 @@ impl ComparePlan {
     /// The first runs of each chain: those configured from the command line (a measured
     /// run after pretraining is configured from its pretraining run).
     pub fn first_runs(&self) -> Vec<RunSpec> {
-        self.chains().into_iter().map(|c| c[0]).collect()
+        self.chains().into_iter().map(|c| c[0].clone()).collect()
     }
 
     pub fn read(dir: &Path) -> Result<ComparePlan, ExperimentError> {
@@ -153,7 +245,45 @@ mod tests {
             pretrain_episodes: pretrain,
             test_episodes: 100,
             test_seed: 1000,
+            grid: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_grid_makes_a_group_per_combination_named_from_its_values() {
+        let mut p = plan(0);
+        p.algos = vec![Algo::Td3];
+        p.seeds = vec![0];
+        p.grid = vec![
+            GridAxis {
+                field: "tau".into(),
+                values: vec!["0.005".into(), "0.01".into()],
+            },
+            GridAxis {
+                field: "actor_hidden".into(),
+                values: vec!["[64, 64]".into(), "[256, 256]".into()],
+            },
+        ];
+        let names: Vec<String> = p.measured_runs().iter().map(RunSpec::name).collect();
+        assert_eq!(
+            names,
+            [
+                "td3-tau=0.005-actor_hidden=64x64-seed0",
+                "td3-tau=0.005-actor_hidden=256x256-seed0",
+                "td3-tau=0.01-actor_hidden=64x64-seed0",
+                "td3-tau=0.01-actor_hidden=256x256-seed0",
+            ]
+        );
+        let groups = p.groups();
+        assert_eq!(groups.len(), 4);
+        assert_eq!(groups[1].2, "TD3 tau=0.005 actor_hidden=[256, 256]");
+        assert_eq!(
+            p.measured_runs()[2].overrides(),
+            ["tau=0.01", "actor_hidden=[64, 64]"]
+        );
+        let dir = tempfile::tempdir().unwrap();
+        p.write(dir.path()).unwrap();
+        assert_eq!(ComparePlan::read(dir.path()).unwrap(), p);
     }
 
     #[test]
@@ -170,6 +300,7 @@ mod tests {
         );
         let with = plan(1500);
         assert_eq!(names(&with)[3], ["td3-seed3-pretrain", "td3-seed3"]);
+        assert_eq!(with.groups().len(), 2);
         assert_eq!(with.runs().len(), 8);
         assert_eq!(with.episodes_of(&with.first_runs()[0]), 1500);
         assert_eq!(with.episodes_of(&with.measured_runs()[0]), 500);

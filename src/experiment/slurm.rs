@@ -370,7 +370,7 @@ pub fn status(
             if !matches!(status, Status::Done { .. }) {
                 current_seen = true;
             }
-            out.push((*run, task, status));
+            out.push((run.clone(), task, status));
         }
     }
     Ok(out)
@@ -444,6 +444,7 @@ mod tests {
             pretrain_episodes: 1500,
             test_episodes: 100,
             test_seed: 1000,
+            grid: Vec::new(),
         }
     }
 

@@ -29,9 +29,11 @@ fn color(algo: Algo) -> RGBColor {
     }
 }
 
-/// Per algorithm: x values and (mean, low, high) of the rolling-10 return over seeds.
+/// Per group: x values and (mean, low, high) of the rolling-10 return over seeds.
 struct Curve {
-    algo: Algo,
+    /// The group's name in the legend (`TD3`, `TD3 tau=0.01`).
+    label: String,
+    col: RGBColor,
     /// A pretraining phase, drawn greyed.
     greyed: bool,
     points: Vec<(f64, f64, f64, f64)>,
@@ -94,6 +96,20 @@ struct Phase {
     greyed: bool,
 }
 
+/// A sweep's groups: distinct colours (matplotlib's tab10), in the report's order.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let mut rng = band_rng(algo, 0, phase.greyed);
     let series: Vec<Vec<f64>> = runs
@@ -110,7 +126,8 @@ fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
         })
         .collect();
     Curve {
-        algo,
+        label: String::new(),
+        col: color(algo),
         greyed: phase.greyed,
         points,
         evals: evals(runs, |e| e.episode as f64 + offset),
@@ -155,7 +172,8 @@ fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
         .collect();
     // Seeds take different numbers of steps per episode; mark evaluations at the mean.
     Curve {
-        algo,
+        label: String::new(),
+        col: color(algo),
         greyed: phase.greyed,
         points,
         evals: evals(runs, |e| e.env_steps as f64 + offset),
@@ -229,17 +247,17 @@ where
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
     for c in curves {
         let col = if c.greyed {
-            let RGBColor(r, g, b) = color(c.algo);
+            let RGBColor(r, g, b) = c.col;
             // Halfway to grey: the same hue, clearly not the measured phase.
             let grey = |v: u8| ((v as u16 + 160) / 2) as u8;
             RGBColor(grey(r), grey(g), grey(b))
         } else {
-            color(c.algo)
+            c.col
         };
         let name = if c.greyed {
-            format!("{} (pretraining)", c.algo.name().to_uppercase())
+            format!("{} (pretraining)", c.label)
         } else {
-            c.algo.name().to_uppercase()
+            c.label.clone()
         };
         let upper: Vec<(f64, f64)> = c.points.iter().map(|p| (p.0, p.3)).collect();
         let lower: Vec<(f64, f64)> = c.points.iter().rev().map(|p| (p.0, p.2)).collect();
@@ -294,21 +312,28 @@ pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Resu
         let root = SVGBackend::with_string(&mut text, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
         let panels = root.split_evenly((1, 2));
-        let algos: Vec<Algo> = summary.algos.iter().map(|a| a.algo).collect();
-        fn group(runs: &[RunData], algo: Algo) -> Vec<&RunData> {
-            runs.iter().filter(|r| r.algo == algo).collect()
+        fn group<'a>(runs: &'a [RunData], name: &str) -> Vec<&'a RunData> {
+            runs.iter().filter(|r| r.group == name).collect()
         }
         let (measured, greyed) = (Phase { greyed: false }, Phase { greyed: true });
+        let sweep = summary.algos.iter().any(|a| !a.point.is_empty());
         let mut by_ep = Vec::new();
         let mut by_st = Vec::new();
-        for &a in &algos {
-            let before = group(pretraining, a);
+        for (k, a) in summary.algos.iter().enumerate() {
+            let col = if sweep { PALETTE[k % PALETTE.len()] } else { color(a.algo) };
+            let styled = |mut c: Curve| {
+                c.label = a.group.clone();
+                c.col = col;
+                c
+            };
+            let before = group(pretraining, &a.group);
             if !before.is_empty() {
-                by_ep.push(by_episode(a, &before, greyed));
-                by_st.push(by_steps(a, &before, greyed));
+                by_ep.push(styled(by_episode(a.algo, &before, greyed)));
+                by_st.push(styled(by_steps(a.algo, &before, greyed)));
             }
-            by_ep.push(by_episode(a, &group(runs, a), measured));
-            by_st.push(by_steps(a, &group(runs, a), measured));
+            let now = group(runs, &a.group);
+            by_ep.push(styled(by_episode(a.algo, &now, measured)));
+            by_st.push(styled(by_steps(a.algo, &now, measured)));
         }
         let seeds = summary.seeds.len();
         let band = if seeds > 1 {

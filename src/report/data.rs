@@ -37,6 +37,8 @@ pub struct EvalRow {
 pub struct RunData {
     pub dir: PathBuf,
     pub algo: Algo,
+    /// Its group in the report: `TD3`, or `TD3 tau=0.01` for a grid point.
+    pub group: String,
     pub seed: u64,
     pub hardcore: bool,
     pub config: RunConfig,
@@ -210,6 +212,7 @@ impl RunData {
         Ok(RunData {
             dir: dir.to_path_buf(),
             algo,
+            group: algo.name().to_uppercase(),
             seed,
             hardcore: config.hardcore,
             config,

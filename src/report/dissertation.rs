@@ -252,6 +252,12 @@ pub fn figures(algos: &[Algo], runs: &[RunData], pretraining: &[RunData]) -> Vec
 }
 
 pub fn markdown(figures: &[Figure]) -> String {
+    if figures.is_empty() {
+        return String::from(
+            "\n## Against the dissertation\n\nNot compared: this comparison is a sweep (--grid), and \
+             the study's figures are for its algorithms as it configured them.\n",
+        );
+    }
     let mut md = String::from(
         "\n## Against the dissertation\n\nEach figure the study reports, beside what this \
          comparison measured and how.\n\n| | the dissertation | this comparison | how it is measured here |\n|---|---|---|---|\n",

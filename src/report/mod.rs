@@ -36,13 +36,17 @@ pub fn write_all(
 ) -> Result<()> {
     let mut runs = Vec::new();
     for run in plan.measured_runs() {
-        runs.push(RunData::load(&run_dir(dir, &run), run.algo, run.seed)?);
+        let mut data = RunData::load(&run_dir(dir, &run), run.algo, run.seed)?;
+        data.group = run.group();
+        runs.push(data);
     }
     let mut pretraining = Vec::new();
     if plan.pretrain_episodes > 0 {
         for run in plan.measured_runs() {
             let before = run.pretraining();
-            pretraining.push(RunData::load(&run_dir(dir, &before), run.algo, run.seed)?);
+            let mut data = RunData::load(&run_dir(dir, &before), run.algo, run.seed)?;
+            data.group = run.group();
+            pretraining.push(data);
         }
     }
     // Solved tests, in parallel over runs (each is deterministic on its own).

@@ -98,8 +98,8 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
                 None => ("no evaluation kept".into(), "-".into()),
             };
             md.push_str(&format!(
-                "| {} seed {} | {final_test} | {chosen} | {best_test} |\n",
-                a.algo, s.seed
+                "| {} | {final_test} | {chosen} | {best_test} |\n",
+                a.run_label(s.seed)
             ));
         }
     }
@@ -110,7 +110,7 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
             let iqm = |e: Option<Estimate>| e.map_or("-".into(), |e| e.text(1));
             Some(format!(
                 "{}: final actor IQM {} ({} / {} solved), best-evaluation actor IQM {} ({} / {} solved)",
-                a.algo.name().to_uppercase(),
+                a.group,
                 iqm(a.test_iqm),
                 a.solved_seeds,
                 a.seeds.len(),

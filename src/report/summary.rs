@@ -46,9 +46,14 @@ pub struct Crossing {
     pub env_steps_std: Option<f64>,
 }
 
+/// One group's numbers over its seeds: an algorithm, or an algorithm at a grid point.
 #[derive(Debug, Clone, Serialize)]
 pub struct AlgoSummary {
     pub algo: Algo,
+    /// `TD3`, or `TD3 tau=0.01` at a grid point: how the report names the group.
+    pub group: String,
+    /// The grid point's values (empty without a grid).
+    pub point: Vec<(String, String)>,
     pub seeds: Vec<SeedResult>,
     pub crossings: Vec<Crossing>,
     pub best_mean_100: (f64, f64),
@@ -60,6 +65,17 @@ pub struct AlgoSummary {
     pub updates_per_s: (f64, f64),
     /// The best-evaluation actors' solved tests over seeds, when every seed kept one.
     pub best: Option<BestOverSeeds>,
+}
+
+impl AlgoSummary {
+    /// How the runs tables name one of its runs: `td3 seed 0`, `td3 tau=0.01 seed 0`.
+    pub fn run_label(&self, seed: u64) -> String {
+        let mut label = self.algo.to_string();
+        for (field, value) in &self.point {
+            label.push_str(&format!(" {field}={value}"));
+        }
+        format!("{label} seed {seed}")
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -82,8 +98,8 @@ pub struct Summary {
     pub hardcore: bool,
     pub machine: Machine,
     pub algos: Vec<AlgoSummary>,
-    /// The effective configuration of each algorithm (its first seed's run).
-    pub configs: Vec<(Algo, String)>,
+    /// The effective configuration of each group (its first seed's run).
+    pub configs: Vec<(String, String)>,
     pub verdict: String,
     /// The dissertation's figures beside this comparison's.
     pub against_the_dissertation: Vec<Figure>,
@@ -92,12 +108,14 @@ pub struct Summary {
     pub probability_of_improvement: Option<(String, Estimate)>,
 }
 
-/// Each algorithm's own bootstrap stream: its intervals do not depend on what else ran.
-fn algo_stream(algo: Algo) -> u64 {
-    match algo {
+/// Each group's own bootstrap stream: its intervals do not depend on what else ran (the
+/// k-th grid point of an algorithm: stream + 16 k; without a grid, k = 0).
+fn group_stream(algo: Algo, point: usize) -> u64 {
+    let algo = match algo {
         Algo::Ddpg => 1,
         Algo::Td3 => 2,
-    }
+    };
+    algo + 16 * point as u64
 }
 
 fn pair(values: &[f64]) -> (f64, f64) {
@@ -136,13 +154,15 @@ fn opt(v: Option<f64>) -> Option<f64> {
 impl Summary {
     /// `pretraining`: the first phase's runs under the study's protocol (empty otherwise).
     pub fn build(plan: &ComparePlan, runs: &[RunData], pretraining: &[RunData]) -> Summary {
+        let points = plan.points();
         let algos: Vec<AlgoSummary> = plan
-            .algos
-            .iter()
-            .map(|&algo| {
+            .groups()
+            .into_iter()
+            .map(|(algo, point, group)| {
+                let stream = group_stream(algo, points.iter().position(|p| *p == point).unwrap_or(0));
                 let seeds: Vec<SeedResult> = runs
                     .iter()
-                    .filter(|r| r.algo == algo)
+                    .filter(|r| r.group == group)
                     .map(seed_result)
                     .collect();
                 let crossings = THRESHOLDS
@@ -171,26 +191,27 @@ impl Summary {
                 let tests: Vec<f64> = seeds.iter().map(|s| s.test_mean).collect();
                 AlgoSummary {
                     algo,
+                    group,
+                    point,
                     crossings,
                     best_mean_100: col(&|s| s.best_mean_100),
                     test_mean: col(&|s| s.test_mean),
-                    test_iqm: statistics::iqm_estimate(&tests, algo_stream(algo)),
+                    test_iqm: statistics::iqm_estimate(&tests, stream),
                     solved_seeds: seeds.iter().filter(|s| s.solved).count(),
                     wall_seconds: col(&|s| s.wall_seconds),
                     updates_per_s: col(&|s| s.updates_per_s),
-                    best: selection::over_seeds(&seeds, algo_stream(algo)),
+                    best: selection::over_seeds(&seeds, stream),
                     seeds,
                 }
             })
             .collect();
         let first = runs.first();
-        let configs = plan
-            .algos
+        let configs = algos
             .iter()
-            .filter_map(|&a| {
+            .filter_map(|a| {
                 runs.iter()
-                    .find(|r| r.algo == a)
-                    .map(|r| (a, toml::to_string_pretty(&r.config).unwrap_or_default()))
+                    .find(|r| r.group == a.group)
+                    .map(|r| (a.group.clone(), toml::to_string_pretty(&r.config).unwrap_or_default()))
             })
             .collect();
         let mut summary = Summary {
@@ -217,11 +238,14 @@ impl Summary {
             let scores = |a: &AlgoSummary| a.seeds.iter().map(|s| s.test_mean).collect::<Vec<_>>();
             summary.probability_of_improvement =
                 statistics::improvement_estimate(&scores(second), &scores(first), 100).map(|e| {
-                    let name = |a: &AlgoSummary| a.algo.name().to_uppercase();
-                    (format!("{} > {}", name(second), name(first)), e)
+                    (format!("{} > {}", second.group, first.group), e)
                 });
         }
-        summary.against_the_dissertation = dissertation::figures(&plan.algos, runs, pretraining);
+        // A sweep's groups are not the study's runs: its figures are for a comparison of
+        // the algorithms as configured.
+        if plan.grid.is_empty() {
+            summary.against_the_dissertation = dissertation::figures(&plan.algos, runs, pretraining);
+        }
         summary.verdict = summary.verdict_text();
         summary
     }
@@ -231,7 +255,7 @@ impl Summary {
         if self.algos.len() < 2 {
             return String::from("Only one algorithm was run; nothing to compare.");
         }
-        let name = |a: &AlgoSummary| a.algo.name().to_uppercase();
+        let name = |a: &AlgoSummary| a.group.clone();
         let mut parts = Vec::new();
         let by_best = {
             let mut v: Vec<&AlgoSummary> = self.algos.iter().collect();
@@ -349,7 +373,7 @@ impl Summary {
         let title = self
             .algos
             .iter()
-            .map(|a| a.algo.name().to_uppercase())
+            .map(|a| a.group.clone())
             .collect::<Vec<_>>()
             .join(" vs ");
         md.push_str(&format!(
@@ -374,7 +398,7 @@ impl Summary {
             &self
                 .algos
                 .iter()
-                .map(|a| a.algo.name().to_uppercase())
+                .map(|a| a.group.clone())
                 .collect::<Vec<_>>()
                 .join(" | "),
         );
@@ -487,9 +511,8 @@ impl Summary {
         for a in &self.algos {
             for s in &a.seeds {
                 md.push_str(&format!(
-                    "| {} seed {} | {} | {} | {:.1} | {:.1} +- {:.1}{} | {} | {:.2} h | {:.0} |\n",
-                    a.algo,
-                    s.seed,
+                    "| {} | {} | {} | {:.1} | {:.1} +- {:.1}{} | {} | {:.2} h | {:.0} |\n",
+                    a.run_label(s.seed),
                     s.episodes,
                     s.env_steps,
                     s.best_mean_100,
@@ -526,12 +549,8 @@ impl Summary {
             self.machine.walker
         ));
         md.push_str("\n## Configuration\n\n");
-        for (algo, config) in &self.configs {
-            md.push_str(&format!(
-                "### {}\n\n```toml\n{}```\n\n",
-                algo.name().to_uppercase(),
-                config
-            ));
+        for (group, config) in &self.configs {
+            md.push_str(&format!("### {group}\n\n```toml\n{config}```\n\n"));
         }
         let _ = runs;
         md.push_str(&format!("Solved: the mean of deterministic returns over {} episodes reaches {SOLVED_MEAN:.0}.\n", self.test_episodes));

@@ -108,6 +108,7 @@ fn plan(algos: Vec<Algo>, seeds: Vec<u64>) -> ComparePlan {
         episodes: 300,
         test_episodes: 100,
         test_seed: 1000,
+        grid: Vec::new(),
     }
 }
 
