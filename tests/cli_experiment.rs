@@ -52,7 +52,7 @@ fn the_pretraining_protocol_interrupted_and_resumed_equals_one_run_through() {
     // their hashes; the report draws both phases and measures the second.
     let config = config_of(&measured, &whole);
     assert!(
-        config.contains("checkpoint = \"CMP/td3-seed0-pretrain/checkpoint\""),
+        config.contains("checkpoint = \"../td3-seed0-pretrain\""),
         "{config}"
     );
     assert!(config.contains("actor_target = \""), "{config}");
@@ -172,11 +172,30 @@ fn a_grid_trains_every_combination_in_folders_named_from_its_values() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sweep");
     ok(&walker()
-        .args(["compare", "td3", "--episodes", "1", "--seeds", "2", "--test-episodes", "1"])
-        .args(["--grid", "tau=0.005,0.02", "--grid", "critic_hidden=[16, 16],[32, 32]"])
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "1",
+            "--seeds",
+            "2",
+            "--test-episodes",
+            "1",
+        ])
+        .args([
+            "--grid",
+            "tau=0.005,0.02",
+            "--grid",
+            "critic_hidden=[16, 16],[32, 32]",
+        ])
         .args(["--quiet", "--out"])
         .arg(&out)
-        .args(["--set", "actor_hidden=[32, 32]", "--set", "buffer_size=5000"])
+        .args([
+            "--set",
+            "actor_hidden=[32, 32]",
+            "--set",
+            "buffer_size=5000",
+        ])
         .output()
         .unwrap());
     for tau in ["0.005", "0.02"] {
@@ -192,9 +211,18 @@ fn a_grid_trains_every_combination_in_folders_named_from_its_values() {
         }
     }
     let report = fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.starts_with("# TD3 tau=0.005 critic_hidden=[16, 16] vs "), "{report}");
-    assert!(report.contains("| td3 tau=0.02 critic_hidden=[32, 32] seed 1 |"), "{report}");
-    assert!(report.contains("Not compared: this comparison is a sweep"), "{report}");
+    assert!(
+        report.starts_with("# TD3 tau=0.005 critic_hidden=[16, 16] vs "),
+        "{report}"
+    );
+    assert!(
+        report.contains("| td3 tau=0.02 critic_hidden=[32, 32] seed 1 |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("Not compared: this comparison is a sweep"),
+        "{report}"
+    );
     let plan = fs::read_to_string(out.join("compare.toml")).unwrap();
     assert!(plan.contains("[[grid]]"), "{plan}");
 

@@ -32,9 +32,9 @@ pub fn path(run: &Path) -> PathBuf {
 }
 
 /// Whether an evaluation of mean `mean` replaces the best so far: strictly better (a tie
-/// keeps the earlier actor, as `EvalCallback` does).
+/// keeps the earlier actor, as `EvalCallback` does); a NaN never does.
 pub fn improves(best_so_far: Option<f64>, mean: f64) -> bool {
-    best_so_far.is_none_or(|best| mean > best)
+    !mean.is_nan() && best_so_far.is_none_or(|best| mean > best)
 }
 
 /// The metadata key holding the evaluation, as JSON. One key only: safetensors writes its

@@ -108,7 +108,16 @@ pub fn save(
     replay: &Replay,
 ) -> Result<(), CheckpointError> {
     let tmp = run.join("checkpoint.tmp");
-    let written = write_aside(&tmp, state, learner, replay);
+    let written = write_aside(&tmp, state, learner, replay).and_then(|()| {
+        // The best evaluation's actor as of this checkpoint: a resume restores it, whatever
+        // a later evaluation wrote before a kill.
+        let best = super::best::path(run);
+        if best.is_file() {
+            let copy = tmp.join(super::best::BEST_ACTOR_FILE);
+            fs::copy(&best, &copy).map_err(io(&copy))?;
+        }
+        Ok(())
+    });
     if written.is_err() {
         let _ = fs::remove_dir_all(&tmp);
         return written;

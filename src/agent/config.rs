@@ -374,6 +374,8 @@ pub struct RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitFrom {
+    /// The source: as given to `walker train --init-from`; in a comparison's planned run,
+    /// its pretraining run's folder relative to this run's folder (`../td3-seed0-pretrain`).
     pub checkpoint: String,
     /// Network role (`actor`, `actor_target`, ...) -> SHA-256 of its file, hex. Empty in a
     /// planned run whose source has not finished yet: filled in when the run starts.

@@ -250,3 +250,66 @@ fn without_evaluations_no_best_actor_is_kept() {
     assert!(!best::path(dir.path()).exists());
     assert_eq!(best::of_run(dir.path()).unwrap(), None);
 }
+
+#[test]
+fn a_planned_run_starts_like_a_new_one_and_only_from_a_finished_source() {
+    let root = tempfile::tempdir().unwrap();
+    let (source, planned, direct) = (
+        root.path().join("source"),
+        root.path().join("planned"),
+        root.path().join("direct"),
+    );
+    let mut c = evaluated_config(2);
+    c.eval_every = 0;
+    // Planned beside an unfinished source: refused when it starts, nothing trained.
+    let mut t = Trainer::create(&source, c.clone(), false, None).unwrap();
+    t.config.episodes = 1;
+    run(&mut t);
+    drop(t);
+    Trainer::plan(&planned, c.clone(), Some(Path::new("../source"))).unwrap();
+    let err = Trainer::resume(&planned, None, None)
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("has not finished"), "{err}");
+    // Finished: the planned run equals one created directly from the source.
+    let mut t = Trainer::resume(&source, Some(2), None).unwrap();
+    run(&mut t);
+    drop(t);
+    let mut t = Trainer::resume(&planned, None, None).unwrap();
+    run(&mut t);
+    drop(t);
+    let mut t = Trainer::create(&direct, c, false, Some(&source)).unwrap();
+    run(&mut t);
+    drop(t);
+    let read = |d: &Path, f: &str| fs::read(d.join(f)).unwrap();
+    for f in [
+        "metrics.csv",
+        "checkpoint/actor.safetensors",
+        "checkpoint/critic.safetensors",
+    ] {
+        assert!(read(&planned, f) == read(&direct, f), "{f} differs");
+    }
+    let config = fs::read_to_string(planned.join("config.toml")).unwrap();
+    assert!(config.contains("checkpoint = \"../source\""), "{config}");
+    assert!(
+        config.contains("actor_target = \""),
+        "hashes recorded at the start: {config}"
+    );
+}
+
+#[test]
+fn a_run_whose_checkpoint_was_deleted_is_refused_not_restarted() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = evaluated_config(3);
+    c.eval_every = 0;
+    let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
+    run(&mut t);
+    drop(t);
+    fs::remove_dir_all(dir.path().join("checkpoint")).unwrap();
+    let before = fs::read(dir.path().join("metrics.csv")).unwrap();
+    let err = Trainer::resume(dir.path(), None, None)
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("no checkpoint"), "{err}");
+    assert_eq!(fs::read(dir.path().join("metrics.csv")).unwrap(), before);
+}

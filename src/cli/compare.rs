@@ -59,25 +59,15 @@ pub struct CompareArgs {
     engine: EngineName,
     /// With --engine slurm: one more #SBATCH line for the array, e.g. --sbatch=--partition=gpu
     /// (repeatable).
-    #[arg(
-        long,
-        value_name = "ARG",
-        allow_hyphen_values = true,
-        conflicts_with = "resume"
-    )]
+    #[arg(long, value_name = "ARG", allow_hyphen_values = true, value_parser = parse_sbatch, conflicts_with = "resume")]
     sbatch: Vec<String>,
     /// With --engine slurm: each task's time limit (Slurm's syntax); walker is warned two
-    /// minutes before it, checkpoints, and the task is requeued.
-    #[arg(
-        long,
-        value_name = "TIME",
-        default_value = "24:00:00",
-        conflicts_with = "resume"
-    )]
-    time: String,
-    /// With --engine slurm: CPUs per array task.
-    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..), conflicts_with = "resume")]
-    cpus_per_task: u32,
+    /// minutes before it, checkpoints, and the task is requeued [default: 24:00:00].
+    #[arg(long, value_name = "TIME", value_parser = parse_time, conflicts_with = "resume")]
+    time: Option<String>,
+    /// With --engine slurm: CPUs per array task [default: 1].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..), conflicts_with = "resume")]
+    cpus_per_task: Option<u32>,
     /// With --engine slurm: array tasks running at once (default: all).
     #[arg(long, value_name = "P", value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     parallel: Option<u64>,
@@ -98,6 +88,34 @@ pub struct CompareArgs {
 
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Seeds(pub Vec<u64>);
+
+/// A Slurm time limit: `MM`, `HH:MM:SS`, `D-HH:MM`, ... (Slurm checks the rest).
+fn parse_time(s: &str) -> Result<String, String> {
+    let ok = !s.is_empty()
+        && s.bytes()
+            .all(|b| b.is_ascii_digit() || b == b':' || b == b'-')
+        && s.bytes().next().is_some_and(|b| b.is_ascii_digit());
+    if ok {
+        Ok(s.to_string())
+    } else {
+        Err(format!(
+            "'{s}' is not a Slurm time (MM, HH:MM:SS or D-HH:MM:SS)"
+        ))
+    }
+}
+
+/// One sbatch option for an #SBATCH line: starts with '-', one line.
+fn parse_sbatch(s: &str) -> Result<String, String> {
+    if !s.starts_with('-') {
+        return Err(format!(
+            "'{s}' is not an sbatch option (e.g. --sbatch=--partition=gpu)"
+        ));
+    }
+    if s.contains(['\n', '\r']) {
+        return Err("an sbatch option cannot span lines".into());
+    }
+    Ok(s.to_string())
+}
 
 /// `FIELD=V1,V2,...`, commas inside brackets kept with their value.
 fn parse_grid(s: &str) -> Result<GridAxis, String> {
@@ -181,6 +199,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         ("--dry-run", args.dry_run),
         ("--sbatch", !args.sbatch.is_empty()),
         ("--parallel", args.parallel.is_some()),
+        ("--time", args.time.is_some()),
+        ("--cpus-per-task", args.cpus_per_task.is_some()),
     ];
     if args.engine == EngineName::Local {
         if let Some((flag, _)) = slurm_flags.iter().find(|(_, given)| *given) {
@@ -191,12 +211,16 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 "--wait is for --engine slurm (a local comparison always waits)"
             ));
         }
+    } else if args.jobs.is_some() {
+        return Err(bad_input!(
+            "--jobs is for --engine local (with slurm, --parallel sets the tasks running at once)"
+        ));
     }
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
     let (dir, plan, fresh) = match &args.resume {
         Some(dir) => {
-            let mut plan = ComparePlan::read(dir).map_err(|e| bad_input!("--resume: {e}"))?;
+            let mut plan = ComparePlan::read(dir).context("--resume")?;
             if let Some(episodes) = args.run.episodes {
                 plan.episodes = episodes;
             }
@@ -234,7 +258,10 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             };
             for (k, axis) in args.grid.iter().enumerate() {
                 if args.grid[..k].iter().any(|a| a.field == axis.field) {
-                    return Err(bad_input!("--grid {}: the field is swept twice", axis.field));
+                    return Err(bad_input!(
+                        "--grid {}: the field is swept twice",
+                        axis.field
+                    ));
                 }
             }
             // Every grid point's values are valid for every algorithm.
@@ -253,6 +280,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     } else {
         crate::experiment::slurm::is_slurm(&dir)
     };
+    if slurm {
+        super::compare_slurm::check_usable(&dir, fresh && !args.dry_run)?;
+    }
     if slurm && args.dry_run {
         // Nothing is written: the script as it would be, for a comparison in `dir`.
         return super::compare_slurm::dry_run(&dir, &plan, args);
@@ -262,6 +292,17 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     // One comparison at a time in a folder (each run also locks its own).
     let _lock = FolderLock::acquire(&dir)?;
     if fresh {
+        if args.force && crate::experiment::slurm::is_slurm(&dir) {
+            // Tasks still queued would train into the new comparison's folders.
+            let queued = crate::experiment::slurm::queue(&dir)?;
+            if !queued.is_empty() {
+                return Err(bad_input!(
+                    "--force {}: {} of its Slurm tasks are still queued or running (scancel them first)",
+                    dir.display(),
+                    queued.len()
+                ));
+            }
+        }
         clear_for_a_new_comparison(&dir, args.force)?;
         plan.write(&dir)?;
         plan_runs(&dir, &plan, args)?;
@@ -346,8 +387,8 @@ pub fn array_options(
 ) -> crate::experiment::slurm::ArrayOptions {
     crate::experiment::slurm::ArrayOptions {
         parallel: args.parallel.map_or(plan.chains().len(), |p| p as usize),
-        cpus_per_task: args.cpus_per_task,
-        time: args.time.clone(),
+        cpus_per_task: args.cpus_per_task.unwrap_or(1),
+        time: args.time.clone().unwrap_or_else(|| "24:00:00".into()),
         sbatch: args.sbatch.clone(),
     }
 }
@@ -363,8 +404,9 @@ pub fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<(
             .agent
             .with_overrides(&run.overrides())
             .map_err(|e| bad_input!("--grid {e}"))?;
+        // Relative to the run's folder: the comparison may be moved or reached by another path.
         let source = (run.phase == Phase::Measured && plan.pretrain_episodes > 0)
-            .then(|| run_dir(dir, &run.pretraining()));
+            .then(|| Path::new("..").join(run.pretraining().name()));
         Trainer::plan(&run_dir(dir, &run), config, source.as_deref()).map_err(classify)?;
     }
     Ok(())

@@ -30,6 +30,30 @@ fn absolute(dir: &Path) -> std::path::PathBuf {
     std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf())
 }
 
+/// Slurm must be installed to submit (not to print a script), and the comparison's path
+/// must survive an #SBATCH line (no whitespace).
+pub fn check_usable(dir: &Path, submitting: bool) -> Result<()> {
+    let path = absolute(dir);
+    if path.to_string_lossy().chars().any(char::is_whitespace) {
+        return Err(bad_input!(
+            "--out {}: the Slurm engine needs a folder path without spaces (#SBATCH lines split on them)",
+            path.display()
+        ));
+    }
+    if submitting {
+        let found = std::process::Command::new("sbatch")
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !found {
+            return Err(bad_input!(
+                "--engine slurm: sbatch does not run here (is Slurm installed, and SLURM_CONF set?); --dry-run prints the script without it"
+            ));
+        }
+    }
+    Ok(())
+}
+
 pub fn dry_run(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
     let options = array_options(args, plan);
     let script = slurm::script(
@@ -168,7 +192,7 @@ fn wait(dir: &Path, plan: &ComparePlan, progress: &Progress, interrupt: &AtomicB
 
 /// `walker compare --status DIR`, for either engine.
 pub fn print_status(dir: &Path) -> Result<()> {
-    let plan = ComparePlan::read(dir).map_err(|e| bad_input!("--status: {e}"))?;
+    let plan = ComparePlan::read(dir).context("--status")?;
     if slurm::is_slurm(dir) {
         let rows = slurm::status(dir, &plan)?;
         print!("{}", slurm::status_text(dir, &rows, TAIL_LINES));

@@ -4,6 +4,7 @@
 //! their folders; everything a run does is `walker train`'s.
 
 use std::fs::{self, File, OpenOptions};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -78,6 +79,27 @@ impl LocalEngine<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
+        let mut slots: Vec<Slot> = Vec::new();
+        let result = self.pool(dir, plan, events, &mut slots);
+        if result.is_err() {
+            // Nothing is left running (and holding its run's lock) behind an error.
+            for slot in &slots {
+                ask_to_stop(&slot.child);
+            }
+            for slot in &mut slots {
+                let _ = slot.child.wait();
+            }
+        }
+        result
+    }
+
+    fn pool(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        events: &mut dyn FnMut(Event<'_>),
+        slots: &mut Vec<Slot>,
+    ) -> Result<Outcome, ExperimentError> {
         let logs = dir.join("logs");
         fs::create_dir_all(&logs).map_err(|source| ExperimentError::Io {
             path: logs.clone(),
@@ -85,7 +107,6 @@ impl LocalEngine<'_> {
         })?;
         let mut queue: Vec<Vec<RunSpec>> = plan.chains();
         queue.reverse(); // popped from the end: chains start in plan order
-        let mut slots: Vec<Slot> = Vec::new();
         let mut failures = Vec::new();
         let mut forwarded = false;
         loop {
@@ -97,7 +118,7 @@ impl LocalEngine<'_> {
                 }
             }
             if stopping && !forwarded {
-                for slot in &slots {
+                for slot in slots.iter() {
                     ask_to_stop(&slot.child);
                 }
                 forwarded = true;
@@ -238,7 +259,10 @@ impl LocalEngine<'_> {
             path: log.clone(),
             source,
         })?;
+        // Its own process group: a Ctrl-C at the terminal reaches the pool alone, which
+        // passes on one SIGTERM (a second signal would make walker quit without saving).
         Command::new(&self.exe)
+            .process_group(0)
             .arg("train")
             .arg("--quiet")
             .arg("--episodes")

@@ -14,6 +14,7 @@ pub mod state;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::agent::run::TrainError;
 use crate::agent::{RunConfig, Trainer};
 
 pub use plan::{run_dir, ComparePlan, Phase, RunSpec, PLAN_FILE};
@@ -36,6 +37,12 @@ pub enum ExperimentError {
         path: PathBuf,
         #[source]
         source: std::io::Error,
+    },
+    #[error("planning {run}")]
+    PlanRun {
+        run: String,
+        #[source]
+        source: Box<TrainError>,
     },
     #[error("cannot start `walker train` for {run}")]
     Spawn {
@@ -60,6 +67,7 @@ impl ExperimentError {
     pub fn is_bad_input(&self) -> bool {
         match self {
             ExperimentError::NoPlan { .. } | ExperimentError::BadPlan { .. } => true,
+            ExperimentError::PlanRun { source, .. } => source.is_bad_input(),
             ExperimentError::Io { .. }
             | ExperimentError::Spawn { .. }
             | ExperimentError::Slurm { .. }
@@ -84,6 +92,7 @@ pub fn plan_from_pretraining(
 ) -> Result<(), ExperimentError> {
     let source = run_dir(dir, &run.pretraining());
     let path = source.join("config.toml");
+    let relative = Path::new("..").join(run.pretraining().name());
     let text = fs::read_to_string(&path).map_err(|e| ExperimentError::Io {
         path: path.clone(),
         source: e,
@@ -96,9 +105,11 @@ pub fn plan_from_pretraining(
     })?;
     config.episodes = episodes;
     config.init_from = None;
-    Trainer::plan(&run_dir(dir, run), config, Some(&source)).map_err(|e| ExperimentError::BadPlan {
-        path: run_dir(dir, run),
-        reason: format!("cannot plan the run: {e}"),
+    Trainer::plan(&run_dir(dir, run), config, Some(&relative)).map_err(|e| {
+        ExperimentError::PlanRun {
+            run: run.label(),
+            source: Box::new(e),
+        }
     })
 }
 

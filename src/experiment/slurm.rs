@@ -91,8 +91,10 @@ pub fn script(dir: &Path, exe: &Path, tasks: usize, options: &ArrayOptions) -> S
         r#"
 # Written by walker compare --engine slurm. Task k trains the runs of line k of runs.tsv in
 # order, each with `walker train --resume`, which continues from its checkpoint when there
-# is one (a requeued task starts again here). On SIGUSR1 (before the time limit) or
-# SIGTERM, walker finishes its episode and checkpoints, and the task is requeued.
+# is one (a requeued task starts again here). SIGUSR1 is Slurm's warning before the time
+# limit: walker is asked to stop (it finishes its episode and checkpoints) and the task is
+# requeued. SIGTERM (scancel, preemption, a requeue from outside) reaches walker from Slurm
+# itself, which checkpoints the same way; Slurm decides what happens to the task.
 set -uo pipefail
 WALKER={walker}
 DIR={dir}
@@ -101,15 +103,20 @@ if [ -z "$chain" ]; then
   echo "walker: no line for task $SLURM_ARRAY_TASK_ID in $DIR/slurm/{runs}" >&2
   exit 2
 fi
-stop=0
+warned=0
+terminated=0
 child=
-trap 'stop=1; [ -n "$child" ] && kill -TERM "$child" 2>/dev/null' USR1 TERM
+trap 'warned=1; [ -n "$child" ] && kill -TERM "$child" 2>/dev/null' USR1
+trap 'terminated=1' TERM
 for step in ${{chain//,/ }}; do
+  [ "$warned" -eq 1 ] || [ "$terminated" -eq 1 ] && break
   run="${{step%:*}}"
   episodes="${{step##*:}}"
   echo "walker: task $SLURM_ARRAY_TASK_ID (job $SLURM_JOB_ID): $run, $episodes episodes"
   "$WALKER" train --quiet --episodes "$episodes" --resume "$DIR/$run" &
   child=$!
+  # A warning that came between two runs.
+  [ "$warned" -eq 1 ] && kill -TERM "$child" 2>/dev/null
   # A trapped signal ends `wait` early: wait again until walker has checkpointed and exited.
   wait "$child"
   code=$?
@@ -118,16 +125,21 @@ for step in ${{chain//,/ }}; do
     code=$?
   done
   child=
-  if [ "$stop" -eq 1 ]; then
-    echo "walker: signalled; checkpoint saved; requeueing ${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
-    scontrol requeue "${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
-    exit 0
-  fi
+  [ "$warned" -eq 1 ] || [ "$terminated" -eq 1 ] && break
   if [ "$code" -ne 0 ]; then
     echo "walker: $run failed with exit code $code" >&2
     exit "$code"
   fi
 done
+if [ "$warned" -eq 1 ]; then
+  echo "walker: warned before the time limit; checkpoint saved; requeueing ${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
+  scontrol requeue "${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
+  exit 0
+fi
+if [ "$terminated" -eq 1 ]; then
+  echo "walker: terminated; checkpoint saved"
+  exit 143
+fi
 "#,
         walker = quoted(&exe.display().to_string()),
         dir = quoted(&dir.display().to_string()),
@@ -204,8 +216,15 @@ pub fn submit(dir: &Path, tasks: Option<&[usize]>) -> Result<String, ExperimentE
             .join(",")
     });
     if let Some(list) = &list {
-        // On the command line, it overrides the script's #SBATCH --array (its throttle too).
-        cmd.arg(format!("--array={list}"));
+        // On the command line it overrides the script's #SBATCH --array: keep its throttle.
+        let script = std::fs::read_to_string(slurm.join(SCRIPT_FILE)).unwrap_or_default();
+        let throttle = script
+            .lines()
+            .find_map(|l| l.strip_prefix("#SBATCH --array="))
+            .and_then(|a| a.split_once('%'))
+            .map(|(_, p)| format!("%{p}"))
+            .unwrap_or_default();
+        cmd.arg(format!("--array={list}{throttle}"));
     }
     cmd.arg(slurm.join(SCRIPT_FILE));
     let out = run_command(&mut cmd, "sbatch --parsable")?;
@@ -483,6 +502,7 @@ mod tests {
             "WALKER='/opt/walker'",
             r"DIR='/shared/cmp it'\''s'",
             "scontrol requeue",
+            "trap 'terminated=1' TERM",
         ] {
             assert!(s.contains(line), "{line} missing from:\n{s}");
         }

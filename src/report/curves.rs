@@ -320,7 +320,11 @@ pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Resu
         let mut by_ep = Vec::new();
         let mut by_st = Vec::new();
         for (k, a) in summary.algos.iter().enumerate() {
-            let col = if sweep { PALETTE[k % PALETTE.len()] } else { color(a.algo) };
+            let col = if sweep {
+                PALETTE[k % PALETTE.len()]
+            } else {
+                color(a.algo)
+            };
             let styled = |mut c: Curve| {
                 c.label = a.group.clone();
                 c.col = col;

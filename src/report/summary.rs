@@ -159,7 +159,8 @@ impl Summary {
             .groups()
             .into_iter()
             .map(|(algo, point, group)| {
-                let stream = group_stream(algo, points.iter().position(|p| *p == point).unwrap_or(0));
+                let stream =
+                    group_stream(algo, points.iter().position(|p| *p == point).unwrap_or(0));
                 let seeds: Vec<SeedResult> = runs
                     .iter()
                     .filter(|r| r.group == group)
@@ -209,9 +210,12 @@ impl Summary {
         let configs = algos
             .iter()
             .filter_map(|a| {
-                runs.iter()
-                    .find(|r| r.group == a.group)
-                    .map(|r| (a.group.clone(), toml::to_string_pretty(&r.config).unwrap_or_default()))
+                runs.iter().find(|r| r.group == a.group).map(|r| {
+                    (
+                        a.group.clone(),
+                        toml::to_string_pretty(&r.config).unwrap_or_default(),
+                    )
+                })
             })
             .collect();
         let mut summary = Summary {
@@ -237,14 +241,14 @@ impl Summary {
         if let [first, second] = summary.algos.as_slice() {
             let scores = |a: &AlgoSummary| a.seeds.iter().map(|s| s.test_mean).collect::<Vec<_>>();
             summary.probability_of_improvement =
-                statistics::improvement_estimate(&scores(second), &scores(first), 100).map(|e| {
-                    (format!("{} > {}", second.group, first.group), e)
-                });
+                statistics::improvement_estimate(&scores(second), &scores(first), 100)
+                    .map(|e| (format!("{} > {}", second.group, first.group), e));
         }
         // A sweep's groups are not the study's runs: its figures are for a comparison of
         // the algorithms as configured.
         if plan.grid.is_empty() {
-            summary.against_the_dissertation = dissertation::figures(&plan.algos, runs, pretraining);
+            summary.against_the_dissertation =
+                dissertation::figures(&plan.algos, runs, pretraining);
         }
         summary.verdict = summary.verdict_text();
         summary

@@ -43,6 +43,7 @@ fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> Run
     RunData {
         dir: PathBuf::from(format!("{algo}-seed{seed}")),
         algo,
+        group: algo.name().to_uppercase(),
         seed,
         hardcore: false,
         config: RunConfig {

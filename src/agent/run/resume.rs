@@ -1,0 +1,283 @@
+//! How a run continues: from its checkpoint, checked against its metrics and counters so
+//! that a resumed run gives the same bits as one never interrupted.
+
+use std::fs;
+use std::path::Path;
+
+use super::start::Init;
+use super::*;
+
+impl Trainer {
+    /// Continues the run in `dir` from its checkpoint, up to `episodes` in total (the
+    /// configured number when None). Rows the CSV files hold past the checkpoint (written
+    /// before a kill) are dropped: they will be written again, identically. The checkpoint,
+    /// its state and the metrics must agree, and the run must be of `algo` when one is
+    /// asked for, or nothing is touched.
+    pub fn resume(
+        dir: &Path,
+        episodes: Option<u64>,
+        algo: Option<Algo>,
+    ) -> Result<Trainer, TrainError> {
+        if !dir.is_dir() {
+            return Err(TrainError::NoCheckpoint(dir.to_path_buf()));
+        }
+        let lock = FolderLock::acquire(dir)?;
+        remove_stale_temporaries(dir)?;
+        let config_path = dir.join("config.toml");
+        let text = fs::read_to_string(&config_path).map_err(|source| TrainError::ReadConfig {
+            path: config_path.clone(),
+            source,
+        })?;
+        let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
+        if let Some(asked) = algo.filter(|&a| a != config.algo) {
+            return Err(TrainError::NotThisAlgo {
+                dir: dir.to_path_buf(),
+                found: config.algo,
+                asked,
+            });
+        }
+        let Some(ckpt) = checkpoint::locate(dir) else {
+            // A planned run, or one killed before its first checkpoint: it starts (again)
+            // from episode 0 as configured, which gives the same bits as if it never stopped.
+            // More episodes than a checkpoint interval and no checkpoint: it was deleted,
+            // and starting over would throw the episodes away.
+            let rows = fs::read_to_string(dir.join("metrics.csv"))
+                .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
+                .unwrap_or(0);
+            let every = config.checkpoint_every;
+            if every > 0 && rows >= every {
+                return Err(TrainError::Inconsistent {
+                    dir: dir.to_path_buf(),
+                    what: format!(
+                        "metrics.csv holds {rows} episodes but there is no checkpoint (one is written every {every})"
+                    ),
+                });
+            }
+            if let Some(total) = episodes {
+                config.episodes = total;
+            }
+            let recorded = config.init_from.clone();
+            return Trainer::start(
+                dir,
+                lock,
+                config,
+                recorded.as_ref().map(Init::Recorded),
+                true,
+            );
+        };
+        let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
+        if state.algo != config.algo {
+            return Err(TrainError::AlgoMismatch {
+                checkpoint: ckpt,
+                found: state.algo,
+                expected: config.algo,
+            });
+        }
+        if let Some(total) = episodes {
+            if total < state.episode {
+                return Err(TrainError::FewerEpisodes {
+                    dir: dir.to_path_buf(),
+                    done: state.episode,
+                    asked: total,
+                });
+            }
+            config.episodes = total;
+        }
+        let (learner, replay) =
+            checkpoint::load(&ckpt, &state, &config.agent).map_err(TrainError::Load)?;
+        check_counters(dir, &state, &config.agent, &replay, &learner)?;
+        let state_path = ckpt.join("state.json");
+        let restore = |s: &crate::rng::Pcg64State| {
+            Pcg64::restore(s).map_err(|source| TrainError::RngState {
+                path: state_path.clone(),
+                source,
+            })
+        };
+        let mut env = BipedalWalker::new(config.hardcore)?;
+        env.set_fresh_world_each_reset(true);
+        if state.episode > 0 {
+            env.restore_rng_state(&state.rng.env)
+                .map_err(|source| TrainError::RngState {
+                    path: state_path.clone(),
+                    source,
+                })?;
+        }
+        let mut noise = Noise::new(&config.agent);
+        noise.state = state.noise_state;
+        let mut trainer = Trainer {
+            exploration_rng: restore(&state.rng.exploration)?,
+            replay_rng: restore(&state.rng.replay)?,
+            update_rng: restore(&state.rng.update)?,
+            batch: Batch::zeros(config.agent.batch_size, OBS_DIM, ACT_DIM),
+            episode: state.episode,
+            env_steps: state.env_steps,
+            returns: state.returns.clone(),
+            stopped: state.stopped,
+            wall_before: 0.0,
+            best_eval_mean: None,
+            dir: dir.to_path_buf(),
+            env,
+            learner,
+            replay,
+            noise,
+            config,
+            _lock: lock,
+        };
+        (trainer.wall_before, trainer.best_eval_mean) = trainer.truncate_csvs()?;
+        // The best actor as the checkpoint knew it (a later one will be found again).
+        let kept = ckpt.join(best::BEST_ACTOR_FILE);
+        let current = best::path(dir);
+        if kept.is_file() {
+            let bytes = fs::read(&kept).map_err(io(&kept))?;
+            write_atomic(&current, &bytes)?;
+        } else if current.exists() {
+            fs::remove_file(&current).map_err(io(&current))?;
+        }
+        trainer.write_config()?;
+        // A cached solved test belongs to the actor it tested: gone once training goes on.
+        for name in ["solved.json", "solved-best.json"] {
+            let solved = dir.join(name);
+            if !trainer.is_complete() && solved.exists() {
+                fs::remove_file(&solved).map_err(io(&solved))?;
+            }
+        }
+        Ok(trainer)
+    }
+
+    /// Drops CSV rows past the checkpoint; returns the wall seconds the run had used and
+    /// the best evaluation mean up to the checkpoint (a best actor kept after it is from
+    /// episodes that will be played again, identically, and written again).
+    /// metrics.csv must then hold exactly the checkpoint's episodes, with its returns and
+    /// env steps: a truncated or edited file is refused before anything is rewritten.
+    fn truncate_csvs(&self) -> Result<(f64, Option<f64>), TrainError> {
+        let inconsistent = |what: String| TrainError::Inconsistent {
+            dir: self.dir.clone(),
+            what,
+        };
+        let mut wall = 0.0;
+        let mut best_eval_mean = None;
+        let mut kept_files = Vec::new();
+        for (name, header) in [
+            ("metrics.csv", METRICS_HEADER),
+            ("timing.csv", TIMING_HEADER),
+            ("eval.csv", EVAL_HEADER),
+        ] {
+            let p = self.dir.join(name);
+            let text = fs::read_to_string(&p).unwrap_or_default();
+            let width = header.split(',').count();
+            let mut kept = format!("{header}\n");
+            let mut rows = 0u64;
+            for line in text.lines().skip(1) {
+                let fields: Vec<&str> = line.split(',').collect();
+                let Some(episode) = fields.first().and_then(|f| f.parse::<u64>().ok()) else {
+                    continue;
+                };
+                if fields.len() != width || episode > self.episode {
+                    continue;
+                }
+                if name == "metrics.csv" {
+                    rows += 1;
+                    let ret = fields[2].parse::<f64>().ok();
+                    let steps = fields[1].parse::<u64>().ok();
+                    let want = self.returns.get(episode as usize - 1).copied();
+                    if episode != rows || ret.is_none() || ret != want {
+                        return Err(inconsistent(format!(
+                            "metrics.csv row {rows} (episode {episode}) does not match the checkpoint's returns"
+                        )));
+                    }
+                    if episode == self.episode && steps != Some(self.env_steps) {
+                        return Err(inconsistent(format!(
+                            "metrics.csv gives episode {episode} {} env steps, the checkpoint {}",
+                            fields[1], self.env_steps
+                        )));
+                    }
+                }
+                if name == "timing.csv" {
+                    wall = fields[1].parse().unwrap_or(wall);
+                }
+                if name == "eval.csv" {
+                    if let Ok(mean) = fields[2].parse::<f64>() {
+                        if best::improves(best_eval_mean, mean) {
+                            best_eval_mean = Some(mean);
+                        }
+                    }
+                }
+                kept.push_str(line);
+                kept.push('\n');
+            }
+            if name == "metrics.csv" && rows != self.episode {
+                return Err(inconsistent(format!(
+                    "metrics.csv has {rows} episodes up to the checkpoint's, which has {}",
+                    self.episode
+                )));
+            }
+            kept_files.push((p, kept));
+        }
+        for (p, kept) in kept_files {
+            write_atomic(&p, kept.as_bytes())?;
+        }
+        Ok((wall, best_eval_mean))
+    }
+}
+
+/// The checkpoint's counters against each other and its contents: the episode count and
+/// returns, the replay buffer's fill, the updates the loop makes (one per step once the
+/// buffer holds more than `learning_starts`) and both optimizers' step counts. A
+/// hand-edited state.json fails here.
+fn check_counters(
+    dir: &Path,
+    state: &TrainState,
+    agent: &AgentConfig,
+    replay: &Replay,
+    learner: &Learner,
+) -> Result<(), TrainError> {
+    let capacity = state.replay_capacity as u64;
+    let updates = if capacity > agent.learning_starts as u64 {
+        state.env_steps.saturating_sub(agent.learning_starts as u64)
+    } else {
+        0
+    };
+    let steps = learner.optimizer_steps();
+    let checks = [
+        (
+            state.returns.len() as u64,
+            state.episode,
+            "returns recorded",
+            "episodes",
+        ),
+        (
+            replay.len() as u64,
+            state.env_steps.min(capacity),
+            "stored transitions",
+            "env steps (within the buffer's capacity)",
+        ),
+        (
+            state.updates,
+            updates,
+            "updates",
+            "updates its env steps imply",
+        ),
+        (steps[1], state.updates, "critic optimizer steps", "updates"),
+        (
+            steps[0],
+            state.updates / agent.policy_delay,
+            "actor optimizer steps",
+            "delayed updates",
+        ),
+        (
+            capacity,
+            agent.buffer_size as u64,
+            "replay capacity",
+            "configured buffer_size",
+        ),
+    ];
+    for (found, expected, what, against) in checks {
+        if found != expected {
+            return Err(TrainError::Inconsistent {
+                dir: dir.to_path_buf(),
+                what: format!("the checkpoint has {found} {what} for {expected} {against}"),
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,244 @@
+//! How a run begins: a new one (from its seed, or from another run's final networks), a
+//! planned one (its config.toml written for an engine to start), and the folder it claims.
+
+use std::fs;
+use std::path::Path;
+
+use super::*;
+
+/// Where a new run's networks come from besides its seed.
+pub(super) enum Init<'a> {
+    /// The final checkpoint of the run in this folder (hashes recorded now).
+    Source(&'a Path),
+    /// The files a planned run recorded (hashes checked; recorded now when it planned
+    /// none, its source not having finished then).
+    Recorded(&'a InitFrom),
+}
+
+/// Creates and locks a run folder; whether it was empty (a lock file and temporaries left
+/// by a kill do not count). Refused when not empty unless `force`.
+fn claim(dir: &Path, force: bool) -> Result<(FolderLock, bool), TrainError> {
+    let folder = |source| TrainError::Folder {
+        path: dir.to_path_buf(),
+        source,
+    };
+    fs::create_dir_all(dir).map_err(folder)?;
+    let lock = FolderLock::acquire(dir)?;
+    let mut contents = fs::read_dir(dir).map_err(folder)?;
+    let empty = !contents.any(|e| {
+        e.map_or(true, |e| {
+            let name = e.file_name();
+            name != LOCK_FILE && !crate::files::is_temporary(&name.to_string_lossy())
+        })
+    });
+    if !empty && !force {
+        return Err(TrainError::NotEmpty(dir.to_path_buf()));
+    }
+    remove_stale_temporaries(dir)?;
+    Ok((lock, empty))
+}
+
+fn write_csv_headers(dir: &Path) -> Result<(), TrainError> {
+    for (name, header) in [
+        ("metrics.csv", METRICS_HEADER),
+        ("timing.csv", TIMING_HEADER),
+        ("eval.csv", EVAL_HEADER),
+    ] {
+        write_atomic(&dir.join(name), format!("{header}\n").as_bytes())?;
+    }
+    Ok(())
+}
+
+impl Trainer {
+    /// A new run in `dir`, which must not exist yet, or be empty, unless `force`; its
+    /// networks from the seed, or from the final checkpoint of the run in `init_from`.
+    /// Nothing in `dir` is removed before the new run is known to be possible (its
+    /// configuration valid, its replay buffer allocated, its initial networks loaded).
+    pub fn create(
+        dir: &Path,
+        config: RunConfig,
+        force: bool,
+        init_from: Option<&Path>,
+    ) -> Result<Trainer, TrainError> {
+        config.agent.validate()?;
+        let (lock, empty) = claim(dir, force)?;
+        Trainer::start(dir, lock, config, init_from.map(Init::Source), !empty)
+    }
+
+    /// Writes a run's configuration into `dir` (new or empty) without training: a planned
+    /// run, which `walker train --resume DIR` starts (as each engine of `walker compare`
+    /// does). With `init_from`, the run will start from that run's final checkpoint, which
+    /// need not exist yet (a pretraining run planned beside it); its files' SHA-256 are
+    /// recorded when the run starts.
+    pub fn plan(
+        dir: &Path,
+        mut config: RunConfig,
+        init_from: Option<&Path>,
+    ) -> Result<(), TrainError> {
+        config.agent.validate()?;
+        let (_lock, empty) = claim(dir, false)?;
+        if !empty {
+            return Err(TrainError::NotEmpty(dir.to_path_buf()));
+        }
+        config.init_from = init_from.map(|source| InitFrom {
+            checkpoint: source.display().to_string(),
+            sha256: Default::default(),
+        });
+        write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        write_csv_headers(dir)
+    }
+
+    /// The run from episode 0: `dir` is locked, and holds old outputs to clear when
+    /// `clear` (a forced start over, or a planned run that never checkpointed).
+    pub(super) fn start(
+        dir: &Path,
+        lock: FolderLock,
+        mut config: RunConfig,
+        init: Option<Init<'_>>,
+        clear: bool,
+    ) -> Result<Trainer, TrainError> {
+        let seed = config.seed;
+        let replay = Replay::new(config.agent.buffer_size)?;
+        let mut env = BipedalWalker::new(config.hardcore)?;
+        env.set_fresh_world_each_reset(true);
+        let mut learner = Learner::new(
+            config.algo,
+            &config.agent,
+            &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
+        );
+        match init {
+            None => {}
+            Some(Init::Source(source)) => {
+                config.init_from = Some(load_initial_networks(source, config.algo, &mut learner)?);
+            }
+            Some(Init::Recorded(recorded)) => {
+                // A comparison plans its runs with sources relative to their folders.
+                let source = dir.join(&recorded.checkpoint);
+                if recorded.sha256.is_empty() {
+                    // Planned before its source finished: it must have by now.
+                    require_finished(&source)?;
+                }
+                let found = load_initial_networks(&source, config.algo, &mut learner)?;
+                if recorded.sha256.is_empty() {
+                    // The files are those of now; the path stays as planned.
+                    config.init_from = Some(InitFrom {
+                        checkpoint: recorded.checkpoint.clone(),
+                        sha256: found.sha256,
+                    });
+                } else if found.sha256 != recorded.sha256 {
+                    return Err(TrainError::Inconsistent {
+                        dir: dir.to_path_buf(),
+                        what: format!(
+                            "its initial networks in {} are not the files it was planned with (their SHA-256 differ from config.toml's)",
+                            source.display()
+                        ),
+                    });
+                }
+            }
+        }
+        if clear {
+            for name in RUN_OUTPUTS {
+                let p = dir.join(name);
+                if p.is_dir() {
+                    fs::remove_dir_all(&p).map_err(io(&p))?;
+                } else if p.exists() {
+                    fs::remove_file(&p).map_err(io(&p))?;
+                }
+            }
+        }
+        let trainer = Trainer {
+            replay,
+            noise: Noise::new(&config.agent),
+            exploration_rng: Pcg64::for_purpose(seed, EXPLORATION_STREAM),
+            replay_rng: Pcg64::for_purpose(seed, REPLAY_STREAM),
+            update_rng: Pcg64::for_purpose(seed, UPDATE_STREAM),
+            batch: Batch::zeros(config.agent.batch_size, OBS_DIM, ACT_DIM),
+            episode: 0,
+            env_steps: 0,
+            returns: Vec::new(),
+            stopped: false,
+            wall_before: 0.0,
+            best_eval_mean: None,
+            dir: dir.to_path_buf(),
+            env,
+            learner,
+            config,
+            _lock: lock,
+        };
+        trainer.write_config()?;
+        write_csv_headers(dir)?;
+        Ok(trainer)
+    }
+}
+
+/// A planned run's source must have finished: its latest checkpoint is its final one.
+fn require_finished(source: &Path) -> Result<(), TrainError> {
+    let unfinished = |what: String| TrainError::Inconsistent {
+        dir: source.to_path_buf(),
+        what,
+    };
+    let ckpt =
+        checkpoint::locate(source).ok_or_else(|| TrainError::NoCheckpoint(source.to_path_buf()))?;
+    let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
+    let path = source.join("config.toml");
+    let text = fs::read_to_string(&path).map_err(|e| TrainError::ReadConfig {
+        path: path.clone(),
+        source: e,
+    })?;
+    let config = RunConfig::from_toml(&text, &path.display().to_string())?;
+    let bound = config.max_env_steps;
+    let done = state.episode >= config.episodes
+        || state.stopped
+        || (bound > 0 && state.env_steps >= bound);
+    if !done {
+        return Err(unfinished(format!(
+            "a run starts from its final networks, and it has not finished ({} of {} episodes)",
+            state.episode, config.episodes
+        )));
+    }
+    Ok(())
+}
+
+/// Loads the four networks of the final checkpoint of the run in `source` into `learner`,
+/// refusing another algorithm or other network shapes; returns what was loaded, with each
+/// file's SHA-256.
+fn load_initial_networks(
+    source: &Path,
+    algo: Algo,
+    learner: &mut Learner,
+) -> Result<InitFrom, TrainError> {
+    let ckpt =
+        checkpoint::locate(source).ok_or_else(|| TrainError::NoCheckpoint(source.to_path_buf()))?;
+    let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
+    if state.algo != algo {
+        return Err(TrainError::NotThisAlgo {
+            dir: source.to_path_buf(),
+            found: state.algo,
+            asked: algo,
+        });
+    }
+    let mut sha256 = std::collections::BTreeMap::new();
+    for role in Role::ALL {
+        let path = ckpt.join(role.file_name());
+        let bytes = fs::read(&path).map_err(|source| {
+            TrainError::Load(CheckpointError::Io {
+                path: path.clone(),
+                source,
+            })
+        })?;
+        let digest: String = Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        let file = Loaded::from_bytes(path.display().to_string(), bytes)
+            .map_err(|e| TrainError::Load(e.into()))?;
+        learner
+            .load_network(role, &file)
+            .map_err(|e| TrainError::Load(e.into()))?;
+        sha256.insert(role.name().to_string(), digest);
+    }
+    Ok(InitFrom {
+        checkpoint: ckpt.display().to_string(),
+        sha256,
+    })
+}
