@@ -7,7 +7,6 @@ mod common;
 use std::fs;
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 use common::cli::{checkpointed_episode, ok, same, walker, SMALL};
 
@@ -87,15 +86,7 @@ fn the_pretraining_protocol_interrupted_and_resumed_equals_one_run_through() {
         .spawn()
         .unwrap();
     let pre_cut = cut.join("td3-seed0-pretrain");
-    let start = Instant::now();
-    while checkpointed_episode(&pre_cut) < 1 && start.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    common::cli::signal_once_checkpointed(&child, &pre_cut, 1, "-INT");
     let result = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(1), "{err}");

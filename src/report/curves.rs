@@ -280,6 +280,16 @@ where
                     ShapeStyle::from(&col).stroke_width(3),
                 )
             });
+        if c.points.len() == 1 {
+            // A phase of one episode (the stop rule can end one there) has no line to draw.
+            chart
+                .draw_series(
+                    c.points
+                        .iter()
+                        .map(|p| Circle::new((p.0, p.1), 5, col.filled())),
+                )
+                .map_err(|e| anyhow!("{e:?}"))?;
+        }
         if !c.evals.is_empty() {
             chart
                 .draw_series(

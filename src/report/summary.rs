@@ -106,6 +106,22 @@ pub struct Summary {
     /// With two algorithms: the probability that the second's solved-test score beats the
     /// first's (`"TD3 > DDPG"`), with its 95% bootstrap interval.
     pub probability_of_improvement: Option<(String, Estimate)>,
+    /// Episodes of each pretraining run under the study's protocol (0: from scratch).
+    pub pretrain_episodes: u64,
+    /// The pretraining runs, by group and seed (empty from scratch).
+    pub pretraining: Vec<PretrainingRun>,
+}
+
+/// A pretraining run as the runs table shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct PretrainingRun {
+    pub group: String,
+    pub seed: u64,
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub best_mean_100: f64,
+    pub stopped_by_rule: bool,
+    pub wall_seconds: f64,
 }
 
 /// Each group's own bootstrap stream: its intervals do not depend on what else ran (the
@@ -237,6 +253,22 @@ impl Summary {
             verdict: String::new(),
             against_the_dissertation: Vec::new(),
             probability_of_improvement: None,
+            pretrain_episodes: plan.pretrain_episodes,
+            pretraining: pretraining
+                .iter()
+                .map(|r| PretrainingRun {
+                    group: r.group.clone(),
+                    seed: r.seed,
+                    episodes: r.episodes.last().map_or(0, |e| e.episode),
+                    env_steps: r.env_steps(),
+                    best_mean_100: r.best_mean_100(),
+                    stopped_by_rule: r
+                        .episodes
+                        .last()
+                        .is_some_and(|e| e.episode < r.config.episodes),
+                    wall_seconds: r.wall_seconds,
+                })
+                .collect(),
         };
         if let [first, second] = summary.algos.as_slice() {
             let scores = |a: &AlgoSummary| a.seeds.iter().map(|s| s.test_mean).collect::<Vec<_>>();
@@ -381,9 +413,18 @@ impl Summary {
             .collect::<Vec<_>>()
             .join(" vs ");
         md.push_str(&format!(
-            "# {title} on BipedalWalker{}-v3\n\n{} episodes per run, seeds {:?}, preset `{}`, physics {}.\n\n",
+            "# {title} on BipedalWalker{}-v3\n\n{}, seeds {:?}, preset `{}`, physics {}.\n\n",
             if self.hardcore { "Hardcore" } else { "" },
-            self.episodes,
+            if self.pretrain_episodes > 0 {
+                format!(
+                    "The study's protocol: {} pretraining episodes per run (fewer where its stop rule \
+                     ended them), then {} measured episodes from the pretrained networks, with a new \
+                     replay buffer, noise and optimizers",
+                    self.pretrain_episodes, self.episodes
+                )
+            } else {
+                format!("{} episodes per run", self.episodes)
+            },
             self.seeds,
             self.preset,
             self.machine.physics
@@ -514,6 +555,21 @@ impl Summary {
         md.push_str("\n## Runs\n\n| run | episodes | env steps | best rolling-100 | solved test (mean +- std) | stop rule | wall | updates/s |\n|---|---|---|---|---|---|---|---|\n");
         for a in &self.algos {
             for s in &a.seeds {
+                if let Some(p) = self
+                    .pretraining
+                    .iter()
+                    .find(|p| p.group == a.group && p.seed == s.seed)
+                {
+                    md.push_str(&format!(
+                        "| {} (pretraining) | {} | {} | {:.1} | - | {} | {:.2} h | - |\n",
+                        a.run_label(s.seed),
+                        p.episodes,
+                        p.env_steps,
+                        p.best_mean_100,
+                        if p.stopped_by_rule { "stopped" } else { "-" },
+                        p.wall_seconds / 3600.0
+                    ));
+                }
                 md.push_str(&format!(
                     "| {} | {} | {} | {:.1} | {:.1} +- {:.1}{} | {} | {:.2} h | {:.0} |\n",
                     a.run_label(s.seed),

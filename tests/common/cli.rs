@@ -127,3 +127,24 @@ pub fn resume(run: &Path) -> Output {
         .output()
         .unwrap()
 }
+
+/// Waits (up to a minute) until the run in `run` has checkpointed `episode` episodes, then
+/// sends `signal` (`-INT`, `-TERM`, ...) to `child` alone.
+pub fn signal_once_checkpointed(
+    child: &std::process::Child,
+    run: &Path,
+    episode: u64,
+    signal: &str,
+) {
+    let start = std::time::Instant::now();
+    while checkpointed_episode(run) < episode
+        && start.elapsed() < std::time::Duration::from_secs(60)
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let status = std::process::Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success(), "kill {signal} {}", child.id());
+}
