@@ -223,6 +223,8 @@ fn a_grid_trains_every_combination_in_folders_named_from_its_values() {
         &["--grid", "tau=0.1,fast"],
         &["--grid", "tau=0.1", "--grid", "tau=0.2"],
         &["--grid", "tau=0.1,0.1"],
+        &["--grid", "tau=0.01,1e-2"],
+        &["--grid", "actor_hidden=[8, 8],[8,8]"],
     ] {
         let bad = dir.path().join("bad");
         let refusal = walker()
@@ -234,4 +236,68 @@ fn a_grid_trains_every_combination_in_folders_named_from_its_values() {
         common::cli::refused(&refusal, "--grid");
         assert!(!bad.exists(), "{grid:?} left a folder behind");
     }
+}
+
+#[test]
+fn a_dry_run_prints_the_array_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("array");
+    let printed = walker()
+        .args([
+            "compare",
+            "ddpg",
+            "td3",
+            "--episodes",
+            "500",
+            "--seeds",
+            "5",
+        ])
+        .args([
+            "--pretrain-episodes",
+            "1500",
+            "--engine",
+            "slurm",
+            "--dry-run",
+        ])
+        .args([
+            "--parallel",
+            "4",
+            "--time",
+            "6:00:00",
+            "--sbatch=--partition=cpu",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    ok(&printed);
+    let text = String::from_utf8_lossy(&printed.stdout);
+    for line in [
+        "#SBATCH --array=0-9%4",
+        "#SBATCH --time=6:00:00",
+        "#SBATCH --partition=cpu",
+        "#SBATCH --signal=B:USR1@120",
+        "#SBATCH --requeue",
+        "train --quiet --episodes \"$episodes\" --resume \"$DIR/$run\"",
+        "9\ttd3\t4\ttd3-seed4-pretrain:1500,td3-seed4:500",
+    ] {
+        assert!(text.contains(line), "{line} missing from:\n{text}");
+    }
+    assert!(!out.exists(), "--dry-run wrote {}", out.display());
+    // The engine's own options are not the user's to override.
+    let refused = walker()
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "1",
+            "--engine",
+            "slurm",
+            "--dry-run",
+        ])
+        .args(["--sbatch=--array=0-3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    common::cli::refused(&refused, "--sbatch");
 }

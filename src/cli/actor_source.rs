@@ -25,7 +25,7 @@ pub struct ActorSource {
     pub actor: Option<PathBuf>,
     /// With --checkpoint: the actor of the run's best periodic evaluation
     /// (best-actor.safetensors, kept by runs trained with --eval-every) instead of the final one.
-    #[arg(long, requires = "checkpoint")]
+    #[arg(long, requires = "checkpoint", conflicts_with_all = ["actor", "algo"])]
     pub best: bool,
 }
 
@@ -37,7 +37,13 @@ impl ActorSource {
     /// The actor, and the configuration of its run when it comes from one.
     pub fn load(&self) -> Result<(TrainedActor, Option<RunConfig>)> {
         match (&self.checkpoint, self.algo, &self.actor) {
-            (Some(dir), _, _) if self.best => {
+            (Some(given), _, _) if self.best => {
+                // A run folder, or its checkpoint folder (the best actor lives beside it).
+                let dir = if given.join("state.json").is_file() {
+                    given.parent().unwrap_or(given)
+                } else {
+                    given.as_path()
+                };
                 let file = crate::agent::best::path(dir);
                 if !file.is_file() {
                     return Err(bad_input!(

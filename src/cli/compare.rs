@@ -24,7 +24,7 @@ use crate::report;
 )]
 pub struct CompareArgs {
     /// Algorithms to compare (td3, ddpg).
-    #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present_any = ["resume", "status"])]
+    #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present_any = ["resume", "status"], conflicts_with = "resume")]
     algos: Vec<Algo>,
     #[command(flatten)]
     run: RunOptions,
@@ -79,7 +79,7 @@ pub struct CompareArgs {
     #[arg(long)]
     pub wait: bool,
     /// Show where each run of the comparison in DIR stands, and exit.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "wait"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "wait", "algos", "out", "force", "grid", "episodes", "engine", "dry_run"])]
     status: Option<PathBuf>,
     /// Deterministic episodes of the final solved test of each run.
     #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
@@ -98,18 +98,42 @@ fn parse_time(s: &str) -> Result<String, String> {
     if ok {
         Ok(s.to_string())
     } else {
-        Err(format!(
-            "'{s}' is not a Slurm time (MM, HH:MM:SS or D-HH:MM:SS)"
-        ))
+        Err("not a Slurm time (MM, HH:MM:SS or D-HH:MM:SS)".into())
     }
 }
 
 /// One sbatch option for an #SBATCH line: starts with '-', one line.
 fn parse_sbatch(s: &str) -> Result<String, String> {
     if !s.starts_with('-') {
-        return Err(format!(
-            "'{s}' is not an sbatch option (e.g. --sbatch=--partition=gpu)"
-        ));
+        return Err("not an sbatch option (e.g. --sbatch=--partition=gpu)".into());
+    }
+    // What the engine relies on is its own to set.
+    let name = s
+        .trim_start_matches('-')
+        .split(['=', ' '])
+        .next()
+        .unwrap_or("");
+    let owned = [
+        ("array", "--parallel sets the throttle"),
+        ("a", "--parallel sets the throttle"),
+        ("output", "logs go to DIR/slurm/logs"),
+        ("o", "logs go to DIR/slurm/logs"),
+        ("error", "logs go to DIR/slurm/logs"),
+        ("e", "logs go to DIR/slurm/logs"),
+        ("open-mode", "logs are appended across requeues"),
+        (
+            "signal",
+            "the time-limit warning is SIGUSR1 two minutes before",
+        ),
+        ("requeue", "tasks are requeueable"),
+        ("no-requeue", "tasks are requeueable"),
+        ("time", "use --time"),
+        ("t", "use --time"),
+        ("cpus-per-task", "use --cpus-per-task"),
+        ("c", "use --cpus-per-task"),
+    ];
+    if let Some((_, why)) = owned.iter().find(|(o, _)| *o == name) {
+        return Err(format!("walker sets that option itself ({why})"));
     }
     if s.contains(['\n', '\r']) {
         return Err("an sbatch option cannot span lines".into());
@@ -121,10 +145,10 @@ fn parse_sbatch(s: &str) -> Result<String, String> {
 fn parse_grid(s: &str) -> Result<GridAxis, String> {
     let (field, values) = s
         .split_once('=')
-        .ok_or_else(|| format!("'{s}' is not FIELD=V1,V2,..."))?;
+        .ok_or_else(|| "not FIELD=V1,V2,...".to_string())?;
     let field = field.trim();
     if field.is_empty() {
-        return Err(format!("'{s}' names no field"));
+        return Err("no field named".into());
     }
     let mut out = Vec::new();
     let (mut depth, mut current) = (0i32, String::new());
@@ -143,13 +167,13 @@ fn parse_grid(s: &str) -> Result<GridAxis, String> {
     out.push(current);
     let out: Vec<String> = out.into_iter().map(|v| v.trim().to_string()).collect();
     if out.iter().any(String::is_empty) {
-        return Err(format!("'{s}' has an empty value"));
+        return Err("an empty value".into());
     }
     let mut unique = out.clone();
     unique.sort();
     unique.dedup();
     if unique.len() != out.len() {
-        return Err(format!("'{s}' repeats a value"));
+        return Err("a value is repeated".into());
     }
     Ok(GridAxis {
         field: field.to_string(),
@@ -171,14 +195,14 @@ fn parse_seeds(s: &str) -> Result<Seeds, String> {
         unique.sort_unstable();
         unique.dedup();
         if unique.len() != seeds.len() {
-            return Err(format!("'{s}' repeats a seed"));
+            return Err("a seed is repeated".into());
         }
         Ok(Seeds(seeds))
     } else {
         let n: u64 = s
             .trim()
             .parse()
-            .map_err(|_| format!("'{s}' is neither a seed list (0,1,2) nor a count"))?;
+            .map_err(|_| "neither a seed list (0,1,2) nor a count".to_string())?;
         // A count of zero would run nothing; `--seeds 0` reads as the one seed 0.
         Ok(Seeds((0..n.max(1)).collect()))
     }
@@ -264,13 +288,38 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                     ));
                 }
             }
-            // Every grid point's values are valid for every algorithm.
-            for run in plan.first_runs() {
-                args.run
+            // Every grid point's values are valid for every algorithm, and each point is a
+            // configuration (and a folder) of its own.
+            let mut seen: Vec<(Algo, String, String, Vec<String>)> = Vec::new();
+            for (algo, point, _) in plan.groups() {
+                let run = crate::experiment::RunSpec {
+                    algo,
+                    seed: 0,
+                    phase: Phase::Measured,
+                    point,
+                };
+                let agent = args
+                    .run
                     .run_config(run.algo, 0, episodes)?
                     .agent
                     .with_overrides(&run.overrides())
                     .map_err(|e| bad_input!("--grid {e}"))?;
+                agent
+                    .validate()
+                    .map_err(|e| bad_input!("--grid {}: {e}", run.algo))?;
+                let config = toml::to_string(&agent).unwrap_or_default();
+                if let Some(other) = seen
+                    .iter()
+                    .find(|s| s.0 == run.algo && (s.1 == config || s.2 == run.name()))
+                {
+                    return Err(bad_input!(
+                        "--grid: {} and {} are the same point for {} (the same configuration or folder name)",
+                        other.3.join(" "),
+                        run.overrides().join(" "),
+                        run.algo
+                    ));
+                }
+                seen.push((run.algo, config, run.name(), run.overrides()));
             }
             (dir, plan, true)
         }
@@ -280,6 +329,18 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     } else {
         crate::experiment::slurm::is_slurm(&dir)
     };
+    if !fresh && !slurm && args.wait {
+        return Err(bad_input!(
+            "--wait: {} is a local comparison (it trains here and always waits)",
+            dir.display()
+        ));
+    }
+    if !fresh && slurm && args.jobs.is_some() {
+        return Err(bad_input!(
+            "--jobs: {} is a Slurm comparison (its array's throttle was set when it was submitted)",
+            dir.display()
+        ));
+    }
     if slurm {
         super::compare_slurm::check_usable(&dir, fresh && !args.dry_run)?;
     }
@@ -361,6 +422,14 @@ fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
         return Err(bad_input!(
             "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
             dir.display()
+        ));
+    }
+    if !others.is_empty() && !dir.join(crate::experiment::PLAN_FILE).is_file() {
+        // --force starts a comparison over; it does not empty folders that are not one.
+        return Err(bad_input!(
+            "--force: {} is not a comparison's folder (no {}); nothing was deleted",
+            dir.display(),
+            crate::experiment::PLAN_FILE
         ));
     }
     let run_locks = others

@@ -34,9 +34,13 @@ fn absolute(dir: &Path) -> std::path::PathBuf {
 /// must survive an #SBATCH line (no whitespace).
 pub fn check_usable(dir: &Path, submitting: bool) -> Result<()> {
     let path = absolute(dir);
-    if path.to_string_lossy().chars().any(char::is_whitespace) {
+    if path
+        .to_string_lossy()
+        .chars()
+        .any(|c| c.is_whitespace() || c == '%')
+    {
         return Err(bad_input!(
-            "--out {}: the Slurm engine needs a folder path without spaces (#SBATCH lines split on them)",
+            "--out {}: the Slurm engine needs a folder path without spaces or '%' (#SBATCH lines split on spaces, and Slurm expands %)",
             path.display()
         ));
     }

@@ -51,6 +51,25 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.scale
         ));
     }
+    // A GIF or PNG goes into a folder that must exist (a frames folder is created).
+    let is_file_out = args
+        .out
+        .extension()
+        .is_some_and(|e| e == "gif" || e == "png");
+    if is_file_out {
+        let parent = args
+            .out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        if !parent.is_dir() {
+            return Err(bad_input!(
+                "--out {}: the folder {} does not exist",
+                args.out.display(),
+                parent.display()
+            ));
+        }
+    }
     if args.out.exists() && !args.force {
         let is_empty_dir = args.out.is_dir() && std::fs::read_dir(&args.out)?.next().is_none();
         if !is_empty_dir {

@@ -215,10 +215,31 @@ impl ComparePlan {
             path: path.clone(),
             source,
         })?;
-        toml::from_str(&text).map_err(|e| ExperimentError::BadPlan {
-            path,
+        let plan: ComparePlan = toml::from_str(&text).map_err(|e| ExperimentError::BadPlan {
+            path: path.clone(),
             reason: e.to_string(),
-        })
+        })?;
+        let bad = |reason: &str| ExperimentError::BadPlan {
+            path: path.clone(),
+            reason: reason.to_string(),
+        };
+        if plan.algos.is_empty() {
+            return Err(bad("'algos' is empty"));
+        }
+        if plan.seeds.is_empty() {
+            return Err(bad("'seeds' is empty"));
+        }
+        if plan.episodes == 0 || plan.test_episodes == 0 {
+            return Err(bad("'episodes' and 'test_episodes' must be at least 1"));
+        }
+        if plan
+            .grid
+            .iter()
+            .any(|a| a.field.is_empty() || a.values.is_empty())
+        {
+            return Err(bad("a [[grid]] axis without a field or values"));
+        }
+        Ok(plan)
     }
 
     pub fn write(&self, dir: &Path) -> Result<(), ExperimentError> {

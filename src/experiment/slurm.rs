@@ -411,7 +411,11 @@ pub fn status_text(
             }
             Status::Pending { .. } => "pending".into(),
             Status::Failed { episode, log } => {
-                let mut s = format!("failed (checkpointed at episode {episode})");
+                let mut s = if *episode > 0 {
+                    format!("failed (checkpointed at episode {episode})")
+                } else {
+                    "failed (no checkpoint)".to_string()
+                };
                 if let Some(log) = log {
                     let _ = write!(
                         s,
