@@ -4,6 +4,7 @@
 pub mod batch;
 pub mod bench;
 pub mod networks;
+pub mod sac;
 pub mod squashed_gaussian;
 pub mod study;
 pub mod update;

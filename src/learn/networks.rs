@@ -198,6 +198,8 @@ pub struct Td3Critic<T> {
     q2: Sequential<T>,
     obs_dim: usize,
     input: RowBuf<T>,
+    /// d/daction of both heads (SAC's actor learns through the smaller one per row).
+    d_action: RowBuf<T>,
 }
 
 impl<T: Real> Td3Critic<T> {
@@ -224,7 +226,33 @@ impl<T: Real> Td3Critic<T> {
             q2,
             obs_dim: obs,
             input: RowBuf::default(),
+            d_action: RowBuf::default(),
         }
+    }
+
+    /// After a [`CriticNet::forward`]: d(sum_h d_q[h] * Q_h)/daction through both heads;
+    /// no parameter gradients.
+    pub fn action_grad(
+        &mut self,
+        _obs: ArrayView2<T>,
+        d_q: [ArrayView2<T>; 2],
+    ) -> ArrayView2<'_, T> {
+        let obs_dim = self.obs_dim;
+        let input = self.input.view();
+        let values = self.params.values();
+        let g1 = self
+            .q1
+            .backward(values, None, input, d_q[0], true)
+            .expect("input gradient requested");
+        let (rows, cols) = g1.dim();
+        let mut out = self.d_action.prepare(rows, cols - obs_dim);
+        out.assign(&g1.slice(s![.., obs_dim..]));
+        let g2 = self
+            .q2
+            .backward(values, None, input, d_q[1], true)
+            .expect("input gradient requested");
+        out += &g2.slice(s![.., obs_dim..]);
+        self.d_action.view()
     }
 
     fn concat(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>) {
