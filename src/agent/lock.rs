@@ -21,6 +21,13 @@ pub enum LockError {
 }
 
 /// Held while the value lives.
+/// The pid the last holder of `dir`'s lock wrote (it may have exited since).
+pub fn last_holder(dir: &Path) -> Option<u32> {
+    std::fs::read_to_string(dir.join(LOCK_FILE))
+        .ok()
+        .and_then(|t| t.trim().parse().ok())
+}
+
 #[derive(Debug)]
 pub struct FolderLock {
     _file: File,

@@ -210,6 +210,13 @@ fn mean_last(values: &[f64], n: usize) -> f64 {
     }
 }
 
+/// Episodes a run's metrics.csv holds (0 without one): rows past the checkpoint included.
+pub fn episodes_written(dir: &Path) -> u64 {
+    fs::read_to_string(dir.join("metrics.csv"))
+        .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
+        .unwrap_or(0)
+}
+
 fn fmt_opt(v: Option<f64>) -> String {
     v.map(|v| format!("{v}")).unwrap_or_default()
 }

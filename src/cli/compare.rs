@@ -475,7 +475,7 @@ pub fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<(
             .map_err(|e| bad_input!("--grid {e}"))?;
         // Relative to the run's folder: the comparison may be moved or reached by another path.
         let source = (run.phase == Phase::Measured && plan.pretrain_episodes > 0)
-            .then(|| Path::new("..").join(run.pretraining().name()));
+            .then(|| run.pretraining_source());
         Trainer::plan(&run_dir(dir, &run), config, source.as_deref()).map_err(classify)?;
     }
     Ok(())

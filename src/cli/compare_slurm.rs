@@ -9,7 +9,6 @@ use anyhow::{Context, Result};
 
 use super::compare::{array_options, CompareArgs};
 use super::progress::Progress;
-use crate::agent::lock::LOCK_FILE;
 use crate::bad_input;
 use crate::experiment::local::TAIL_LINES;
 use crate::experiment::slurm::{self, Status};
@@ -230,8 +229,6 @@ pub fn print_status(dir: &Path) -> Result<()> {
 
 /// Whether a live process holds the run folder's lock (the pid it wrote is running).
 fn held(folder: &Path) -> bool {
-    std::fs::read_to_string(folder.join(LOCK_FILE))
-        .ok()
-        .and_then(|t| t.trim().parse::<u32>().ok())
+    crate::agent::lock::last_holder(folder)
         .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
 }

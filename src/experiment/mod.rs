@@ -92,7 +92,7 @@ pub fn plan_from_pretraining(
 ) -> Result<(), ExperimentError> {
     let source = run_dir(dir, &run.pretraining());
     let path = source.join("config.toml");
-    let relative = Path::new("..").join(run.pretraining().name());
+    let relative = run.pretraining_source();
     let text = fs::read_to_string(&path).map_err(|e| ExperimentError::Io {
         path: path.clone(),
         source: e,

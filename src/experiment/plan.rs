@@ -118,6 +118,12 @@ impl RunSpec {
         }
     }
 
+    /// Where a measured run's networks come from under the protocol: its pretraining run's
+    /// folder, relative to its own (the comparison may be moved or reached by another path).
+    pub fn pretraining_source(&self) -> PathBuf {
+        Path::new("..").join(self.pretraining().name())
+    }
+
     /// Its grid values as `--set` overrides (`tau=0.01`).
     pub fn overrides(&self) -> Vec<String> {
         self.point.iter().map(|(f, v)| format!("{f}={v}")).collect()

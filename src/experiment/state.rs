@@ -62,9 +62,7 @@ pub fn of_run(dir: &Path, episodes: u64) -> RunState {
 /// Episodes the run's metrics.csv holds now: the live count while it trains (rows past
 /// the checkpoint included).
 pub fn episodes_written(dir: &Path) -> u64 {
-    std::fs::read_to_string(dir.join("metrics.csv"))
-        .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
-        .unwrap_or(0)
+    crate::agent::run::episodes_written(dir)
 }
 
 /// The last episode metrics.csv holds: (episode, return, rolling-100 mean).

@@ -41,9 +41,7 @@ impl Trainer {
             // from episode 0 as configured, which gives the same bits as if it never stopped.
             // More episodes than a checkpoint interval and no checkpoint: it was deleted,
             // and starting over would throw the episodes away.
-            let rows = fs::read_to_string(dir.join("metrics.csv"))
-                .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
-                .unwrap_or(0);
+            let rows = episodes_written(dir);
             let every = config.checkpoint_every;
             if every > 0 && rows >= every {
                 return Err(TrainError::Inconsistent {
