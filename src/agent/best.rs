@@ -71,3 +71,17 @@ pub fn of_run(run: &Path) -> Result<Option<BestEval>, SerializeError> {
         Ok(None)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::improves;
+
+    #[test]
+    fn only_a_strictly_better_number_replaces_the_best() {
+        assert!(improves(None, -120.0));
+        assert!(improves(Some(10.0), 10.5));
+        assert!(!improves(Some(10.0), 10.0), "a tie keeps the earlier actor");
+        assert!(!improves(Some(10.0), 9.0));
+        assert!(!improves(None, f64::NAN) && !improves(Some(1.0), f64::NAN));
+    }
+}
