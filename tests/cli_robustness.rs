@@ -366,6 +366,31 @@ fn act_refuses_values_beyond_f32_and_keeps_outputs_aligned_with_inputs() {
             assert_eq!(stdout.lines().count(), 2, "{big}");
         }
     }
+    // An error quotes the value as written, not its 309 decimal digits.
+    let mut v = vec!["0".to_string(); 24];
+    v[3] = "1e308".into();
+    let err = refused(
+        &act(format!("[{}]\n", v.join(","))),
+        "observation[3] = 1e308 ",
+    );
+    assert!(!err.contains("0000000000"), "{err}");
+    // Each value finite as f32, but together beyond the network's range (the study's
+    // trained actor, 256 wide, sums them past f32's): the action would be NaN,
+    // printed as null, so the input is refused instead.
+    let actor = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts/results/compare-thesis/td3-seed0/actor.safetensors");
+    let huge = format!("[{}]", vec!["1e37"; 24].join(","));
+    let out = walker()
+        .args(["act", "--algo", "td3", "--actor"])
+        .arg(&actor)
+        .write_stdin(format!("{zeros}\n{huge}\n{zeros}\n"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let err = refused(&out, "stdin line 2");
+    assert!(err.contains("not finite"), "{err}");
+    assert!(!stdout.contains("null"), "{stdout}");
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
     // An empty line is an error naming it, not a skipped output.
     let out = act(format!("{zeros}\n\n{zeros}\n"));
     refused(&out, "stdin line 2");

@@ -49,11 +49,28 @@ pub fn run(args: &ActArgs) -> Result<()> {
         if let Some(i) = obs.iter().position(|v| !v.is_finite()) {
             return Err(bad_input!(
                 "stdin line {number}: observation[{i}] = {} is not a finite 32-bit number",
-                values[i]
+                as_written(&line, i)
             ));
         }
-        out.line(&json!(actor.act_f32(&obs)))?;
+        let action = actor.act_f32(&obs);
+        // Finite inputs can still overflow inside the network (24 values of 1e37 sum past
+        // f32's range): JSON has no NaN, so such an action would print as null. The
+        // observation drove it out of range, so it is the input that is refused.
+        if action.iter().any(|a| !a.is_finite()) {
+            return Err(bad_input!(
+                "stdin line {number}: the policy's action {action:?} is not finite (the observation's values are too large for the network)"
+            ));
+        }
+        out.line(&json!(action))?;
         out.flush()?;
     }
     out.flush()
+}
+
+/// The `i`-th number of a line that parsed as a JSON array of numbers, as the user wrote
+/// it: 1e308 printed from its f64 would be 309 digits long. JSON numbers hold no ',' and
+/// the separators' whitespace is trimmed, so splitting on ',' finds each one whole.
+fn as_written(line: &str, i: usize) -> &str {
+    let inner = line.trim().trim_start_matches('[').trim_end_matches(']');
+    inner.split(',').nth(i).map_or("", str::trim)
 }
