@@ -467,3 +467,24 @@ fn a_full_disk_during_a_checkpoint_fails_the_run_and_keeps_the_last_checkpoint()
         .unwrap();
     ok(&out);
 }
+
+#[test]
+fn seed_counts_beyond_any_study_are_refused_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    let list: Vec<String> = (0..=10_000).map(|s| s.to_string()).collect();
+    let list = list.join(",");
+    // u64::MAX overflowed the seed list's capacity; 1e9 seeds took 8 GB before a run.
+    for seeds in ["18446744073709551615", "1000000000", "10001", &list] {
+        let out = walker()
+            .args(["compare", "td3", "--episodes", "1", "--quiet", "--seeds"])
+            .arg(seeds)
+            .arg("--out")
+            .arg(&cmp)
+            .output()
+            .unwrap();
+        let err = refused(&out, "--seeds");
+        assert!(err.contains("at most 10000 seeds"), "{err}");
+        assert!(!cmp.exists());
+    }
+}

@@ -181,7 +181,12 @@ fn parse_grid(s: &str) -> Result<GridAxis, String> {
     })
 }
 
+/// More seeds than a study could train; the bound keeps a mistyped count from allocating
+/// the seed list (18446744073709551615 seeds overflow its capacity, 1e9 take 8 GB).
+const MAX_SEEDS: u64 = 10_000;
+
 fn parse_seeds(s: &str) -> Result<Seeds, String> {
+    let too_many = || format!("at most {MAX_SEEDS} seeds");
     if s.contains(',') {
         let seeds = s
             .split(',')
@@ -197,12 +202,18 @@ fn parse_seeds(s: &str) -> Result<Seeds, String> {
         if unique.len() != seeds.len() {
             return Err("a seed is repeated".into());
         }
+        if seeds.len() as u64 > MAX_SEEDS {
+            return Err(too_many());
+        }
         Ok(Seeds(seeds))
     } else {
         let n: u64 = s
             .trim()
             .parse()
             .map_err(|_| "neither a seed list (0,1,2) nor a count".to_string())?;
+        if n > MAX_SEEDS {
+            return Err(too_many());
+        }
         // A count of zero would run nothing; `--seeds 0` reads as the one seed 0.
         Ok(Seeds((0..n.max(1)).collect()))
     }
