@@ -488,3 +488,27 @@ fn seed_counts_beyond_any_study_are_refused_naming_the_flag() {
         assert!(!cmp.exists());
     }
 }
+
+#[test]
+fn a_configuration_that_can_never_learn_is_refused_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    // The buffer never holds more than learning_starts (100) transitions: no update ever.
+    let out = train("td3", &run, 1, &["--set", "buffer_size=100"]);
+    let err = refused(&out, "'buffer_size' = 100");
+    assert!(err.contains("'learning_starts' = 100"), "{err}");
+    let out = train("td3", &run, 1, &["--set", "learning_starts=5000"]);
+    refused(&out, "'learning_starts' = 5000");
+    assert!(!run.exists());
+    // A comparison's grid point is a configuration too.
+    let cmp = dir.path().join("cmp");
+    let out = walker()
+        .args(["compare", "td3", "--episodes", "1", "--quiet", "--out"])
+        .arg(&cmp)
+        .args(SMALL)
+        .args(["--grid", "learning_starts=100,6000"])
+        .output()
+        .unwrap();
+    refused(&out, "'learning_starts' = 6000");
+    assert!(!cmp.exists());
+}

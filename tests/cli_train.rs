@@ -414,7 +414,8 @@ fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
     let source = dir.path().join("pretrained");
     ok(&train("td3", &source, 2, &[]));
     let run = dir.path().join("from");
-    // No updates in the new run, so its checkpoint holds the networks it started from.
+    // No updates in the new run (one episode, at most 1600 steps, never fills the buffer
+    // past learning_starts), so its checkpoint holds the networks it started from.
     ok(&train(
         "td3",
         &run,
@@ -423,7 +424,7 @@ fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
             "--seed",
             "7",
             "--set",
-            "learning_starts=100000",
+            "learning_starts=4000",
             "--init-from",
             source.to_str().unwrap(),
         ],

@@ -68,8 +68,8 @@ fn a_short_td3_run_clearly_beats_its_untrained_actor() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    // The untrained actor: the same seed's networks, evaluated before any update (the
-    // buffer never holds more than learning_starts).
+    // The untrained actor: the same seed's networks, evaluated before any update (one
+    // episode, at most 1600 steps, never fills the buffer past learning_starts).
     let untrained = dir.path().join("untrained");
     train(
         &untrained,
@@ -79,7 +79,7 @@ fn a_short_td3_run_clearly_beats_its_untrained_actor() {
             "--eval-every",
             "1",
             "--set",
-            "learning_starts=100000",
+            "learning_starts=40000",
         ],
     );
     let before = evals(&untrained)[0].2;

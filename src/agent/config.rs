@@ -280,6 +280,14 @@ impl AgentConfig {
                 "must be at least batch_size",
             ));
         }
+        // Updates start once the buffer holds more than learning_starts transitions, and it
+        // never holds more than buffer_size: such a run would train without ever learning.
+        if self.buffer_size <= self.learning_starts {
+            return Err(ConfigError(format!(
+                "config fields 'buffer_size' = {} and 'learning_starts' = {}: updates start once the replay buffer holds more than learning_starts transitions, so buffer_size must be larger or the run never learns",
+                self.buffer_size, self.learning_starts
+            )));
+        }
         unit("gamma", self.gamma, false)?;
         unit("tau", self.tau, true)?;
         positive("actor_lr", self.actor_lr)?;
@@ -474,6 +482,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("my.toml") && e.contains("'foo'"), "{e}");
+        // A buffer that never holds more than learning_starts transitions never learns.
+        for set in [
+            "buffer_size=100",
+            "learning_starts=50000",
+            "learning_starts=60000",
+        ] {
+            let e = base.with_overrides(&[set.into()]).unwrap_err().to_string();
+            assert!(
+                e.contains("'buffer_size' = ") && e.contains("'learning_starts' = "),
+                "{e}"
+            );
+        }
+        let e = base
+            .merge_toml(Algo::Td3, "[td3]\nbuffer_size = 100\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'buffer_size' = 100"), "{e}");
         let c = base
             .merge_toml(Algo::Td3, "gamma = 0.9\n", "flat.toml")
             .unwrap();

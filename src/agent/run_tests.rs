@@ -90,7 +90,9 @@ fn a_truncation_is_terminal_under_thesis_and_bootstrapped_under_corrected() {
 /// updates, so the deterministic part of every stored action is the untrained actor's.
 fn ddpg_noise_run(preset: Preset) -> (Trainer, tempfile::TempDir, RunConfig) {
     let mut c = config(Algo::Ddpg, preset, 3);
-    c.agent.buffer_size = 1000;
+    // Three episodes stay under 1000 steps, so no update; the buffer must be larger than
+    // learning_starts, which a configuration that can never learn is refused for.
+    c.agent.buffer_size = 1001;
     c.agent.learning_starts = 1000;
     c.agent.exploration_sigma = 2.0;
     let dir = tempfile::tempdir().unwrap();
