@@ -301,17 +301,37 @@ fn a_planned_run_starts_like_a_new_one_and_only_from_a_finished_source() {
 
 #[test]
 fn a_run_whose_checkpoint_was_deleted_is_refused_not_restarted() {
+    // checkpoint_every 0 still writes the run's last checkpoint: any episode in
+    // metrics.csv means there was one.
+    for every in [1, 0] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = evaluated_config(3);
+        c.eval_every = 0;
+        c.checkpoint_every = every;
+        let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
+        run(&mut t);
+        drop(t);
+        fs::remove_dir_all(dir.path().join("checkpoint")).unwrap();
+        let before = fs::read(dir.path().join("metrics.csv")).unwrap();
+        let err = Trainer::resume(dir.path(), None, None)
+            .err()
+            .expect("refused");
+        assert!(
+            err.to_string().contains("no checkpoint"),
+            "every {every}: {err}"
+        );
+        assert_eq!(fs::read(dir.path().join("metrics.csv")).unwrap(), before);
+    }
+    // Fewer episodes than the interval and no checkpoint: a run killed before its first
+    // one, which starts again from episode 0.
     let dir = tempfile::tempdir().unwrap();
     let mut c = evaluated_config(3);
     c.eval_every = 0;
+    c.checkpoint_every = 10;
     let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
     run(&mut t);
     drop(t);
     fs::remove_dir_all(dir.path().join("checkpoint")).unwrap();
-    let before = fs::read(dir.path().join("metrics.csv")).unwrap();
-    let err = Trainer::resume(dir.path(), None, None)
-        .err()
-        .expect("refused");
-    assert!(err.to_string().contains("no checkpoint"), "{err}");
-    assert_eq!(fs::read(dir.path().join("metrics.csv")).unwrap(), before);
+    let t = Trainer::resume(dir.path(), None, None).unwrap();
+    assert_eq!(t.episode(), 0);
 }

@@ -40,7 +40,9 @@ impl Trainer {
             // A planned run, or one killed before its first checkpoint: it starts (again)
             // from episode 0 as configured, which gives the same bits as if it never stopped.
             // More episodes than a checkpoint interval and no checkpoint: it was deleted,
-            // and starting over would throw the episodes away.
+            // and starting over would throw the episodes away. With checkpoint_every = 0
+            // the only checkpoint is the one written when the run ends or is interrupted,
+            // so any episode in metrics.csv means it existed.
             let rows = episodes_written(dir);
             let every = config.checkpoint_every;
             if every > 0 && rows >= every {
@@ -48,6 +50,14 @@ impl Trainer {
                     dir: dir.to_path_buf(),
                     what: format!(
                         "metrics.csv holds {rows} episodes but there is no checkpoint (one is written every {every})"
+                    ),
+                });
+            }
+            if every == 0 && rows > 0 {
+                return Err(TrainError::Inconsistent {
+                    dir: dir.to_path_buf(),
+                    what: format!(
+                        "metrics.csv holds {rows} episodes but there is no checkpoint (with checkpoint_every = 0 one is written when the run ends or is interrupted)"
                     ),
                 });
             }
