@@ -512,3 +512,30 @@ fn a_configuration_that_can_never_learn_is_refused_before_anything_is_written() 
     refused(&out, "'learning_starts' = 6000");
     assert!(!cmp.exists());
 }
+
+#[test]
+fn force_starts_over_only_in_a_run_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let mine = dir.path().join("mine");
+    fs::create_dir(&mine).unwrap();
+    fs::write(mine.join("config.toml"), "[td3]\ntau = 0.01\n").unwrap();
+    fs::write(mine.join("metrics.csv"), "my,own\n1,2\n").unwrap();
+    let before = snapshot(&mine);
+    let out = train("td3", &mine, 1, &["--force"]);
+    let err = refused(&out, "--force");
+    assert!(err.contains(mine.to_str().unwrap()), "{err}");
+    assert_eq!(
+        snapshot(&mine),
+        before,
+        "--force wrote over a folder that is no run"
+    );
+    assert!(
+        !mine.join(".walker.lock").exists(),
+        "the refusal left a lock file"
+    );
+    // A run is started over.
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 2, &[]));
+    ok(&train("td3", &run, 1, &["--force"]));
+    assert_eq!(checkpointed_episode(&run), 1);
+}

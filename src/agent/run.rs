@@ -45,6 +45,8 @@ pub enum TrainError {
     Config(#[from] ConfigError),
     #[error("{}: the folder exists and is not empty", .0.display())]
     NotEmpty(PathBuf),
+    #[error("{}: not a run's folder (no config.toml of a run); nothing in it was removed", .0.display())]
+    NotARun(PathBuf),
     #[error(transparent)]
     Lock(#[from] LockError),
     #[error("{}: no checkpoint in this folder", .0.display())]
@@ -121,6 +123,7 @@ impl TrainError {
             TrainError::Config(_)
             | TrainError::NotEmpty(_)
             | TrainError::Lock(LockError::Held { .. })
+            | TrainError::NotARun(_)
             | TrainError::NoCheckpoint(_)
             | TrainError::ReadConfig { .. }
             | TrainError::AlgoMismatch { .. }

@@ -139,6 +139,10 @@ pub fn classify(e: TrainError) -> anyhow::Error {
             "--out {0}: the folder exists and is not empty (use --resume {0} to continue it, or --force to start over)",
             dir.display()
         ),
+        TrainError::NotARun(dir) => bad_input!(
+            "--force: {} is not a run's folder (no config.toml of a run); nothing was deleted",
+            dir.display()
+        ),
         TrainError::FewerEpisodes { dir, done, asked } => bad_input!(
             "--episodes {asked}: the run in {} already has {done} episodes",
             dir.display()

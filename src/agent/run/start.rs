@@ -34,8 +34,21 @@ fn claim(dir: &Path, force: bool) -> Result<(FolderLock, bool), TrainError> {
     if !empty && !force {
         return Err(TrainError::NotEmpty(dir.to_path_buf()));
     }
+    // Starting over clears a run's outputs; a folder that is not a run (the user's own
+    // config.toml, a CSV of theirs) is not one to write over.
+    if !empty && !is_run(dir) {
+        return Err(TrainError::NotARun(dir.to_path_buf()));
+    }
     remove_stale_temporaries(dir)?;
     Ok((lock, empty))
+}
+
+/// Whether `dir` holds a run: a config.toml that reads as a run's configuration (its
+/// values not checked: a run configured before a rule was added is still a run), as
+/// every run folder has from its start, planned ones included.
+fn is_run(dir: &Path) -> bool {
+    fs::read_to_string(dir.join("config.toml"))
+        .is_ok_and(|text| toml::from_str::<RunConfig>(&text).is_ok())
 }
 
 fn write_csv_headers(dir: &Path) -> Result<(), TrainError> {
