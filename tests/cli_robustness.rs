@@ -539,3 +539,21 @@ fn force_starts_over_only_in_a_run_folder() {
     ok(&train("td3", &run, 1, &["--force"]));
     assert_eq!(checkpointed_episode(&run), 1);
 }
+
+#[test]
+fn a_lock_path_that_is_a_symlink_or_a_folder_is_refused_as_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    let target = dir.path().join("elsewhere.txt");
+    fs::write(&target, "keep").unwrap();
+    let lock = run.join(".walker.lock");
+    fs::remove_file(&lock).unwrap();
+    std::os::unix::fs::symlink(&target, &lock).unwrap();
+    let err = refused(&resume(&run), ".walker.lock");
+    assert!(err.contains("not a regular file"), "{err}");
+    assert_eq!(fs::read_to_string(&target).unwrap(), "keep");
+    fs::remove_file(&lock).unwrap();
+    fs::create_dir(&lock).unwrap();
+    refused(&resume(&run), ".walker.lock");
+}

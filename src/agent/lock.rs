@@ -4,6 +4,7 @@
 
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
 pub const LOCK_FILE: &str = ".walker.lock";
@@ -12,6 +13,10 @@ pub const LOCK_FILE: &str = ".walker.lock";
 pub enum LockError {
     #[error("{}: in use by {}", dir.display(), holder.map_or("another process".to_string(), |pid| format!("process {pid}")))]
     Held { dir: PathBuf, holder: Option<u32> },
+    /// A symlink, folder or other non-file where the lock file goes: it is not followed
+    /// (the pid would be written into whatever it points to).
+    #[error("{}: not a regular file (a run's lock file is one; remove it)", .0.display())]
+    NotAFile(PathBuf),
     #[error("{}", path.display())]
     Io {
         path: PathBuf,
@@ -20,7 +25,17 @@ pub enum LockError {
     },
 }
 
-/// Held while the value lives.
+impl LockError {
+    /// Whether the folder given is the problem (in use, or its lock path not a file), as
+    /// opposed to the lock failing on its way.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            LockError::Held { .. } | LockError::NotAFile(_) => true,
+            LockError::Io { .. } => false,
+        }
+    }
+}
+
 /// The pid the last holder of `dir`'s lock wrote (it may have exited since).
 pub fn last_holder(dir: &Path) -> Option<u32> {
     std::fs::read_to_string(dir.join(LOCK_FILE))
@@ -28,6 +43,7 @@ pub fn last_holder(dir: &Path) -> Option<u32> {
         .and_then(|t| t.trim().parse().ok())
 }
 
+/// Held while the value lives.
 #[derive(Debug)]
 pub struct FolderLock {
     _file: File,
@@ -41,6 +57,12 @@ impl FolderLock {
             path: path.clone(),
             source,
         };
+        let not_a_file = || LockError::NotAFile(path.clone());
+        match path.symlink_metadata() {
+            Ok(m) if !m.file_type().is_file() => return Err(not_a_file()),
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
+            _ => {}
+        }
         let mut file = OpenOptions::new()
             .read(true)
             .write(true)
@@ -48,6 +70,15 @@ impl FolderLock {
             .truncate(false)
             .open(&path)
             .map_err(io)?;
+        // What was opened must be the file at the path itself: a symlink put there since
+        // the check above was followed by open, and is refused before anything is written.
+        let (opened, here) = (file.metadata().map_err(io)?, path.symlink_metadata());
+        match here {
+            Ok(m)
+                if m.file_type().is_file()
+                    && (m.dev(), m.ino()) == (opened.dev(), opened.ino()) => {}
+            _ => return Err(not_a_file()),
+        }
         match file.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => {
@@ -83,5 +114,37 @@ mod tests {
         }
         drop(first);
         FolderLock::acquire(dir.path()).unwrap();
+    }
+
+    #[test]
+    fn a_lock_path_that_is_a_symlink_or_a_folder_is_refused_and_not_followed() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("target.txt");
+        std::fs::write(&target, "keep").unwrap();
+        let run = dir.path().join("run");
+        std::fs::create_dir(&run).unwrap();
+        std::os::unix::fs::symlink(&target, run.join(LOCK_FILE)).unwrap();
+        let e = FolderLock::acquire(&run).unwrap_err();
+        assert!(
+            matches!(e, LockError::NotAFile(_)) && e.is_bad_input(),
+            "{e:?}"
+        );
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep");
+        // A dangling symlink is not followed to create its target either.
+        std::fs::remove_file(run.join(LOCK_FILE)).unwrap();
+        let absent = dir.path().join("absent");
+        std::os::unix::fs::symlink(&absent, run.join(LOCK_FILE)).unwrap();
+        assert!(matches!(
+            FolderLock::acquire(&run),
+            Err(LockError::NotAFile(_))
+        ));
+        assert!(!absent.exists());
+        std::fs::remove_file(run.join(LOCK_FILE)).unwrap();
+        std::fs::create_dir(run.join(LOCK_FILE)).unwrap();
+        let e = FolderLock::acquire(&run).unwrap_err();
+        assert!(
+            matches!(e, LockError::NotAFile(_)) && e.is_bad_input(),
+            "{e:?}"
+        );
     }
 }

@@ -114,15 +114,14 @@ impl TrainError {
     /// opposed to the run failing on its way (a full disk, the physics).
     pub fn is_bad_input(&self) -> bool {
         match self {
-            TrainError::Lock(LockError::Io { .. })
-            | TrainError::Save(_)
+            TrainError::Lock(e) => e.is_bad_input(),
+            TrainError::Save(_)
             | TrainError::SaveBest(_)
             | TrainError::Io { .. }
             | TrainError::Threads { .. }
             | TrainError::Env(_) => false,
             TrainError::Config(_)
             | TrainError::NotEmpty(_)
-            | TrainError::Lock(LockError::Held { .. })
             | TrainError::NotARun(_)
             | TrainError::NoCheckpoint(_)
             | TrainError::ReadConfig { .. }

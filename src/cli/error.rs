@@ -37,7 +37,7 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
         return Some(e.is_bad_input());
     }
     if let Some(e) = cause.downcast_ref::<LockError>() {
-        return Some(matches!(e, LockError::Held { .. }));
+        return Some(e.is_bad_input());
     }
     // Read by eval, act and render: a checkpoint or file that cannot be used.
     if cause.downcast_ref::<CheckpointError>().is_some()
