@@ -254,6 +254,10 @@ fn an_impossible_replay_buffer_is_refused_before_anything_is_touched() {
     );
     let err = refused(&out, "buffer_size");
     assert!(err.contains("bytes"), "{err}");
+    assert!(
+        !dir.path().join("new").exists(),
+        "the refused start left the folder it created"
+    );
     let out = walker()
         .args([
             "compare",
@@ -538,6 +542,31 @@ fn force_starts_over_only_in_a_run_folder() {
     ok(&train("td3", &run, 2, &[]));
     ok(&train("td3", &run, 1, &["--force"]));
     assert_eq!(checkpointed_episode(&run), 1);
+}
+
+#[test]
+fn a_refused_start_leaves_no_folder_or_lock_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let t4 = dir.path().join("t4");
+    let out = train("td3", &t4, 1, &["--init-from", "/nonexistent/notarun"]);
+    refused(&out, "notarun");
+    assert!(!t4.exists(), "the refused start left {}", t4.display());
+    // Parents it created go too; an existing folder of the user's keeps only its files.
+    let deep = dir.path().join("a/b/c");
+    refused(
+        &train("td3", &deep, 1, &["--init-from", "/nonexistent/notarun"]),
+        "notarun",
+    );
+    assert!(!dir.path().join("a").exists());
+    let mine = dir.path().join("mine");
+    fs::create_dir(&mine).unwrap();
+    fs::write(mine.join("notes.txt"), "mine").unwrap();
+    refused(&train("td3", &mine, 1, &[]), "not empty");
+    let names: Vec<_> = fs::read_dir(&mine)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["notes.txt"]);
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! planned one (its config.toml written for an engine to start), and the folder it claims.
 
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::*;
 
@@ -51,6 +51,31 @@ fn is_run(dir: &Path) -> bool {
         .is_ok_and(|text| toml::from_str::<RunConfig>(&text).is_ok())
 }
 
+/// The folders `create_dir_all(dir)` would create, `dir` first.
+fn missing_folders(dir: &Path) -> Vec<PathBuf> {
+    dir.ancestors()
+        .take_while(|p| !p.as_os_str().is_empty() && fs::symlink_metadata(p).is_err())
+        .map(Path::to_path_buf)
+        .collect()
+}
+
+/// After a refused start: removes the lock file it created (unless the refusal was the
+/// lock's own: then it never held it) and the folders it created (`created`, from
+/// [`missing_folders`]) where they are left empty, so that a refused command leaves no
+/// trace. Best effort: the refusal is what gets reported.
+fn undo_claim(dir: &Path, created: &[PathBuf], lock_was_there: bool, error: &TrainError) {
+    if lock_was_there || matches!(error, TrainError::Lock(_)) {
+        return;
+    }
+    let _ = fs::remove_file(dir.join(LOCK_FILE));
+    for p in created {
+        // remove_dir removes empty folders only: one holding anything else stays.
+        if fs::remove_dir(p).is_err() {
+            break;
+        }
+    }
+}
+
 fn write_csv_headers(dir: &Path) -> Result<(), TrainError> {
     for (name, header) in [
         ("metrics.csv", METRICS_HEADER),
@@ -74,8 +99,16 @@ impl Trainer {
         init_from: Option<&Path>,
     ) -> Result<Trainer, TrainError> {
         config.agent.validate()?;
-        let (lock, empty) = claim(dir, force)?;
-        Trainer::start(dir, lock, config, init_from.map(Init::Source), !empty)
+        let created = missing_folders(dir);
+        let lock_was_there = fs::symlink_metadata(dir.join(LOCK_FILE)).is_ok();
+        let started = claim(dir, force).and_then(|(lock, empty)| {
+            Trainer::start(dir, lock, config, init_from.map(Init::Source), !empty)
+        });
+        if let Err(e) = &started {
+            // The lock, moved into the start, is released by now.
+            undo_claim(dir, &created, lock_was_there, e);
+        }
+        started
     }
 
     /// Writes a run's configuration into `dir` (new or empty) without training: a planned
