@@ -586,3 +586,25 @@ fn a_lock_path_that_is_a_symlink_or_a_folder_is_refused_as_bad_input() {
     fs::create_dir(&lock).unwrap();
     refused(&resume(&run), ".walker.lock");
 }
+
+#[test]
+fn config_files_apply_bare_fields_and_name_unknown_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("my.toml");
+    // Bare fields for every algorithm, [td3] on top for TD3.
+    fs::write(&file, "gamma = 0.9\n[td3]\ntau = 0.01\n").unwrap();
+    for algo in ["td3", "ddpg"] {
+        let run = dir.path().join(algo);
+        ok(&train(algo, &run, 1, &["--config", file.to_str().unwrap()]));
+        let text = fs::read_to_string(run.join("config.toml")).unwrap();
+        assert!(text.contains("gamma = 0.9"), "{algo}: {text}");
+    }
+    for text in ["gamam = 0.9\n[td3]\ntau = 0.01\n", "[ddpg]\ngamam = 0.9\n"] {
+        fs::write(&file, text).unwrap();
+        let run = dir.path().join("typo");
+        let out = train("td3", &run, 1, &["--config", file.to_str().unwrap()]);
+        let err = refused(&out, "'gamam'");
+        assert!(err.contains(file.to_str().unwrap()), "{err}");
+        assert!(!run.exists());
+    }
+}

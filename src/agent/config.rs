@@ -154,7 +154,10 @@ impl AgentConfig {
         section.try_into().expect("shipped presets are complete")
     }
 
-    /// Applies a TOML file's `[td3]` / `[ddpg]` section (or a bare table of fields) on top.
+    /// Applies a TOML file on top: its bare fields (for every algorithm), then its `[td3]` /
+    /// `[ddpg]` table for `algo` (the more specific one wins); or a run's own config.toml,
+    /// its `[agent]` table. Every field is checked, the other algorithm's table's too, so
+    /// that a misspelt name is reported rather than silently ignored.
     pub fn merge_toml(
         &self,
         algo: Algo,
@@ -164,30 +167,61 @@ impl AgentConfig {
         let table: toml::Table = text
             .parse()
             .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
-        let fields = match (table.get(algo.name()), table.get("agent")) {
-            (Some(toml::Value::Table(t)), _) => t.clone(),
-            (Some(_), _) => return Err(ConfigError(format!("{source}: [{algo}] must be a table"))),
-            // A run's own config.toml: its [agent] table, if it is a run of this algorithm.
-            (None, Some(toml::Value::Table(agent))) => {
-                match table.get("algo").and_then(|a| a.as_str()) {
-                    Some(run_algo) if run_algo != algo.name() => {
-                        return Err(ConfigError(format!(
-                            "{source}: the configuration of a {run_algo} run, not {algo}"
-                        )))
-                    }
-                    _ => agent.clone(),
-                }
-            }
-            (None, _) if table.keys().any(|k| k == "td3" || k == "ddpg") => toml::Table::new(),
-            (None, _) => table,
-        };
         let mut merged = toml::Table::try_from(self).expect("a config serialises");
-        for (key, value) in fields {
-            if !merged.contains_key(&key) {
+        let names: std::collections::BTreeSet<String> = merged.keys().cloned().collect();
+        let known = |key: &str, place: &str| {
+            if names.contains(key) {
+                Ok(())
+            } else {
+                Err(ConfigError(format!(
+                    "{source}: unknown config field '{key}'{place}"
+                )))
+            }
+        };
+        let mut fields = Vec::new();
+        if let Some(agent) = table.get("agent") {
+            // A run's own config.toml: all of it must read as one (its other fields are the
+            // run's, not the agent's), and it must be a run of this algorithm.
+            let run: RunConfig =
+                toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))?;
+            if run.algo != algo {
                 return Err(ConfigError(format!(
-                    "{source}: unknown config field '{key}'"
+                    "{source}: the configuration of a {} run, not {algo}",
+                    run.algo
                 )));
             }
+            let agent = agent.as_table().expect("a run's config parsed");
+            fields.extend(agent.iter().map(|(k, v)| (k.clone(), v.clone())));
+        } else {
+            let mut own = Vec::new();
+            for (key, value) in &table {
+                let section = [Algo::Td3, Algo::Ddpg]
+                    .into_iter()
+                    .find(|a| a.name() == key);
+                match section {
+                    Some(section) => {
+                        let toml::Value::Table(t) = value else {
+                            return Err(ConfigError(format!(
+                                "{source}: [{section}] must be a table"
+                            )));
+                        };
+                        for (k, v) in t {
+                            known(k, &format!(" in [{section}]"))?;
+                            if section == algo {
+                                own.push((k.clone(), v.clone()));
+                            }
+                        }
+                    }
+                    None => {
+                        known(key, "")?;
+                        fields.push((key.clone(), value.clone()));
+                    }
+                }
+            }
+            fields.extend(own);
+        }
+        for (key, value) in fields {
+            known(&key, "")?;
             merged.insert(key, value);
         }
         let config: AgentConfig = toml::Value::Table(merged)
@@ -503,6 +537,30 @@ mod tests {
             .merge_toml(Algo::Td3, "gamma = 0.9\n", "flat.toml")
             .unwrap();
         assert_eq!(c.gamma, 0.9);
+        // Bare fields apply to every algorithm, the algorithm's own table on top of them.
+        let mixed = "gamma = 0.9\ntau = 0.5\n[td3]\ntau = 0.01\n";
+        let c = base.merge_toml(Algo::Td3, mixed, "mixed.toml").unwrap();
+        assert_eq!((c.gamma, c.tau), (0.9, 0.01));
+        let ddpg = AgentConfig::preset(Preset::Thesis, Algo::Ddpg);
+        let c = ddpg.merge_toml(Algo::Ddpg, mixed, "mixed.toml").unwrap();
+        assert_eq!((c.gamma, c.tau), (0.9, 0.5));
+        // A misspelt field is named wherever it is, the other algorithm's table included.
+        for (text, place) in [
+            ("gamam = 0.9\n[td3]\ntau = 0.01\n", "'gamam'"),
+            ("[td3]\ngamam = 0.9\n", "'gamam' in [td3]"),
+            ("[ddpg]\ngamam = 0.9\n", "'gamam' in [ddpg]"),
+        ] {
+            let e = base
+                .merge_toml(Algo::Td3, text, "my.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("my.toml") && e.contains(place), "{e}");
+        }
+        let e = base
+            .merge_toml(Algo::Td3, "td3 = 1\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("[td3] must be a table"), "{e}");
     }
 
     #[test]
