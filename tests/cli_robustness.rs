@@ -608,3 +608,40 @@ fn config_files_apply_bare_fields_and_name_unknown_ones() {
         assert!(!run.exists());
     }
 }
+
+#[test]
+fn render_force_into_a_frames_folder_replaces_the_old_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    let render = |max_steps: &str, force: bool| {
+        let mut cmd = walker();
+        cmd.args([
+            "render", "--policy", "zero", "--scale", "0.2", "--every", "2",
+        ])
+        .args(["--max-steps", max_steps, "--out"])
+        .arg(format!("{}/", frames.display()));
+        if force {
+            cmd.arg("--force");
+        }
+        cmd.output().unwrap()
+    };
+    let pngs = || {
+        let mut names: Vec<String> = fs::read_dir(&frames)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".png"))
+            .collect();
+        names.sort();
+        names
+    };
+    ok(&render("30", false));
+    assert_eq!(pngs().len(), 16);
+    fs::write(frames.join("notes.txt"), "mine").unwrap();
+    ok(&render("8", true));
+    let expected: Vec<String> = (0..5).map(|i| format!("frame-{i:05}.png")).collect();
+    assert_eq!(pngs(), expected, "frames of the earlier render are left");
+    assert!(
+        frames.join("notes.txt").is_file(),
+        "a file render never writes was removed"
+    );
+}

@@ -296,13 +296,33 @@ pub fn write_png(frame: &Pixmap, path: &Path) -> Result<()> {
     crate::files::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-/// `frame-00000.png`, `frame-00001.png`, ... in `dir`.
+/// `frame-00000.png`, `frame-00001.png`, ... in `dir`; frames of an earlier, longer render
+/// there are removed (a folder of frames is one episode), other files are left alone.
 pub fn write_pngs(frames: &[Pixmap], dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (i, f) in frames.iter().enumerate() {
         write_png(f, &dir.join(format!("frame-{i:05}.png")))?;
     }
+    let listing = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    for entry in listing {
+        let entry = entry.with_context(|| format!("reading {}", dir.display()))?;
+        let name = entry.file_name();
+        let stale = frame_number(&name.to_string_lossy()).is_some_and(|i| i >= frames.len());
+        if stale {
+            let p = entry.path();
+            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
     Ok(())
+}
+
+/// The index of a frame file `frame-NNNNN.png` as [`write_pngs`] names them.
+fn frame_number(name: &str) -> Option<usize> {
+    let digits = name.strip_prefix("frame-")?.strip_suffix(".png")?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok()
 }
 
 /// The GIF of a run's final actor walking one test episode (half size, every 3rd step).
