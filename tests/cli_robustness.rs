@@ -610,6 +610,65 @@ fn config_files_apply_bare_fields_and_name_unknown_ones() {
 }
 
 #[test]
+fn compare_status_and_dry_run_end_quietly_on_a_closed_pipe_and_fail_on_a_full_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    fs::create_dir(&cmp).unwrap();
+    fs::write(
+        cmp.join("compare.toml"),
+        "algos = [\"td3\"]\nseeds = [0, 1, 2]\nepisodes = 5\ntest_episodes = 2\ntest_seed = 1000\n",
+    )
+    .unwrap();
+    let planned = dir.path().join("planned");
+    let commands: [Vec<&std::ffi::OsStr>; 2] = [
+        vec!["compare".as_ref(), "--status".as_ref(), cmp.as_os_str()],
+        vec![
+            "compare".as_ref(),
+            "td3".as_ref(),
+            "--episodes".as_ref(),
+            "1".as_ref(),
+            "--engine".as_ref(),
+            "slurm".as_ref(),
+            "--dry-run".as_ref(),
+            "--out".as_ref(),
+            planned.as_os_str(),
+        ],
+    ];
+    for args in &commands {
+        let run = |stdout: Stdio| {
+            Command::new(assert_cmd::cargo::cargo_bin("walker"))
+                .args(args)
+                .stdout(stdout)
+                .output()
+                .unwrap()
+        };
+        // `| head -0`: the reader is gone before anything is written.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = run(writer.into());
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{args:?} into a closed pipe: {err}"
+        );
+        assert!(err.is_empty(), "{args:?}: {err}");
+        let full = fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let out = run(full.into());
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(1), "{args:?} into /dev/full: {err}");
+        assert!(
+            err.contains("standard output") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!planned.exists(), "--dry-run wrote its folder");
+}
+
+#[test]
 fn render_force_into_a_frames_folder_replaces_the_old_frames() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");

@@ -8,6 +8,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 
 use super::compare::{array_options, CompareArgs};
+use super::output::Out;
 use super::progress::Progress;
 use crate::bad_input;
 use crate::experiment::local::TAIL_LINES;
@@ -65,16 +66,17 @@ pub fn dry_run(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()>
         plan.chains().len(),
         &options,
     );
-    println!(
+    let mut out = Out::stdout();
+    out.text(&format!(
         "# {} (not written: --dry-run)\n{script}",
         slurm::slurm_dir(dir).join(slurm::SCRIPT_FILE).display()
-    );
-    println!(
+    ))?;
+    out.text(&format!(
         "# {} (not written: --dry-run)\n{}",
         slurm::slurm_dir(dir).join(slurm::RUNS_FILE).display(),
         slurm::runs_tsv(plan)
-    );
-    Ok(())
+    ))?;
+    out.flush()
 }
 
 /// A new array is written and submitted; a resumed one has its failed or missing tasks
@@ -196,16 +198,17 @@ fn wait(dir: &Path, plan: &ComparePlan, progress: &Progress, interrupt: &AtomicB
 /// `walker compare --status DIR`, for either engine.
 pub fn print_status(dir: &Path) -> Result<()> {
     let plan = ComparePlan::read(dir).context("--status")?;
+    let mut out = Out::stdout();
     if slurm::is_slurm(dir) {
         let rows = slurm::status(dir, &plan)?;
-        print!("{}", slurm::status_text(dir, &rows, TAIL_LINES));
+        out.print(&slurm::status_text(dir, &rows, TAIL_LINES))?;
         let jobs = slurm::jobs(dir);
-        println!(
+        out.text(&format!(
             "slurm: job{} {}",
             if jobs.len() == 1 { "" } else { "s" },
             jobs.join(", ")
-        );
-        return Ok(());
+        ))?;
+        return out.flush();
     }
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
@@ -222,9 +225,9 @@ pub fn print_status(dir: &Path) -> Result<()> {
             RunState::Planned => "planned (not started)".into(),
             RunState::Missing => "missing".into(),
         };
-        println!("{:<28} {what}", run.label());
+        out.text(&format!("{:<28} {what}", run.label()))?;
     }
-    Ok(())
+    out.flush()
 }
 
 /// Whether a live process holds the run folder's lock (the pid it wrote is running).

@@ -2,7 +2,7 @@
 
 use std::io::{self, BufWriter, Stdout, Write};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 pub struct Out {
     inner: BufWriter<Stdout>,
@@ -23,7 +23,8 @@ impl Out {
                 self.closed = true;
                 Ok(())
             }
-            other => Ok(other?),
+            // A full disk or a closed file: the run failed, and the message says where.
+            other => Ok(other.context("writing to standard output")?),
         }
     }
 
@@ -38,10 +39,15 @@ impl Out {
     }
 
     pub fn text(&mut self, text: &str) -> Result<()> {
+        self.print(&format!("{text}\n"))
+    }
+
+    /// `text` as it is, without a newline added.
+    pub fn print(&mut self, text: &str) -> Result<()> {
         if self.closed {
             return Ok(());
         }
-        let result = writeln!(self.inner, "{text}");
+        let result = self.inner.write_all(text.as_bytes());
         self.handle(result)
     }
 
