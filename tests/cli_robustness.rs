@@ -610,6 +610,28 @@ fn config_files_apply_bare_fields_and_name_unknown_ones() {
 }
 
 #[test]
+fn a_checkpoint_swap_that_fails_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&train("td3", &run, 1, &[]));
+    // A file where the swap puts the previous checkpoint aside: the swap cannot finish.
+    fs::write(run.join("checkpoint.old"), "in the way").unwrap();
+    let out = walker()
+        .args(["train", "--quiet", "--episodes", "2", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("checkpoint.old"), "{err}");
+    assert!(
+        !run.join("checkpoint.tmp").exists(),
+        "checkpoint.tmp left behind"
+    );
+    assert_eq!(checkpointed_episode(&run), 1, "the last checkpoint is kept");
+}
+
+#[test]
 fn compare_status_and_dry_run_end_quietly_on_a_closed_pipe_and_fail_on_a_full_disk() {
     let dir = tempfile::tempdir().unwrap();
     let cmp = dir.path().join("cmp");

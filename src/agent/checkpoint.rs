@@ -118,13 +118,20 @@ pub fn save(
         }
         Ok(())
     });
-    if written.is_err() {
+    let result = written.and_then(|()| swap_in(run, &tmp));
+    if result.is_err() {
+        // Whatever failed, the temporary is this save's own: gone, so a failed save leaves
+        // the folder as it was (the last checkpoint, or `checkpoint.old`, which `locate`
+        // recovers). After the rename into place it no longer exists.
         let _ = fs::remove_dir_all(&tmp);
-        return written;
     }
-    // The swap: current -> old, tmp -> current, drop old. At every point a kill leaves a
-    // whole checkpoint that `locate` finds. A run recovered from `checkpoint.old` has no
-    // current one: its old one must stay until the new one is in place.
+    result
+}
+
+/// The swap: current -> old, tmp -> current, drop old. At every point a kill leaves a
+/// whole checkpoint that `locate` finds. A run recovered from `checkpoint.old` has no
+/// current one: its old one must stay until the new one is in place.
+fn swap_in(run: &Path, tmp: &Path) -> Result<(), CheckpointError> {
     let current = checkpoint_dir(run);
     let old = run.join("checkpoint.old");
     if current.exists() {
@@ -133,7 +140,7 @@ pub fn save(
         }
         fs::rename(&current, &old).map_err(io(&current))?;
     }
-    fs::rename(&tmp, &current).map_err(io(&tmp))?;
+    fs::rename(tmp, &current).map_err(io(tmp))?;
     if old.exists() {
         fs::remove_dir_all(&old).map_err(io(&old))?;
     }
