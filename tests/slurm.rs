@@ -1,6 +1,7 @@
 //! `walker compare --engine slurm` against a real Slurm: munged, slurmctld and slurmd on
-//! this host, started by `scripts/slurm/start` (stopped by `scripts/slurm/stop`, which
-//! `scripts/test` and CI run at the end). Skipped, with the reason printed, only where
+//! this host, started by `scripts/slurm/start` when they are not running, and then stopped
+//! by `scripts/slurm/stop` once the last Slurm test of this binary is done (daemons that
+//! were running before are left running). Skipped, with the reason printed, only where
 //! `sbatch` is not installed.
 
 mod common;
@@ -8,40 +9,121 @@ mod common;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use common::cli::{checkpointed_episode, ok, same, walker, SMALL};
 
-/// The local cluster's SLURM_CONF, started if it is not running; None without Slurm.
-fn cluster() -> Option<&'static str> {
-    static CONF: OnceLock<Option<String>> = OnceLock::new();
-    CONF.get_or_init(|| {
-        let found = Command::new("sh")
-            .args(["-c", "command -v sbatch"])
-            .output()
-            .is_ok_and(|o| o.status.success());
-        if !found {
-            eprintln!("skipping the Slurm tests: sbatch is not installed (bash scripts/setup installs Slurm)");
-            return None;
+/// The local cluster while the tests use it: how many hold a [`Cluster`], its SLURM_CONF,
+/// and whether this binary started the daemons (then it stops them too).
+struct Shared {
+    users: usize,
+    conf: Option<String>,
+    started_here: bool,
+}
+
+static SHARED: Mutex<Shared> = Mutex::new(Shared {
+    users: 0,
+    conf: None,
+    started_here: false,
+});
+
+/// A test's hold on the local cluster; the last one dropped (a failed test's too, while
+/// it unwinds) stops the daemons if this binary started them. The test harness ends the
+/// process without running destructors of statics, so the count is what knows the end.
+struct Cluster {
+    conf: String,
+}
+
+impl Cluster {
+    fn conf(&self) -> &str {
+        &self.conf
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let mut shared = SHARED.lock().unwrap_or_else(|e| e.into_inner());
+        shared.users -= 1;
+        if shared.users == 0 && shared.started_here {
+            let script = scripts_slurm("stop");
+            let stopped = Command::new("bash")
+                .arg(&script)
+                .status()
+                .is_ok_and(|s| s.success());
+            if !stopped {
+                eprintln!(
+                    "{} failed: the Slurm daemons may still run",
+                    script.display()
+                );
+            }
+            // A test that starts later starts them again.
+            shared.started_here = false;
+            shared.conf = None;
         }
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm/start");
-        let out = Command::new("bash").arg(&script).output().unwrap();
-        assert!(
-            out.status.success(),
-            "{} failed: {}",
-            script.display(),
-            String::from_utf8_lossy(&out.stderr)
+    }
+}
+
+fn scripts_slurm(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts/slurm")
+        .join(name)
+}
+
+/// Whether the daemons `scripts/slurm/start` records are all running (its own test: then
+/// it starts nothing).
+fn already_running() -> bool {
+    let dir = std::env::var_os("WALKER_SLURM_DIR")
+        .map_or_else(|| PathBuf::from("/tmp/walker-slurm"), PathBuf::from);
+    ["munged", "slurmctld", "slurmd"].iter().all(|daemon| {
+        fs::read_to_string(dir.join(format!("{daemon}.pid")))
+            .ok()
+            .and_then(|t| t.trim().parse::<u32>().ok())
+            .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
+    })
+}
+
+/// The local cluster, started if it is not running; None without Slurm.
+fn cluster() -> Option<Cluster> {
+    let found = Command::new("sh")
+        .args(["-c", "command -v sbatch"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !found {
+        eprintln!(
+            "skipping the Slurm tests: sbatch is not installed (bash scripts/setup installs Slurm)"
         );
+        return None;
+    }
+    let mut shared = SHARED.lock().unwrap_or_else(|e| e.into_inner());
+    if shared.conf.is_none() {
+        let ours = !already_running();
+        let script = scripts_slurm("start");
+        let out = Command::new("bash").arg(&script).output().unwrap();
+        // Whatever start got running before it failed is this binary's to stop.
+        shared.started_here = ours;
+        if !out.status.success() {
+            if ours {
+                let _ = Command::new("bash").arg(scripts_slurm("stop")).status();
+                shared.started_here = false;
+            }
+            panic!(
+                "{} failed: {}",
+                script.display(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
         let text = String::from_utf8_lossy(&out.stdout);
         let conf = text
             .lines()
             .find_map(|l| l.strip_prefix("export SLURM_CONF="))
             .expect("start prints the SLURM_CONF line")
             .to_string();
-        Some(conf)
-    })
-    .as_deref()
+        shared.conf = Some(conf);
+    }
+    shared.users += 1;
+    let conf = shared.conf.clone().expect("set above");
+    Some(Cluster { conf })
 }
 
 fn slurm_cmd(conf: &str, program: &str) -> Command {
@@ -125,7 +207,8 @@ fn run_files(dir: &Path, run: &str) -> PathBuf {
 
 #[test]
 fn an_array_trains_the_same_run_folders_as_the_local_engine() {
-    let Some(conf) = cluster() else { return };
+    let Some(cluster) = cluster() else { return };
+    let conf = cluster.conf();
     let dir = tempfile::tempdir().unwrap();
     let (local, array) = (dir.path().join("local"), dir.path().join("array"));
     ok(&walker().args(study(&local, "3", "3")).output().unwrap());
@@ -160,7 +243,8 @@ fn an_array_trains_the_same_run_folders_as_the_local_engine() {
 
 #[test]
 fn a_task_warned_before_its_limit_or_requeued_ends_with_the_same_bits() {
-    let Some(conf) = cluster() else { return };
+    let Some(cluster) = cluster() else { return };
+    let conf = cluster.conf();
     let dir = tempfile::tempdir().unwrap();
     let (local, array) = (dir.path().join("local"), dir.path().join("array"));
     let episodes = "120";
@@ -224,7 +308,8 @@ fn slurm_log(array: &Path) -> PathBuf {
 
 #[test]
 fn a_failed_run_is_shown_with_its_log_and_resume_resubmits_only_it() {
-    let Some(conf) = cluster() else { return };
+    let Some(cluster) = cluster() else { return };
+    let conf = cluster.conf();
     let dir = tempfile::tempdir().unwrap();
     let array = dir.path().join("array");
     ok(&compare(conf)
