@@ -19,7 +19,8 @@ pub struct RunOptions {
     /// else the same.
     #[arg(long, default_value = "thesis", value_parser = parse_preset, conflicts_with = "resume")]
     pub preset: Preset,
-    /// A TOML file whose fields ([td3] / [ddpg] tables, or bare) override the preset's.
+    /// A TOML file whose fields override the preset's: bare fields for every algorithm, a
+    /// [td3] / [ddpg] table's on top for that one; an unknown field is refused.
     #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     pub config: Option<PathBuf>,
     /// Override one config field, e.g. --set tau=0.01 (repeatable; after --config).
