@@ -70,8 +70,8 @@ fn scripts_slurm(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Whether the daemons `scripts/slurm/start` records are all running (its own test: then
-/// it starts nothing).
+/// Whether the daemons whose PIDs `scripts/slurm/start` records are all running, the test
+/// `start` itself makes: then it starts nothing, and they are not this binary's to stop.
 fn already_running() -> bool {
     let dir = std::env::var_os("WALKER_SLURM_DIR")
         .map_or_else(|| PathBuf::from("/tmp/walker-slurm"), PathBuf::from);
@@ -100,9 +100,9 @@ fn cluster() -> Option<Cluster> {
         let ours = !already_running();
         let script = scripts_slurm("start");
         let out = Command::new("bash").arg(&script).output().unwrap();
-        // Whatever start got running before it failed is this binary's to stop.
         shared.started_here = ours;
         if !out.status.success() {
+            // Whatever it got running before it failed is this binary's to stop.
             if ours {
                 let _ = Command::new("bash").arg(scripts_slurm("stop")).status();
                 shared.started_here = false;
