@@ -4,11 +4,13 @@
 //! * [`rng`]: numpy's SeedSequence/PCG64/Generator, bit for bit.
 //! * [`env`](mod@env): Gymnasium's BipedalWalker-v3, normal and hardcore.
 //! * [`agent`]: TD3 and DDPG runs; [`experiment`]: many runs of a comparison, on this
-//!   machine or a Slurm cluster; [`report`]: what the comparison's runs say.
+//!   machine or a Slurm cluster; [`report`]: what the comparison's runs say; [`audit`]:
+//!   whether a run or comparison folder is what it says (`walker verify`).
 
 #![deny(unsafe_code)]
 
 pub mod agent;
+pub mod audit;
 pub mod cli;
 pub mod env;
 pub mod experiment;

@@ -128,10 +128,12 @@ fn a_failed_run_is_reported_with_its_log_and_the_others_finish() {
         .args(SMALL)
         .output()
         .unwrap());
-    // An edited metrics file: `walker train --resume` refuses the run.
-    let metrics = out.join("ddpg-seed0/metrics.csv");
-    let text = fs::read_to_string(&metrics).unwrap();
-    fs::write(&metrics, text.replacen("1,", "7,", 1)).unwrap();
+    // A truncated replay buffer: the folder's files read as what they say (an edited
+    // metrics.csv is refused before anything starts: tests/cli_verify.rs), but
+    // `walker train --resume` cannot load the checkpoint, and the run fails.
+    let replay = out.join("ddpg-seed0/checkpoint/replay.safetensors");
+    let bytes = fs::read(&replay).unwrap();
+    fs::write(&replay, &bytes[..bytes.len() / 2]).unwrap();
     let resumed = walker()
         .args([
             "compare",
@@ -150,7 +152,7 @@ fn a_failed_run_is_reported_with_its_log_and_the_others_finish() {
     assert!(err.contains("ddpg seed 0 failed (exit code 2)"), "{err}");
     assert!(err.contains("logs/ddpg-seed0.log"), "{err}");
     assert!(
-        err.contains("metrics.csv"),
+        err.contains("replay.safetensors"),
         "the log's last lines say why: {err}"
     );
     assert!(err.contains("walker compare --resume"), "{err}");

@@ -202,7 +202,7 @@ fn resume_refuses_a_replay_buffer_holding_nan_and_edited_or_truncated_files() {
     v["env_steps"] = (v["env_steps"].as_u64().unwrap() + 1).into();
     fs::write(&state, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     let edited = snapshot(&run);
-    refused(&resume(), "cannot be resumed");
+    refused(&resume(), "state.json");
     assert_eq!(snapshot(&run), edited, "a refused resume touches nothing");
     restore();
     // state.json claims one update more than its env steps imply (metrics.csv agrees with
@@ -211,7 +211,10 @@ fn resume_refuses_a_replay_buffer_holding_nan_and_edited_or_truncated_files() {
     v["updates"] = (v["updates"].as_u64().unwrap() + 1).into();
     fs::write(&state, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     let err = refused(&resume(), "updates");
-    assert!(err.contains("cannot be resumed"), "{err}");
+    assert!(
+        err.contains("state.json") && err.contains("disagree"),
+        "{err}"
+    );
     restore();
     // metrics.csv lost its last row.
     let metrics = run.join("metrics.csv");

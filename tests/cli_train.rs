@@ -291,6 +291,10 @@ fn bad_checkpoints_are_refused_with_the_file_and_tensor_named_and_nothing_change
         .unwrap()
         .replace("32", "48");
     fs::write(wide.join("config.toml"), config).unwrap();
+    // The run's own CSV files: the folder reads as the run it was, only its networks differ.
+    for name in ["metrics.csv", "timing.csv", "eval.csv"] {
+        fs::copy(td3.join(name), wide.join(name)).unwrap();
+    }
     for e in fs::read_dir(td3.join("checkpoint")).unwrap() {
         let p = e.unwrap().path();
         fs::copy(&p, wide.join("checkpoint").join(p.file_name().unwrap())).unwrap();

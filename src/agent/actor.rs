@@ -75,6 +75,16 @@ impl TrainedActor {
         Ok((actor, config))
     }
 
+    /// The final actor of the `algo` run in `dir`: its checkpoint's, or, in a published copy
+    /// of a run (no checkpoint), the `actor.safetensors` beside its CSV files.
+    pub fn final_of_run(dir: &Path, algo: Algo) -> Result<TrainedActor, CheckpointError> {
+        let published = dir.join("actor.safetensors");
+        if checkpoint::locate(dir).is_none() && published.is_file() {
+            return Ok(TrainedActor::from_file(algo, &published)?);
+        }
+        Ok(TrainedActor::from_checkpoint(dir)?.0)
+    }
+
     pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
         let mut action = [0.0; ACT_DIM];
         self.net.act_one(&mut self.input, obs, &mut action);

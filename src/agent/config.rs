@@ -410,6 +410,44 @@ pub struct RunConfig {
     pub init_from: Option<InitFrom>,
 }
 
+/// What a comparison plans each of an algorithm's runs with, and `walker verify` checks
+/// each run's config.toml against: everything but the seed, the episode count and the
+/// records of where and how it ran.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    pub preset: Preset,
+    pub hardcore: bool,
+    pub eval_every: u64,
+    pub eval_episodes: u64,
+    pub checkpoint_every: u64,
+    pub max_env_steps: u64,
+    pub agent: AgentConfig,
+}
+
+impl RunSettings {
+    /// The configuration of run `seed` of `algo`, `episodes` long, on this machine's
+    /// physics and kernel.
+    pub fn run_config(&self, algo: Algo, seed: u64, episodes: u64) -> RunConfig {
+        RunConfig {
+            algo,
+            preset: self.preset,
+            episodes,
+            seed,
+            hardcore: self.hardcore,
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            max_env_steps: self.max_env_steps,
+            physics: crate::physics::backend_name().to_string(),
+            kernel: crate::nn::kernel::active().name().to_string(),
+            cpu: crate::nn::kernel::cpu_name(),
+            agent: self.agent.clone(),
+            init_from: None,
+        }
+    }
+}
+
 /// Another run's final checkpoint that a run's four networks were loaded from (the replay
 /// buffer, the noise and the optimizers start afresh, as the study's `pretrained=True`
 /// does), with each weights file's SHA-256 so that the run can be audited and repeated.
@@ -442,6 +480,19 @@ impl RunConfig {
         Ok(config)
     }
 
+    /// Its settings, as a comparison's plan records them.
+    pub fn settings(&self) -> RunSettings {
+        RunSettings {
+            preset: self.preset,
+            hardcore: self.hardcore,
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            max_env_steps: self.max_env_steps,
+            agent: self.agent.clone(),
+        }
+    }
+
     /// Seed of the evaluation environment: a different stream from the training env's.
     pub fn eval_seed(&self) -> u64 {
         self.seed.wrapping_add(1_000_003)
@@ -465,21 +516,21 @@ mod tests {
         let fixed = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
         assert_eq!(fixed.ou_increments, Increments::Normal);
         assert!(fixed.ou_reset_each_episode && !fixed.time_limit_is_terminal);
-        // Corrected differs from thesis only where the bugs were, and flushes subnormals.
+        // Corrected differs from thesis only where the bugs were.
         let mut expect = ddpg.clone();
         expect.ou_increments = Increments::Normal;
         expect.ou_reset_each_episode = true;
         expect.clip_actions = true;
         expect.time_limit_is_terminal = false;
-        expect.flush_subnormals = true;
         assert_eq!(fixed, expect);
         let mut t = td3.clone();
         t.time_limit_is_terminal = false;
-        t.flush_subnormals = true;
         assert_eq!(AgentConfig::preset(Preset::Corrected, Algo::Td3), t);
+        // Both flush subnormals (issue 20: Intel's microcode assists made the thesis preset's
+        // DDPG take hours); `flush_subnormals = false` keeps PyTorch's arithmetic.
         assert!(
-            !td3.flush_subnormals && !ddpg.flush_subnormals,
-            "thesis keeps PyTorch's default"
+            td3.flush_subnormals && ddpg.flush_subnormals,
+            "the thesis preset flushes subnormals too"
         );
     }
 

@@ -61,6 +61,16 @@ pub struct Summary {
     pub solved: bool,
 }
 
+/// `solved.json` (and `solved-best.json`): a solved test's summary, its seed and every
+/// episode's return, so that the summary can be recomputed and the test told apart.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SolvedFile {
+    #[serde(flatten)]
+    pub summary: Summary,
+    pub seed: u64,
+    pub returns: Vec<f64>,
+}
+
 pub const SOLVED_MEAN: f64 = 300.0;
 
 pub fn summarize(returns: &[f64]) -> Summary {

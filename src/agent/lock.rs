@@ -43,6 +43,22 @@ pub fn last_holder(dir: &Path) -> Option<u32> {
         .and_then(|t| t.trim().parse().ok())
 }
 
+/// Whether a process holds the folder's lock now, asked of the lock itself (a pid in the
+/// file may have been reused by an unrelated process since it was written).
+pub fn is_held(dir: &Path) -> bool {
+    let path = dir.join(LOCK_FILE);
+    if !path
+        .symlink_metadata()
+        .is_ok_and(|m| m.file_type().is_file())
+    {
+        return false; // no lock file, or none walker would use (never followed)
+    }
+    let Ok(file) = File::open(&path) else {
+        return false;
+    };
+    matches!(file.try_lock_shared(), Err(TryLockError::WouldBlock))
+}
+
 /// Held while the value lives.
 #[derive(Debug)]
 pub struct FolderLock {
@@ -112,7 +128,12 @@ mod tests {
             Err(LockError::Held { holder, .. }) => assert_eq!(holder, Some(std::process::id())),
             other => panic!("{other:?}"),
         }
+        assert!(is_held(dir.path()));
         drop(first);
+        assert!(
+            !is_held(dir.path()),
+            "a lock file left behind is not a holder"
+        );
         FolderLock::acquire(dir.path()).unwrap();
     }
 

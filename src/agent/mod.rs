@@ -12,7 +12,8 @@ pub mod lock;
 pub mod noise;
 pub mod replay;
 pub mod run;
+pub mod verify;
 
 pub use actor::TrainedActor;
-pub use config::{AgentConfig, Algo, Preset, RunConfig};
+pub use config::{AgentConfig, Algo, Preset, RunConfig, RunSettings};
 pub use run::{EpisodeReport, Outcome, TrainError, Trainer};

@@ -80,6 +80,8 @@ pub enum TrainError {
     #[error("{}: {what}; the run's files disagree and cannot be resumed", dir.display())]
     Inconsistent { dir: PathBuf, what: String },
     #[error(transparent)]
+    Invalid(#[from] super::verify::VerifyError),
+    #[error(transparent)]
     Load(CheckpointError),
     #[error("writing the checkpoint")]
     Save(#[source] CheckpointError),
@@ -130,6 +132,7 @@ impl TrainError {
             | TrainError::Folder { .. }
             | TrainError::FewerEpisodes { .. }
             | TrainError::Inconsistent { .. }
+            | TrainError::Invalid(_)
             | TrainError::Load(_)
             | TrainError::Replay(_)
             | TrainError::RngState { .. } => true,
@@ -203,7 +206,8 @@ pub struct Trainer {
     _lock: FolderLock,
 }
 
-fn mean_last(values: &[f64], n: usize) -> f64 {
+/// The mean of the last `n` values (of all, when fewer): the rolling means and the stop rule.
+pub(crate) fn mean_last(values: &[f64], n: usize) -> f64 {
     let tail = &values[values.len().saturating_sub(n)..];
     if tail.is_empty() {
         0.0

@@ -48,6 +48,11 @@ pub struct CompareArgs {
     /// keeps its brackets: --grid "actor_hidden=[64, 64],[256, 256]").
     #[arg(long, value_name = "FIELD=V1,V2", value_parser = parse_grid, conflicts_with = "resume")]
     grid: Vec<GridAxis>,
+    /// Take over the runs this other comparison's folder (or a published copy of one)
+    /// already trained, where they are the very runs planned here (same algorithm, seed,
+    /// settings and test; checked, and refused otherwise); the rest train here (repeatable).
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    reuse: Vec<PathBuf>,
     /// Before each measured run, a pretraining run of this many episodes whose final
     /// networks it starts from (the study's protocol: --pretrain-episodes 1500 --episodes
     /// 500); the replay buffer, the noise and the optimizers start afresh.
@@ -274,10 +279,12 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 }
             }
             // Every run's configuration is valid before anything on disk is touched.
+            let mut settings = std::collections::BTreeMap::new();
             for &algo in &algos {
                 let config = args.run.run_config(algo, 0, episodes)?;
                 crate::agent::replay::Replay::check_size(config.agent.buffer_size)
                     .map_err(|e| bad_input!("config field 'buffer_size': {e}"))?;
+                settings.insert(algo.name().to_string(), config.settings());
             }
             let dir = args.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/compare-{}", args.run.preset.name()))
@@ -290,6 +297,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 test_episodes: args.test_episodes,
                 test_seed: super::eval::DEFAULT_TEST_SEED,
                 grid: args.grid.clone(),
+                settings,
+                reused: Default::default(),
             };
             for (k, axis) in args.grid.iter().enumerate() {
                 if args.grid[..k].iter().any(|a| a.field == axis.field) {
@@ -318,6 +327,13 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 agent
                     .validate()
                     .map_err(|e| bad_input!("--grid {}: {e}", run.algo))?;
+                // A buffer that cannot be allocated fails every point up front, as --set does.
+                crate::agent::replay::Replay::check_size(agent.buffer_size).map_err(|e| {
+                    bad_input!(
+                        "--grid {}: config field 'buffer_size': {e}",
+                        run.overrides().join(" ")
+                    )
+                })?;
                 let config = toml::to_string(&agent).unwrap_or_default();
                 if let Some(other) = seen
                     .iter()
@@ -363,6 +379,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
     // One comparison at a time in a folder (each run also locks its own).
     let _lock = FolderLock::acquire(&dir)?;
+    crate::experiment::clear_temporaries(&dir)?;
     if fresh {
         if args.force && crate::experiment::slurm::is_slurm(&dir) {
             // Tasks still queued would train into the new comparison's folders.
@@ -378,6 +395,22 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         clear_for_a_new_comparison(&dir, args.force)?;
         plan.write(&dir)?;
         plan_runs(&dir, &plan, args)?;
+        if !args.reuse.is_empty() {
+            let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
+            let mut reused_plan = plan.clone();
+            let reused = crate::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources)
+                .context("--reuse")?;
+            reused_plan.write(&dir)?;
+            progress.println(&format!(
+                "reused {} finished or checkpointed runs{}",
+                reused.len(),
+                if reused.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", reused.join(", "))
+                }
+            ));
+        }
     } else {
         // A resume may ask for more episodes, never fewer than a run already has.
         for run in plan.measured_runs() {

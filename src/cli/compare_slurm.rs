@@ -107,6 +107,7 @@ pub fn submit_or_wait(
         // The plan's episodes may have changed (--resume --episodes).
         slurm::write_runs(dir, plan)?;
         let rows = slurm::status(dir, plan)?;
+        refuse_invalid(&rows)?;
         let tasks = slurm::to_resubmit(&rows);
         if !tasks.is_empty() {
             let job = slurm::submit(dir, Some(&tasks))?;
@@ -126,6 +127,7 @@ pub fn submit_or_wait(
     }
     wait(dir, plan, progress, interrupt)?;
     let rows = slurm::status(dir, plan)?;
+    refuse_invalid(&rows)?;
     if rows
         .iter()
         .all(|(_, _, s)| matches!(s, Status::Done { .. }))
@@ -137,6 +139,17 @@ pub fn submit_or_wait(
         slurm::status_text(dir, &rows, TAIL_LINES),
         dir.display()
     ))
+}
+
+/// A run folder that is not what the plan says stops the comparison: it is bad input,
+/// neither reported nor resubmitted.
+fn refuse_invalid(rows: &[(crate::experiment::RunSpec, usize, Status)]) -> Result<()> {
+    for (_, _, status) in rows {
+        if let Status::Invalid { what } = status {
+            return Err(bad_input!("{what}"));
+        }
+    }
+    Ok(())
 }
 
 /// Until none of the comparison's tasks is queued; progress from the run folders.
@@ -213,25 +226,24 @@ pub fn print_status(dir: &Path) -> Result<()> {
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
         let of = plan.episodes_of(&run);
-        let what = match state::of_run(&folder, of) {
-            RunState::Complete { episode } => format!("done ({episode} episodes)"),
-            _ if held(&folder) => format!(
+        // A run being written is read as it goes; any other is verified.
+        let what = if crate::agent::lock::is_held(&folder) {
+            format!(
                 "running (episode {} of {of})",
                 state::episodes_written(&folder)
-            ),
-            RunState::Partial { episode } => {
-                format!("interrupted (checkpointed at episode {episode} of {of})")
+            )
+        } else {
+            match state::check(dir, &plan, &run) {
+                Ok(RunState::Complete { episode }) => format!("done ({episode} episodes)"),
+                Ok(RunState::Partial { episode }) => {
+                    format!("interrupted (checkpointed at episode {episode} of {of})")
+                }
+                Ok(RunState::Planned) => "planned (not started)".into(),
+                Ok(RunState::Missing) => "missing (planned again by --resume)".into(),
+                Err(e) => format!("invalid: {e}"),
             }
-            RunState::Planned => "planned (not started)".into(),
-            RunState::Missing => "missing".into(),
         };
         out.text(&format!("{:<28} {what}", run.label()))?;
     }
     out.flush()
-}
-
-/// Whether a live process holds the run folder's lock (the pid it wrote is running).
-fn held(folder: &Path) -> bool {
-    crate::agent::lock::last_holder(folder)
-        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
 }

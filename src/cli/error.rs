@@ -36,11 +36,18 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if let Some(e) = cause.downcast_ref::<crate::experiment::ExperimentError>() {
         return Some(e.is_bad_input());
     }
+    if let Some(e) = cause.downcast_ref::<crate::audit::AuditError>() {
+        return Some(e.is_bad_input());
+    }
     if let Some(e) = cause.downcast_ref::<LockError>() {
         return Some(e.is_bad_input());
     }
-    // Read by eval, act and render: a checkpoint or file that cannot be used.
+    // Read by eval, act and render: a checkpoint or file that cannot be used; a run folder
+    // that is not what it says.
     if cause.downcast_ref::<CheckpointError>().is_some()
+        || cause
+            .downcast_ref::<crate::agent::verify::VerifyError>()
+            .is_some()
         || cause.downcast_ref::<SerializeError>().is_some()
         || cause.downcast_ref::<ConfigError>().is_some()
         || cause

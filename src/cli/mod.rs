@@ -12,6 +12,7 @@ mod progress;
 mod render;
 mod rollout;
 mod train;
+mod verify;
 
 use std::process::ExitCode;
 
@@ -40,6 +41,7 @@ enum Command {
     Render(render::RenderArgs),
     Rollout(rollout::RolloutArgs),
     Bench(bench::BenchArgs),
+    Verify(verify::VerifyArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -67,5 +69,6 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Render(args) => render::run(&args),
         Command::Rollout(args) => rollout::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Verify(args) => verify::run(&args),
     }
 }

@@ -141,3 +141,27 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
     });
     flag
 }
+
+use crate::experiment::local::PARENT_ENV;
+
+/// Sets `flag` when this process's parent is no longer the one the local engine named in
+/// [`PARENT_ENV`] (it was reparented: its parent died), so that a comparison killed with
+/// SIGKILL leaves no training behind; the run stops as on SIGTERM (episode finished,
+/// checkpoint saved). Checked twice a second; does nothing without the variable.
+pub fn stop_with_parent(flag: &Arc<AtomicBool>) {
+    let Some(parent) = std::env::var(PARENT_ENV)
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+    else {
+        return;
+    };
+    let flag = flag.clone();
+    std::thread::spawn(move || loop {
+        if std::os::unix::process::parent_id() != parent {
+            eprintln!("the comparison that started this run is gone: finishing the episode, then saving a checkpoint");
+            flag.store(true, Ordering::SeqCst);
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    });
+}

@@ -6,9 +6,9 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Result;
 use clap::Args;
 
-use super::progress::{interrupt_flag, Progress};
+use super::progress::{interrupt_flag, stop_with_parent, Progress};
 use crate::agent::run::TrainError;
-use crate::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, Trainer};
+use crate::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, RunSettings, Trainer};
 use crate::bad_input;
 
 /// Options shared by `train` and `compare`: what a run is.
@@ -78,22 +78,16 @@ impl RunOptions {
         let agent = agent
             .with_overrides(&self.set)
             .map_err(|e| bad_input!("--set {e}"))?;
-        Ok(RunConfig {
-            algo,
+        let settings = RunSettings {
             preset: self.preset,
-            episodes,
-            seed,
             hardcore: self.hardcore,
             eval_every: self.eval_every,
             eval_episodes: self.eval_episodes,
             checkpoint_every: self.checkpoint_every,
             max_env_steps: self.max_env_steps,
-            physics: crate::physics::backend_name().to_string(),
-            kernel: crate::nn::kernel::active().name().to_string(),
-            cpu: crate::nn::kernel::cpu_name(),
             agent,
-            init_from: None,
-        })
+        };
+        Ok(settings.run_config(algo, seed, episodes))
     }
 }
 
@@ -179,6 +173,23 @@ pub fn default_out(algo: Algo, preset: Preset, seed: u64) -> PathBuf {
 pub fn run(args: &TrainArgs) -> Result<()> {
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
+    stop_with_parent(&interrupt);
+    if let Some(dir) = &args.resume {
+        // A published copy of a finished run (taken over by `compare --reuse`) has no
+        // checkpoint to continue from, and nothing left to do.
+        if let Ok(v) =
+            crate::agent::verify::run_folder(dir, None, crate::agent::verify::Depth::Files)
+        {
+            let more = args.run.episodes.is_some_and(|n| n > v.config.episodes);
+            if v.published && v.progress.is_complete() && !more {
+                progress.println(&format!(
+                    "{}: finished (a published copy); nothing to do",
+                    dir.display()
+                ));
+                return Ok(());
+            }
+        }
+    }
     let mut trainer = match &args.resume {
         Some(dir) => Trainer::resume(dir, args.run.episodes, args.algo).map_err(classify)?,
         None => {

@@ -15,6 +15,9 @@ use super::{log_tail, run_dir, ComparePlan, ExperimentError, Phase, RunSpec};
 
 /// How often the pool looks at its children and their metrics.
 const POLL: Duration = Duration::from_millis(200);
+/// The variable naming the engine's pid to each `walker train` it starts, which stops
+/// once that process is gone (its parent changed).
+pub const PARENT_ENV: &str = "WALKER_STOP_WITH_PARENT";
 /// Log lines a failure report shows.
 pub const TAIL_LINES: usize = 12;
 
@@ -79,6 +82,22 @@ impl LocalEngine<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
+        // Before anything starts: no run is held by a live process (an orphan of a killed
+        // comparison would train beside the new one), and every folder is what the plan says.
+        for run in plan.runs() {
+            let folder = run_dir(dir, &run);
+            if crate::agent::lock::is_held(&folder) {
+                return Err(ExperimentError::Busy {
+                    dir: folder.clone(),
+                    what: format!(
+                        "still in use by {} (a training of this comparison still runs); wait for it or stop it, then resume",
+                        crate::agent::lock::last_holder(&folder)
+                            .map_or("another process".to_string(), |pid| format!("process {pid}"))
+                    ),
+                });
+            }
+            state::check(dir, plan, &run)?;
+        }
         let mut slots: Vec<Slot> = Vec::new();
         let result = self.pool(dir, plan, events, &mut slots);
         if result.is_err() {
@@ -145,8 +164,16 @@ impl LocalEngine<'_> {
                     continue;
                 };
                 let slot = slots.swap_remove(k);
-                let complete = state::of_run(&run_folder, plan.episodes_of(&run)).is_complete();
-                if status.success() && complete {
+                // Done only as its verified folder says, not as its exit code or state.json do.
+                let verified = state::check(dir, plan, &run);
+                let complete = verified.as_ref().is_ok_and(|s| s.is_complete());
+                if let (true, Err(e)) = (status.success(), verified) {
+                    events(Event::Ended {
+                        run: &run,
+                        how: Ended::Failed,
+                    });
+                    failures.push(e.into());
+                } else if status.success() && complete {
                     events(Event::Ended {
                         run: &run,
                         how: Ended::Complete,
@@ -209,7 +236,7 @@ impl LocalEngine<'_> {
             let run = chain[step].clone();
             let folder = run_dir(dir, &run);
             let episodes = plan.episodes_of(&run);
-            let mut now = state::of_run(&folder, episodes);
+            let mut now = state::check(dir, plan, &run)?;
             if now.is_complete() {
                 step += 1;
                 continue;
@@ -269,6 +296,8 @@ impl LocalEngine<'_> {
             .arg(episodes.to_string())
             .arg("--resume")
             .arg(folder)
+            // It stops with this process, should this one be killed outright.
+            .env(PARENT_ENV, std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(err)

@@ -8,6 +8,7 @@
 
 pub mod local;
 pub mod plan;
+pub mod reuse;
 pub mod slurm;
 pub mod state;
 
@@ -52,6 +53,10 @@ pub enum ExperimentError {
     },
     #[error("{command}: {reason}")]
     Slurm { command: String, reason: String },
+    #[error(transparent)]
+    Invalid(#[from] crate::agent::verify::VerifyError),
+    #[error("{}: {what}", dir.display())]
+    Busy { dir: PathBuf, what: String },
     #[error("{run} failed ({status}); the end of its log {}:\n{tail}", log.display())]
     RunFailed {
         run: String,
@@ -66,7 +71,10 @@ impl ExperimentError {
     /// failing on its way.
     pub fn is_bad_input(&self) -> bool {
         match self {
-            ExperimentError::NoPlan { .. } | ExperimentError::BadPlan { .. } => true,
+            ExperimentError::NoPlan { .. }
+            | ExperimentError::BadPlan { .. }
+            | ExperimentError::Invalid(_)
+            | ExperimentError::Busy { .. } => true,
             ExperimentError::PlanRun { source, .. } => source.is_bad_input(),
             ExperimentError::Io { .. }
             | ExperimentError::Spawn { .. }
@@ -74,6 +82,27 @@ impl ExperimentError {
             | ExperimentError::RunFailed { .. } => false,
         }
     }
+}
+
+/// Removes what a killed comparison left half-written in its folder: files written aside
+/// (`.report.md.tmp-PID`, ...) and runs half-copied by `--reuse`. Called with the
+/// comparison's lock held, so no writer of this comparison is using them.
+pub fn clear_temporaries(dir: &Path) -> Result<(), ExperimentError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ExperimentError::Io { path, source }
+    };
+    for entry in fs::read_dir(dir).map_err(io(dir))? {
+        let entry = entry.map_err(io(dir))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        if crate::files::is_temporary(&name) {
+            fs::remove_file(&path).map_err(io(&path))?;
+        } else if name.starts_with('.') && name.ends_with(".reuse") && path.is_dir() {
+            fs::remove_dir_all(&path).map_err(io(&path))?;
+        }
+    }
+    Ok(())
 }
 
 /// The last `n` lines of a log file (what a failed run's report shows).
@@ -113,18 +142,45 @@ pub fn plan_from_pretraining(
     })
 }
 
-/// Plans again every measured run whose folder went missing, from its pretraining run
-/// (a run without pretraining cannot be: its flags are not kept).
+/// Plans again every run whose folder went missing (deleted, or never planned because the
+/// comparison was killed while planning): the first run of a chain from the settings the
+/// plan recorded, a measured run after pretraining from its pretraining run's config.
 pub fn replan_missing(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentError> {
-    if plan.pretrain_episodes == 0 {
-        return Ok(());
-    }
-    for run in plan.measured_runs() {
-        if state::of_run(&run_dir(dir, &run), plan.episodes) == RunState::Missing
-            && state::of_run(&run_dir(dir, &run.pretraining()), plan.pretrain_episodes)
-                != RunState::Missing
-        {
-            plan_from_pretraining(dir, &run, plan.episodes)?;
+    for chain in plan.chains() {
+        for (step, run) in chain.iter().enumerate() {
+            if state::of_run(&run_dir(dir, run), plan.episodes_of(run)) != RunState::Missing {
+                continue;
+            }
+            if step > 0 {
+                if state::of_run(&run_dir(dir, &chain[0]), plan.episodes_of(&chain[0]))
+                    != RunState::Missing
+                {
+                    plan_from_pretraining(dir, run, plan.episodes)?;
+                }
+                continue;
+            }
+            let Some(settings) = plan.settings.get(run.algo.name()) else {
+                return Err(ExperimentError::BadPlan {
+                    path: dir.join(PLAN_FILE),
+                    reason: format!(
+                        "the folder of {} is missing, and this plan (from an older walker) keeps no settings to plan it again from",
+                        run.label()
+                    ),
+                });
+            };
+            let mut config = settings.run_config(run.algo, run.seed, plan.episodes_of(run));
+            config.agent = config.agent.with_overrides(&run.overrides()).map_err(|e| {
+                ExperimentError::BadPlan {
+                    path: dir.join(PLAN_FILE),
+                    reason: format!("{}: {e}", run.label()),
+                }
+            })?;
+            Trainer::plan(&run_dir(dir, run), config, None).map_err(|e| {
+                ExperimentError::PlanRun {
+                    run: run.label(),
+                    source: Box::new(e),
+                }
+            })?;
         }
     }
     Ok(())

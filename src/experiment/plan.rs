@@ -1,12 +1,14 @@
 //! What a comparison is: its algorithms, seeds and phases, each run's folder, and the plan
 //! file (`compare.toml`) that lets any engine, or a later `--resume`, find them again.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::ExperimentError;
-use crate::agent::Algo;
+use crate::agent::verify::Expected;
+use crate::agent::{Algo, RunSettings};
 
 pub const PLAN_FILE: &str = "compare.toml";
 
@@ -28,6 +30,15 @@ pub struct ComparePlan {
     /// runs, one a seed; empty for none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub grid: Vec<GridAxis>,
+    /// Per algorithm, the settings its runs were planned with before grid values (preset,
+    /// `--config` and `--set` applied): what each run's config.toml is verified against,
+    /// and what a run folder that went missing is planned again from. Empty in plans
+    /// written before they were recorded.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub settings: BTreeMap<String, RunSettings>,
+    /// Runs copied from other comparisons (`--reuse`): run folder name -> where from.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub reused: BTreeMap<String, String>,
 }
 
 /// One swept config field and its values, as given (`tau`, `["0.005", "0.01"]`).
@@ -215,6 +226,34 @@ impl ComparePlan {
         self.chains().into_iter().map(|c| c[0].clone()).collect()
     }
 
+    /// What run `run` must be, for its folder's verification: its algorithm, seed and
+    /// episodes, its settings with its grid values applied (when the plan recorded them),
+    /// where its networks start, and the solved test.
+    pub fn expected(&self, run: &RunSpec) -> Result<Expected, ExperimentError> {
+        let settings = match self.settings.get(run.algo.name()) {
+            Some(s) => {
+                let mut s = s.clone();
+                s.agent = s.agent.with_overrides(&run.overrides()).map_err(|e| {
+                    ExperimentError::BadPlan {
+                        path: PathBuf::from(PLAN_FILE),
+                        reason: format!("{}: {e}", run.label()),
+                    }
+                })?;
+                Some(s)
+            }
+            None => None,
+        };
+        let from_pretraining = run.phase == Phase::Measured && self.pretrain_episodes > 0;
+        Ok(Expected {
+            algo: run.algo,
+            seed: run.seed,
+            episodes: self.episodes_of(run),
+            settings,
+            init_from: from_pretraining.then(|| run.pretraining_source().display().to_string()),
+            test: (run.phase == Phase::Measured).then_some((self.test_seed, self.test_episodes)),
+        })
+    }
+
     pub fn read(dir: &Path) -> Result<ComparePlan, ExperimentError> {
         let path = dir.join(PLAN_FILE);
         let text = std::fs::read_to_string(&path).map_err(|source| ExperimentError::NoPlan {
@@ -234,6 +273,49 @@ impl ComparePlan {
         }
         if plan.seeds.is_empty() {
             return Err(bad("'seeds' is empty"));
+        }
+        // A repeated seed or algorithm would be one folder reported twice.
+        for (k, seed) in plan.seeds.iter().enumerate() {
+            if plan.seeds[..k].contains(seed) {
+                return Err(bad(&format!("seed {seed} is listed twice in 'seeds'")));
+            }
+        }
+        for (k, algo) in plan.algos.iter().enumerate() {
+            if plan.algos[..k].contains(algo) {
+                return Err(bad(&format!("{algo} is listed twice in 'algos'")));
+            }
+        }
+        if let Some(name) = plan.settings.keys().find(|k| k.parse::<Algo>().is_err()) {
+            return Err(bad(&format!("[settings.{name}]: not an algorithm")));
+        }
+        // Settings for some algorithms and not others: one was removed by hand, and its
+        // runs would go unchecked.
+        if !plan.settings.is_empty() {
+            if let Some(algo) = plan
+                .algos
+                .iter()
+                .find(|a| !plan.settings.contains_key(a.name()))
+            {
+                return Err(bad(&format!(
+                    "no [settings.{algo}], though the other algorithms have theirs"
+                )));
+            }
+        }
+        for (k, axis) in plan.grid.iter().enumerate() {
+            if plan.grid[..k].iter().any(|a| a.field == axis.field) {
+                return Err(bad(&format!(
+                    "the field '{}' is swept twice in [[grid]]",
+                    axis.field
+                )));
+            }
+            for (j, v) in axis.values.iter().enumerate() {
+                if axis.values[..j].contains(v) {
+                    return Err(bad(&format!(
+                        "the value {v} of '{}' is listed twice in [[grid]]",
+                        axis.field
+                    )));
+                }
+            }
         }
         if plan.episodes == 0 || plan.test_episodes == 0 {
             return Err(bad("'episodes' and 'test_episodes' must be at least 1"));
@@ -273,6 +355,8 @@ mod tests {
             test_episodes: 100,
             test_seed: 1000,
             grid: Vec::new(),
+            settings: BTreeMap::new(),
+            reused: BTreeMap::new(),
         }
     }
 

@@ -342,6 +342,11 @@ pub enum Status {
         episode: u64,
         log: Option<PathBuf>,
     },
+    /// Its folder is not what the plan says (`verify::run_folder`): never counted as done,
+    /// never resubmitted; what is wrong.
+    Invalid {
+        what: String,
+    },
 }
 
 /// The latest array log of task `task`.
@@ -372,7 +377,27 @@ pub fn status(
         for run in chain {
             let folder = run_dir(dir, run);
             let of = plan.episodes_of(run);
-            let now = state::of_run(&folder, of);
+            // A run its task is writing is read as it goes; any other is verified.
+            let live = matches!(in_queue, Some(Queued::Running)) && !current_seen;
+            let now = if live {
+                Ok(state::of_run(&folder, of))
+            } else {
+                state::check(dir, plan, run)
+            };
+            let now = match now {
+                Ok(now) => now,
+                Err(e) => {
+                    current_seen = true;
+                    out.push((
+                        run.clone(),
+                        task,
+                        Status::Invalid {
+                            what: e.to_string(),
+                        },
+                    ));
+                    continue;
+                }
+            };
             let written = state::episodes_written(&folder).max(now.checkpointed());
             let status = match (now, in_queue) {
                 (RunState::Complete { episode }, _) => Status::Done { episodes: episode },
@@ -410,6 +435,7 @@ pub fn status_text(
                 format!("pending (checkpointed at episode {episode})")
             }
             Status::Pending { .. } => "pending".into(),
+            Status::Invalid { what } => format!("invalid: {what}"),
             Status::Failed { episode, log } => {
                 let mut s = if *episode > 0 {
                     format!("failed (checkpointed at episode {episode})")
@@ -468,6 +494,8 @@ mod tests {
             test_episodes: 100,
             test_seed: 1000,
             grid: Vec::new(),
+            settings: Default::default(),
+            reused: Default::default(),
         }
     }
 

@@ -4,7 +4,10 @@
 use std::path::Path;
 
 use crate::agent::checkpoint;
+use crate::agent::verify::{self, Depth, Progress, VerifyError};
 use crate::agent::RunConfig;
+
+use super::plan::{run_dir, ComparePlan, RunSpec};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunState {
@@ -32,7 +35,28 @@ impl RunState {
     }
 }
 
-/// The run in `dir`, for a plan of `episodes` episodes (a resume may ask for more than the
+/// Run `run` of the comparison in `dir`, verified against the plan (config.toml, metrics,
+/// checkpoint, best actor, solved tests: [`verify::run_folder`]). What the engines decide
+/// on and `--status` shows for a run no process is writing; a folder that fails is never
+/// counted, whatever it claims. No config.toml at all: missing, to be planned again.
+pub fn check(dir: &Path, plan: &ComparePlan, run: &RunSpec) -> Result<RunState, VerifyError> {
+    let folder = run_dir(dir, run);
+    if !folder.join("config.toml").exists() {
+        return Ok(RunState::Missing);
+    }
+    let expected = plan.expected(run).map_err(|e| VerifyError {
+        file: dir.join(super::PLAN_FILE),
+        what: e.to_string(),
+    })?;
+    let verified = verify::run_folder(&folder, Some(&expected), Depth::Files)?;
+    Ok(match verified.progress {
+        Progress::Planned => RunState::Planned,
+        Progress::Partial { episode } => RunState::Partial { episode },
+        Progress::Complete { episode } => RunState::Complete { episode },
+    })
+}
+
+/// Quick, unverified: the run in `dir`, for a plan of `episodes` episodes (a resume may ask for more than the
 /// run's own config.toml says). Unreadable files count as missing: the engine that runs it
 /// next reports why.
 pub fn of_run(dir: &Path, episodes: u64) -> RunState {

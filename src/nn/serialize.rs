@@ -252,6 +252,25 @@ impl Loaded {
         )))
     }
 
+    /// The first tensor (by name) of a float dtype holding a NaN or an infinity.
+    pub fn first_non_finite(&self) -> Option<String> {
+        let tensors = self.tensors();
+        self.names().into_iter().find(|name| {
+            let view = tensors.tensor(name).expect("listed");
+            match view.dtype() {
+                StDtype::F32 => view
+                    .data()
+                    .chunks_exact(4)
+                    .any(|b| !f32::from_le_bytes(b.try_into().expect("4 bytes")).is_finite()),
+                StDtype::F64 => view
+                    .data()
+                    .chunks_exact(8)
+                    .any(|b| !f64::from_le_bytes(b.try_into().expect("8 bytes")).is_finite()),
+                _ => false,
+            }
+        })
+    }
+
     pub fn invalid(&self, reason: impl Into<String>) -> SerializeError {
         SerializeError::Invalid {
             file: self.file.clone(),

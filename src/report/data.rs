@@ -6,10 +6,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{anyhow, Context, Result};
-use serde::{Deserialize, Serialize};
 
 use crate::agent::best::{self, BestEval};
-use crate::agent::evaluate::{self, Summary};
+use crate::agent::evaluate::{self, SolvedFile, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
 
 /// Episodes in a rolling-100 window.
@@ -78,15 +77,6 @@ impl Tested {
             Tested::Best => "best-evaluation actor",
         }
     }
-}
-
-/// `solved.json`: the solved test's summary, its seed and every episode's return.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct SolvedFile {
-    #[serde(flatten)]
-    summary: Summary,
-    seed: u64,
-    returns: Vec<f64>,
 }
 
 /// A CSV file read by its header: columns are looked up by name, so a reordered or
@@ -308,7 +298,7 @@ pub fn solved_test(
     let dir = run.dir.as_path();
     let hardcore = run.hardcore;
     let mut actor = match tested {
-        Tested::Final => TrainedActor::from_checkpoint(dir)?.0,
+        Tested::Final => TrainedActor::final_of_run(dir, run.algo)?,
         Tested::Best => TrainedActor::from_file(run.algo, &best::path(dir))?,
     };
     let Some(returns) = evaluate::returns_until(&mut actor, hardcore, seed, episodes, stop)? else {

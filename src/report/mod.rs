@@ -17,6 +17,7 @@ use anyhow::{Context, Result};
 pub use data::{RunData, Tested};
 pub use summary::{AlgoSummary, Summary};
 
+use crate::agent::verify::{self, Depth};
 use crate::experiment::{run_dir, ComparePlan};
 
 /// The report stopped because `stop` was set; what it finished is kept (each run's
@@ -34,6 +35,26 @@ pub fn write_all(
     log: &(dyn Fn(&str) + Sync),
     stop: &AtomicBool,
 ) -> Result<()> {
+    // Every run verified against the plan first: a folder that is not what it says is
+    // never reported, and a solved test of another test or actor is run again.
+    for run in plan.runs() {
+        let folder = run_dir(dir, &run);
+        let expected = plan.expected(&run)?;
+        let verified = verify::run_folder(&folder, Some(&expected), Depth::Files)?;
+        if !verified.progress.is_complete() {
+            return Err(anyhow::Error::new(verify::VerifyError {
+                file: folder.clone(),
+                what: format!(
+                    "not finished ({:?}); the report needs every run done",
+                    verified.progress
+                ),
+            }));
+        }
+        for stale in &verified.stale {
+            std::fs::remove_file(stale)
+                .with_context(|| format!("removing the stale {}", stale.display()))?;
+        }
+    }
     let mut runs = Vec::new();
     for run in plan.measured_runs() {
         let mut data = RunData::load(&run_dir(dir, &run), run.algo, run.seed)?;
@@ -115,7 +136,7 @@ pub fn write_all(
             path.display(),
             best.seed
         ));
-        render::gif_of_run(&best.dir, best.hardcore, plan.test_seed, &path)
+        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, &path)
             .with_context(|| format!("rendering {}", path.display()))?;
         gifs.push((algo, best.seed, path));
     }

@@ -326,9 +326,15 @@ fn frame_number(name: &str) -> Option<usize> {
 }
 
 /// The GIF of a run's final actor walking one test episode (half size, every 3rd step).
-pub fn gif_of_run(run: &Path, hardcore: bool, seed: u64, path: &Path) -> Result<f64> {
-    let (mut actor, _) =
-        TrainedActor::from_checkpoint(run).map_err(|e| anyhow!("{}: {e}", run.display()))?;
+pub fn gif_of_run(
+    run: &Path,
+    algo: crate::agent::Algo,
+    hardcore: bool,
+    seed: u64,
+    path: &Path,
+) -> Result<f64> {
+    let mut actor =
+        TrainedActor::final_of_run(run, algo).map_err(|e| anyhow!("{}: {e}", run.display()))?;
     let options = RenderOptions {
         every: 3,
         max_steps: 2000,

@@ -110,6 +110,8 @@ fn plan(algos: Vec<Algo>, seeds: Vec<u64>) -> ComparePlan {
         test_episodes: 100,
         test_seed: 1000,
         grid: Vec::new(),
+        settings: Default::default(),
+        reused: Default::default(),
     }
 }
 

@@ -23,6 +23,12 @@ impl Trainer {
         }
         let lock = FolderLock::acquire(dir)?;
         remove_stale_temporaries(dir)?;
+        // The folder is what it says before anything in it is trusted or rewritten: the
+        // checks every engine and the report make (rows past the checkpoint, written before
+        // a kill, are allowed: they are dropped below and played again).
+        if dir.join("config.toml").is_file() {
+            super::super::verify::run_folder(dir, None, super::super::verify::Depth::Files)?;
+        }
         let config_path = dir.join("config.toml");
         let text = fs::read_to_string(&config_path).map_err(|source| TrainError::ReadConfig {
             path: config_path.clone(),
@@ -45,7 +51,10 @@ impl Trainer {
             // so any episode in metrics.csv means it existed.
             let rows = episodes_written(dir);
             let every = config.checkpoint_every;
-            if every > 0 && rows >= every {
+            // Exactly `every` rows: killed between that episode's row and its first
+            // checkpoint (an evaluation and a large replay buffer lie between), which starts
+            // again from episode 0 to the same bits.
+            if every > 0 && rows > every {
                 return Err(TrainError::Inconsistent {
                     dir: dir.to_path_buf(),
                     what: format!(
@@ -57,7 +66,7 @@ impl Trainer {
                 return Err(TrainError::Inconsistent {
                     dir: dir.to_path_buf(),
                     what: format!(
-                        "metrics.csv holds {rows} episodes but there is no checkpoint (with checkpoint_every = 0 one is written when the run ends or is interrupted)"
+                        "metrics.csv holds {rows} episodes but there is no checkpoint (with checkpoint_every = 0 one is written only when the run ends or is interrupted: a run killed outright cannot tell a deleted checkpoint from none; --force starts it over)"
                     ),
                 });
             }
@@ -93,7 +102,7 @@ impl Trainer {
         }
         let (learner, replay) =
             checkpoint::load(&ckpt, &state, &config.agent).map_err(TrainError::Load)?;
-        check_counters(dir, &state, &config.agent, &replay, &learner)?;
+        check_counters(dir, &state, &replay)?;
         let state_path = ckpt.join("state.json");
         let restore = |s: &crate::rng::Pcg64State| {
             Pcg64::restore(s).map_err(|source| TrainError::RngState {
@@ -228,64 +237,19 @@ impl Trainer {
     }
 }
 
-/// The checkpoint's counters against each other and its contents: the episode count and
-/// returns, the replay buffer's fill, the updates the loop makes (one per step once the
-/// buffer holds more than `learning_starts`) and both optimizers' step counts. A
-/// hand-edited state.json fails here.
-fn check_counters(
-    dir: &Path,
-    state: &TrainState,
-    agent: &AgentConfig,
-    replay: &Replay,
-    learner: &Learner,
-) -> Result<(), TrainError> {
+/// The loaded replay buffer holds what the counters say: one transition per env step, up
+/// to its capacity. (The counters against each other, and against the configuration, are
+/// checked with the rest of the folder by `verify::run_folder` before anything is loaded.)
+fn check_counters(dir: &Path, state: &TrainState, replay: &Replay) -> Result<(), TrainError> {
     let capacity = state.replay_capacity as u64;
-    let updates = if capacity > agent.learning_starts as u64 {
-        state.env_steps.saturating_sub(agent.learning_starts as u64)
-    } else {
-        0
-    };
-    let steps = learner.optimizer_steps();
-    let checks = [
-        (
-            state.returns.len() as u64,
-            state.episode,
-            "returns recorded",
-            "episodes",
-        ),
-        (
-            replay.len() as u64,
-            state.env_steps.min(capacity),
-            "stored transitions",
-            "env steps (within the buffer's capacity)",
-        ),
-        (
-            state.updates,
-            updates,
-            "updates",
-            "updates its env steps imply",
-        ),
-        (steps[1], state.updates, "critic optimizer steps", "updates"),
-        (
-            steps[0],
-            state.updates / agent.policy_delay,
-            "actor optimizer steps",
-            "delayed updates",
-        ),
-        (
-            capacity,
-            agent.buffer_size as u64,
-            "replay capacity",
-            "configured buffer_size",
-        ),
-    ];
-    for (found, expected, what, against) in checks {
-        if found != expected {
-            return Err(TrainError::Inconsistent {
-                dir: dir.to_path_buf(),
-                what: format!("the checkpoint has {found} {what} for {expected} {against}"),
-            });
-        }
+    let (found, expected) = (replay.len() as u64, state.env_steps.min(capacity));
+    if found != expected {
+        return Err(TrainError::Inconsistent {
+            dir: dir.to_path_buf(),
+            what: format!(
+                "the checkpoint has {found} stored transitions for {expected} env steps (within the buffer's capacity)"
+            ),
+        });
     }
     Ok(())
 }

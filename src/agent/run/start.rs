@@ -155,7 +155,24 @@ impl Trainer {
         match init {
             None => {}
             Some(Init::Source(source)) => {
-                config.init_from = Some(load_initial_networks(source, config.algo, &mut learner)?);
+                // A run starts from another's *final* networks, which no process is still
+                // writing.
+                require_finished(source)?;
+                if super::super::lock::is_held(source) {
+                    return Err(TrainError::Lock(LockError::Held {
+                        dir: source.to_path_buf(),
+                        holder: super::super::lock::last_holder(source),
+                    }));
+                }
+                let mut found = load_initial_networks(source, config.algo, &mut learner)?;
+                // Recorded absolute: a resume reads it from the run's folder, not from the
+                // folder the command was given in.
+                let ckpt = Path::new(&found.checkpoint);
+                found.checkpoint = fs::canonicalize(ckpt)
+                    .map_err(io(ckpt))?
+                    .display()
+                    .to_string();
+                config.init_from = Some(found);
             }
             Some(Init::Recorded(recorded)) => {
                 // A comparison plans its runs with sources relative to their folders.

@@ -1,0 +1,404 @@
+//! `walker verify`: whether a run, a comparison, or a published copy of one under
+//! `scripts/results/` is what it says. Every run folder goes through the one verification
+//! of [`agent::verify`](crate::agent::verify), against the comparison's plan where there is
+//! one; a comparison's `summary.json` is rebuilt from its runs' files and compared figure by
+//! figure; and a replay retrains a run's first episodes from its config.toml and compares
+//! them byte for byte with its metrics.csv, so that a reader who doubts a table can check
+//! it with one command.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use crate::agent::verify::{self, Depth, Progress, Verified, VerifyError};
+use crate::agent::{RunConfig, Trainer};
+use crate::experiment::{run_dir, ComparePlan, ExperimentError, RunSpec, PLAN_FILE};
+use crate::report::{RunData, Summary};
+
+/// Why a folder could not be verified, or what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+pub enum AuditError {
+    #[error(transparent)]
+    Invalid(#[from] VerifyError),
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    #[error("{}: neither a run (no config.toml) nor a comparison (no {PLAN_FILE})", .0.display())]
+    NotAFolder(PathBuf),
+    #[error("replaying {}", dir.display())]
+    Replay {
+        dir: PathBuf,
+        #[source]
+        source: Box<crate::agent::TrainError>,
+    },
+    #[error("{}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl AuditError {
+    /// Whether the folder is the problem (it is not what it says), rather than the check
+    /// failing on its way.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            AuditError::Invalid(_) | AuditError::NotAFolder(_) => true,
+            AuditError::Experiment(e) => e.is_bad_input(),
+            AuditError::Replay { source, .. } => source.is_bad_input(),
+            AuditError::Io { .. } => false,
+        }
+    }
+}
+
+/// One run that passed.
+#[derive(Debug, Clone)]
+pub struct RunAudit {
+    /// How the output names it: its label in a comparison, or its folder.
+    pub name: String,
+    pub verified: Verified,
+    /// Episodes retrained and found identical, when replayed.
+    pub replayed: Option<u64>,
+}
+
+/// A folder that passed, and what its files did not allow to check.
+#[derive(Debug, Clone)]
+pub struct Audit {
+    pub runs: Vec<RunAudit>,
+    /// Figures of summary.json compared with the ones its runs' files give (None: no
+    /// summary.json, or runs not all finished).
+    pub summary_figures: Option<usize>,
+    pub unchecked: Vec<String>,
+}
+
+/// Verifies the run or comparison in `dir`; with `replay`, the first `replay` episodes of
+/// each run retrained and compared byte for byte.
+pub fn folder(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
+    if dir.join(PLAN_FILE).is_file() {
+        return comparison(dir, replay);
+    }
+    if dir.join("config.toml").is_file() {
+        let verified = verify::run_folder(dir, None, Depth::Full)?;
+        let replayed = replay_run(dir, &verified, replay)?;
+        let mut unchecked = verified.unchecked.clone();
+        if replay > 0 && replayed.is_none() {
+            unchecked.push(replay_note(dir, &verified.config));
+        }
+        return Ok(Audit {
+            runs: vec![RunAudit {
+                name: dir.display().to_string(),
+                verified,
+                replayed,
+            }],
+            summary_figures: None,
+            unchecked,
+        });
+    }
+    Err(AuditError::NotAFolder(dir.to_path_buf()))
+}
+
+fn comparison(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
+    let plan = ComparePlan::read(dir)?;
+    let mut runs = Vec::new();
+    let mut unchecked = Vec::new();
+    for run in plan.runs() {
+        let folder = run_dir(dir, &run);
+        if !folder.join("config.toml").is_file() {
+            return Err(VerifyError {
+                file: folder,
+                what: format!("missing: {} is planned in {PLAN_FILE}", run.label()),
+            }
+            .into());
+        }
+        let expected = plan.expected(&run)?;
+        let verified = verify::run_folder(&folder, Some(&expected), Depth::Full)?;
+        if !verified.stale.is_empty() {
+            return Err(VerifyError {
+                file: verified.stale[0].clone(),
+                what: format!(
+                    "a solved test other than the plan's ({} episodes, seed {}), or of a run not finished; the report runs it again",
+                    plan.test_episodes, plan.test_seed
+                ),
+            }
+            .into());
+        }
+        let replayed = replay_run(&folder, &verified, replay)?;
+        if replay > 0 && replayed.is_none() {
+            unchecked.push(replay_note(&folder, &verified.config));
+        }
+        unchecked.extend(verified.unchecked.iter().cloned());
+        runs.push(RunAudit {
+            name: run.label(),
+            verified,
+            replayed,
+        });
+    }
+    let summary_figures = if runs.iter().all(|r| r.verified.progress.is_complete()) {
+        summary(dir, &plan)?
+    } else {
+        None
+    };
+    if summary_figures.is_none() && dir.join("summary.json").is_file() {
+        unchecked.push(format!(
+            "{}: not compared (the runs are not all finished)",
+            dir.join("summary.json").display()
+        ));
+    }
+    Ok(Audit {
+        runs,
+        summary_figures,
+        unchecked,
+    })
+}
+
+fn replay_note(dir: &Path, config: &RunConfig) -> String {
+    match &config.init_from {
+        Some(init) => format!(
+            "{}: not replayed: it starts from the networks of {}, which this folder does not keep",
+            dir.display(),
+            init.checkpoint
+        ),
+        None => format!(
+            "{}: not replayed: trained on {}, and this walker runs {}",
+            dir.display(),
+            config.physics,
+            crate::physics::backend_name()
+        ),
+    }
+}
+
+/// Retrains the first `episodes` episodes of the run in `dir` from its config.toml (in a
+/// temporary folder) and compares metrics.csv and eval.csv with the run's, byte for byte.
+/// None when it cannot be replayed here: another physics backend, or initial networks
+/// the folder does not keep.
+fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u64>, AuditError> {
+    let done = match verified.progress {
+        Progress::Planned => 0,
+        Progress::Partial { episode } | Progress::Complete { episode } => episode,
+    };
+    if episodes == 0 {
+        return Ok(None);
+    }
+    let episodes = episodes.min(done);
+    if episodes == 0 {
+        return Ok(Some(0)); // planned: nothing trained to compare with
+    }
+    let mut config = verified.config.clone();
+    if config.physics != crate::physics::backend_name() {
+        return Ok(None);
+    }
+    let source = match &config.init_from {
+        Some(init) => {
+            let mut source = dir.join(&init.checkpoint);
+            if crate::agent::checkpoint::locate(&source).is_none() {
+                return Ok(None);
+            }
+            // `train --init-from` records the source's checkpoint folder; its run is above.
+            if source.join("state.json").is_file() {
+                if let Some(run) = source.parent() {
+                    source = run.to_path_buf();
+                }
+            }
+            Some(source)
+        }
+        None => None,
+    };
+    config.episodes = episodes;
+    config.init_from = None;
+    let scratch = tempdir_beside(dir)?;
+    let replay = |e| AuditError::Replay {
+        dir: dir.to_path_buf(),
+        source: Box::new(e),
+    };
+    let result = (|| {
+        let mut trainer =
+            Trainer::create(&scratch, config.clone(), false, source.as_deref()).map_err(replay)?;
+        trainer
+            .run(&AtomicBool::new(false), &mut |_| {})
+            .map_err(replay)?;
+        drop(trainer);
+        for name in ["metrics.csv", "eval.csv"] {
+            let (ours, theirs) = (scratch.join(name), dir.join(name));
+            let read = |p: &Path| {
+                fs::read_to_string(p).map_err(|source| AuditError::Io {
+                    path: p.to_path_buf(),
+                    source,
+                })
+            };
+            let ours = read(&ours)?;
+            let theirs = if theirs.is_file() {
+                read(&theirs)?
+            } else {
+                String::new()
+            };
+            let n = ours.lines().count();
+            let theirs_head: Vec<&str> = theirs.lines().take(n).collect();
+            if let Some(k) = ours
+                .lines()
+                .zip(theirs_head.iter().copied().chain(std::iter::repeat("")))
+                .position(|(a, b)| a != b)
+            {
+                return Err(VerifyError {
+                    file: dir.join(name),
+                    what: format!(
+                        "line {}: retrained from config.toml it reads '{}', the file '{}'",
+                        k + 1,
+                        ours.lines().nth(k).unwrap_or(""),
+                        theirs_head.get(k).copied().unwrap_or("")
+                    ),
+                }
+                .into());
+            }
+        }
+        Ok(Some(episodes))
+    })();
+    let _ = fs::remove_dir_all(&scratch);
+    result
+}
+
+/// A fresh folder for a replay, under the system's temporary folder.
+fn tempdir_beside(dir: &Path) -> Result<PathBuf, AuditError> {
+    let base = std::env::temp_dir();
+    for k in 0..1000u32 {
+        let p = base.join(format!("walker-replay-{}-{k}", std::process::id()));
+        match fs::create_dir(&p) {
+            Ok(()) => return Ok(p),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(source) => return Err(AuditError::Io { path: p, source }),
+        }
+    }
+    Err(AuditError::Io {
+        path: base,
+        source: std::io::Error::other(format!("no free folder to replay {} in", dir.display())),
+    })
+}
+
+/// Fields of summary.json that come from files a published folder no longer has (the
+/// checkpoint's update count) or from the machine that wrote the report.
+const NOT_FROM_THE_RUNS: [&str; 3] = ["machine", "updates", "updates_per_s"];
+
+/// summary.json against the summary its runs' files give: every figure (number or flag)
+/// present in both must be equal (a figure only one has, and text, may be from another
+/// walker version). Returns how many were compared.
+fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<usize>, AuditError> {
+    let path = dir.join("summary.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = fs::read_to_string(&path).map_err(|source| AuditError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let written: serde_json::Value = serde_json::from_str(&text).map_err(|e| VerifyError {
+        file: path.clone(),
+        what: e.to_string(),
+    })?;
+    let load = |run: &RunSpec| -> Result<RunData, AuditError> {
+        let mut data =
+            RunData::load(&run_dir(dir, run), run.algo, run.seed).map_err(|e| VerifyError {
+                file: run_dir(dir, run),
+                what: format!("{e:#}"),
+            })?;
+        data.group = run.group();
+        Ok(data)
+    };
+    let runs = plan
+        .measured_runs()
+        .iter()
+        .map(load)
+        .collect::<Result<Vec<_>, _>>()?;
+    let pretraining = if plan.pretrain_episodes > 0 {
+        plan.measured_runs()
+            .iter()
+            .map(|r| load(&r.pretraining()))
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        Vec::new()
+    };
+    if runs.iter().any(|r| r.solved.is_none()) {
+        return Err(VerifyError {
+            file: path,
+            what: "a run has no solved test (solved.json), so its figures cannot be checked".into(),
+        }
+        .into());
+    }
+    let rebuilt = serde_json::to_value(Summary::build(plan, &runs, &pretraining))
+        .expect("a summary serialises");
+    let mut compared = 0;
+    compare(&written, &rebuilt, "", &mut compared).map_err(|what| VerifyError {
+        file: path.clone(),
+        what,
+    })?;
+    // Every group's solved-test figures at least: an emptied file says nothing.
+    if compared < 10 * plan.algos.len() {
+        return Err(VerifyError {
+            file: path,
+            what: format!("only {compared} figures to compare; not a comparison's summary"),
+        }
+        .into());
+    }
+    Ok(Some(compared))
+}
+
+/// Walks both values; Err names the first figure that differs.
+fn compare(
+    written: &serde_json::Value,
+    rebuilt: &serde_json::Value,
+    at: &str,
+    compared: &mut usize,
+) -> Result<(), String> {
+    use serde_json::Value;
+    match (written, rebuilt) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, va) in a {
+                if NOT_FROM_THE_RUNS.contains(&k.as_str()) {
+                    continue;
+                }
+                match b.get(k) {
+                    Some(vb) => compare(va, vb, &format!("{at}.{k}"), compared)?,
+                    // A figure the runs' files do not give (a renamed or invented field) is
+                    // not accepted; text may differ between walker versions.
+                    None if va.is_number() || va.is_boolean() => {
+                        return Err(format!(
+                            "{}.{k} is {va}, a figure the runs' files do not give",
+                            at.trim_start_matches('.')
+                        ))
+                    }
+                    None => {}
+                }
+            }
+            Ok(())
+        }
+        (Value::Array(a), Value::Array(b)) => {
+            if a.len() != b.len() {
+                return Err(format!(
+                    "{} has {} entries, the runs' files give {}",
+                    at.trim_start_matches('.'),
+                    a.len(),
+                    b.len()
+                ));
+            }
+            for (k, (va, vb)) in a.iter().zip(b).enumerate() {
+                compare(va, vb, &format!("{at}[{k}]"), compared)?;
+            }
+            Ok(())
+        }
+        // Labels and prose change between walker versions; the figures may not.
+        (Value::String(_), Value::String(_)) => Ok(()),
+        (a, b) => {
+            *compared += 1;
+            let same = match (a.as_f64(), b.as_f64()) {
+                (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
+                _ => a == b,
+            };
+            if same {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} is {a}, but the runs' files give {b}",
+                    at.trim_start_matches('.')
+                ))
+            }
+        }
+    }
+}

@@ -1,0 +1,64 @@
+//! `walker verify DIR`: is a run, a comparison, or a published comparison what it says.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+use super::output::Out;
+use crate::agent::verify::Progress;
+use crate::audit;
+
+#[derive(Debug, Args)]
+#[command(
+    about = "Check that a run, a comparison or a published folder is what it says: configs against the plan, metrics against the checkpoints, actors loadable and finite, solved tests and summary.json recomputed",
+    after_help = "Example: walker verify scripts/results/compare-thesis --replay 3\n         walker verify runs/compare-corrected"
+)]
+pub struct VerifyArgs {
+    /// A run folder (with config.toml) or a comparison's folder (with compare.toml).
+    #[arg(value_name = "DIR")]
+    dir: PathBuf,
+    /// Also retrain each run's first N episodes from its config.toml and compare them
+    /// byte for byte with its metrics.csv and eval.csv.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    replay: u64,
+}
+
+pub fn run(args: &VerifyArgs) -> Result<()> {
+    let found = audit::folder(&args.dir, args.replay)?;
+    let mut out = Out::stdout();
+    for run in &found.runs {
+        let v = &run.verified;
+        let mut line = format!(
+            "ok  {:<28} {}",
+            run.name,
+            match v.progress {
+                Progress::Planned => "planned".to_string(),
+                Progress::Partial { episode } => format!("checkpointed at episode {episode}"),
+                Progress::Complete { episode } => format!("finished, {episode} episodes"),
+            }
+        );
+        if v.published {
+            line.push_str(" (published copy)");
+        }
+        if let Some(n) = run.replayed {
+            line.push_str(&format!("; first {n} episodes replayed byte for byte"));
+        }
+        out.text(&line)?;
+    }
+    if let Some(n) = found.summary_figures {
+        out.text(&format!(
+            "ok  summary.json: {n} figures equal to what the runs' files give"
+        ))?;
+    }
+    for note in &found.unchecked {
+        out.text(&format!("--  {note}"))?;
+    }
+    out.text(&format!(
+        "{}: verified ({} run{})",
+        args.dir.display(),
+        found.runs.len(),
+        if found.runs.len() == 1 { "" } else { "s" }
+    ))?;
+    out.flush()
+}
