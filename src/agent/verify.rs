@@ -742,11 +742,9 @@ fn evaluations(
             evals.push(eval);
         }
     }
-    let expected_count = if config.eval_every > 0 {
-        rows.len() as u64 / config.eval_every
-    } else {
-        0
-    };
+    let expected_count = (rows.len() as u64)
+        .checked_div(config.eval_every)
+        .unwrap_or(0);
     if evals.len() as u64 != expected_count {
         return Err(bad(
             &path,
