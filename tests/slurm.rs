@@ -317,10 +317,12 @@ fn a_failed_run_is_shown_with_its_log_and_resume_resubmits_only_it() {
         .args(["--engine", "slurm", "--wait"])
         .output()
         .unwrap());
-    // Seed 1's metrics edited: its `walker train --resume` refuses the run.
-    let metrics = array.join("td3-seed1/metrics.csv");
-    let kept = fs::read_to_string(&metrics).unwrap();
-    fs::write(&metrics, kept.replacen("1,", "7,", 1)).unwrap();
+    // Seed 1's replay buffer truncated: its folder reads as what it says (an edited
+    // metrics.csv is refused before anything is submitted), but its `walker train --resume`
+    // cannot load the checkpoint, and the run fails.
+    let replay = array.join("td3-seed1/checkpoint/replay.safetensors");
+    let kept = fs::read(&replay).unwrap();
+    fs::write(&replay, &kept[..kept.len() / 2]).unwrap();
     let more = compare(conf)
         .args([
             "compare",
@@ -340,7 +342,7 @@ fn a_failed_run_is_shown_with_its_log_and_resume_resubmits_only_it() {
         "{err}"
     );
     assert!(
-        err.contains("metrics.csv"),
+        err.contains("replay.safetensors"),
         "the log's last lines say why: {err}"
     );
     assert_eq!(checkpointed_episode(&array.join("td3-seed0")), 3);
@@ -356,7 +358,7 @@ fn a_failed_run_is_shown_with_its_log_and_resume_resubmits_only_it() {
         "{text}"
     );
     // Fixed, and resumed: only the failed run's task is submitted again.
-    fs::write(&metrics, kept).unwrap();
+    fs::write(&replay, kept).unwrap();
     ok(&compare(conf)
         .args(["compare", "--quiet", "--wait", "--resume"])
         .arg(&array)
