@@ -11,6 +11,11 @@ needed to build or test walker):
     pip install torch safetensors gymnasium==1.4.0 box2d==2.3.10
     python3 scripts/gym_eval.py --algo td3 \\
         --actor scripts/results/compare-thesis/td3-seed0/actor.safetensors --episodes 100
+
+With --folder DIR (a comparison or its published copy) it tests every actor of every run of
+--algo in DIR (the final `actor.safetensors` and the `best-actor.safetensors` where kept) on
+the courses of each run's own solved test (its solved.json), and prints a markdown table of
+Gymnasium's figures beside walker's.
 """
 import argparse
 import json
@@ -59,10 +64,47 @@ def returns(actor, hardcore, seed, episodes):
     return out, falls
 
 
+def solved_file(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def folder_table(algo, folder):
+    """Markdown rows: per run of `algo` in `folder`, each kept actor in walker and in Gymnasium."""
+    runs = sorted(d for d in os.listdir(folder)
+                  if d.startswith(f"{algo}-") and os.path.isfile(os.path.join(folder, d, "config.toml")))
+    if not runs:
+        raise SystemExit(f"gym_eval.py: --folder {folder}: no {algo} run folder in it")
+    lines = ["| run | actor | walker (Debian Box2D 2.4.1): mean +- std, min | Gymnasium " + gym.__version__
+             + " (Box2D 2.3.10): mean +- std, min, falls | solved in walker / Gymnasium |",
+             "|---|---|---|---|---|"]
+    for run in runs:
+        d = os.path.join(folder, run)
+        kept = [("final", "actor.safetensors", "solved.json"),
+                ("best evaluation", "best-actor.safetensors", "solved-best.json")]
+        for name, actor_file, solved in kept:
+            actor_path = os.path.join(d, actor_file)
+            if not os.path.isfile(actor_path):
+                actor_path = os.path.join(d, "checkpoint", actor_file)
+            if not os.path.isfile(actor_path) or not os.path.isfile(os.path.join(d, solved)):
+                continue
+            w = solved_file(os.path.join(d, solved))
+            seed = w.get("seed", 1000)
+            rets, falls = returns(actor_from(algo, actor_path), False, seed, w["episodes"])
+            r = np.array(rets)
+            yes = lambda ok: "yes" if ok else "no"
+            lines.append(f"| {run} | {name} | {w['mean']:.1f} +- {w['std']:.1f}, {w['min']:.1f} | "
+                         f"{r.mean():.1f} +- {r.std():.1f}, {r.min():.1f}, {falls} | "
+                         f"{yes(w['mean'] >= SOLVED_MEAN)} / {yes(r.mean() >= SOLVED_MEAN)} |")
+            print(lines[-1], file=sys.stderr, flush=True)
+    return "\n".join(lines)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algo", choices=["td3", "ddpg"], required=True)
-    p.add_argument("--actor", required=True, help="actor.safetensors")
+    p.add_argument("--actor", help="actor.safetensors")
+    p.add_argument("--folder", help="a comparison's folder: every actor of its --algo runs, as a table")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=1000, help="walker eval's default test seed")
     p.add_argument("--hardcore", action="store_true")
@@ -73,6 +115,11 @@ def main():
     if not 0 <= a.seed < 2**64:
         p.error(f"--seed {a.seed}: must be an unsigned 64-bit integer")
     torch.set_num_threads(1)
+    if (a.actor is None) == (a.folder is None):
+        p.error("give one of --actor FILE and --folder DIR")
+    if a.folder is not None:
+        print(folder_table(a.algo, a.folder))
+        return
     rets, falls = returns(actor_from(a.algo, a.actor), a.hardcore, a.seed, a.episodes)
     r = np.array(rets)
     summary = {"mean": float(r.mean()), "std": float(r.std()), "min": float(r.min()),

@@ -259,6 +259,17 @@ impl AgentConfig {
         Ok(config)
     }
 
+    /// The updates a run of these settings has made after `env_steps`: one per env step once
+    /// the replay buffer holds more than `learning_starts` transitions (none when it never
+    /// can). Checkpoints must agree, and a published run, which keeps none, is counted so.
+    pub fn updates_after(&self, env_steps: u64) -> u64 {
+        if self.buffer_size as u64 > self.learning_starts as u64 {
+            env_steps.saturating_sub(self.learning_starts as u64)
+        } else {
+            0
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let unit = |name: &str, v: f64, low_open: bool| {
             let ok = v.is_finite() && v <= 1.0 && if low_open { v > 0.0 } else { v >= 0.0 };
@@ -526,8 +537,8 @@ mod tests {
         let mut t = td3.clone();
         t.time_limit_is_terminal = false;
         assert_eq!(AgentConfig::preset(Preset::Corrected, Algo::Td3), t);
-        // Both flush subnormals (issue 20: Intel's microcode assists made the thesis preset's
-        // DDPG take hours); `flush_subnormals = false` keeps PyTorch's arithmetic.
+        // Both flush subnormals (Intel's microcode assists made the thesis preset's DDPG take
+        // hours); `flush_subnormals = false` keeps PyTorch's arithmetic.
         assert!(
             td3.flush_subnormals && ddpg.flush_subnormals,
             "the thesis preset flushes subnormals too"

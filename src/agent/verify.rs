@@ -539,11 +539,7 @@ pub fn checkpoint_state(
     }
     let agent = &config.agent;
     let capacity = state.replay_capacity as u64;
-    let updates = if capacity > agent.learning_starts as u64 {
-        state.env_steps.saturating_sub(agent.learning_starts as u64)
-    } else {
-        0
-    };
+    let updates = agent.updates_after(state.env_steps);
     let checks = [
         (
             state.returns.len() as u64,

@@ -392,6 +392,15 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 ));
             }
         }
+        // A mistyped source would otherwise be skipped silently and everything trained.
+        for source in &args.reuse {
+            if !source.join("compare.toml").is_file() {
+                return Err(bad_input!(
+                    "--reuse {}: not a comparison's folder (it has no compare.toml)",
+                    source.display()
+                ));
+            }
+        }
         clear_for_a_new_comparison(&dir, args.force)?;
         plan.write(&dir)?;
         plan_runs(&dir, &plan, args)?;

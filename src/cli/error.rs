@@ -51,6 +51,9 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
         || cause.downcast_ref::<SerializeError>().is_some()
         || cause.downcast_ref::<ConfigError>().is_some()
         || cause
+            .downcast_ref::<crate::report::results_table::TableError>()
+            .is_some()
+        || cause
             .downcast_ref::<crate::nn::kernel::KernelError>()
             .is_some()
     {

@@ -11,6 +11,7 @@ mod output;
 mod progress;
 mod render;
 mod rollout;
+mod table;
 mod train;
 mod verify;
 
@@ -42,6 +43,7 @@ enum Command {
     Rollout(rollout::RolloutArgs),
     Bench(bench::BenchArgs),
     Verify(verify::VerifyArgs),
+    Table(table::TableArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -70,5 +72,6 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Rollout(args) => rollout::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Verify(args) => verify::run(&args),
+        Command::Table(args) => table::run(&args),
     }
 }

@@ -1,6 +1,6 @@
 //! `walker compare --reuse DIR`: a comparison takes over runs another comparison (or a
 //! published copy of one) already trained, when they are the very runs its own plan asks
-//! for. A study too long for one sitting is then run in parts, one algorithm at a time, and
+//! for. A study too long to train at once is then run in parts, one algorithm at a time, and
 //! reported together: every run is deterministic, so a run trained in another folder, on
 //! another engine or machine, is the same bits as one trained here.
 

@@ -12,7 +12,7 @@
 //!   Stable-Baselines3 uses);
 //! - the critics' target moves by `tau`.
 //!
-//! Not yet wired into an agent or the CLI (issue 12).
+//! Not yet wired into an agent or the CLI: nothing trains it yet.
 
 use ndarray::{Array1, Array2, ArrayView2, Zip};
 use rand_distr::{Distribution, StandardNormal};

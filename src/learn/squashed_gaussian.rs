@@ -11,7 +11,7 @@
 //!
 //! The backward pass takes dL/da and dL/dlog-pi per row and writes every parameter's
 //! gradient, through both heads and the trunk; forward beside backward, as every layer here.
-//! (Not yet wired into an agent: the SAC update and its CLI come next, issue 12.)
+//! (Not yet wired into an agent: only the SAC update in `sac.rs` uses it.)
 
 use ndarray::{Array2, ArrayView1, ArrayView2, Axis};
 

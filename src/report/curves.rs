@@ -36,12 +36,17 @@ struct Curve {
     col: RGBColor,
     /// A pretraining phase, drawn greyed.
     greyed: bool,
+    /// The mean and band, while every seed has data.
     points: Vec<(f64, f64, f64, f64)>,
-    /// Deterministic evaluations (x, mean over seeds), where every seed has one.
+    /// With several seeds, each seed's own rolling-10 return over its whole run (thin lines),
+    /// so that a seed that ran longer than the others is drawn to its end.
+    seeds: Vec<Vec<(f64, f64)>>,
+    /// Deterministic evaluations (x, mean return).
     evals: Vec<(f64, f64)>,
 }
 
-fn evals(runs: &[&RunData], x: impl Fn(&super::data::EvalRow) -> f64) -> Vec<(f64, f64)> {
+/// Evaluations where every seed has one at the same episode: (x, mean over seeds).
+fn common_evals(runs: &[&RunData], x: impl Fn(&super::data::EvalRow) -> f64) -> Vec<(f64, f64)> {
     let Some(first) = runs.first() else {
         return Vec::new();
     };
@@ -71,6 +76,10 @@ fn rolling(values: &[f64], n: usize) -> Vec<f64> {
             tail.iter().sum::<f64>() / tail.len() as f64
         })
         .collect()
+}
+
+fn rolling_returns(run: &RunData) -> Vec<f64> {
+    rolling(&run.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10)
 }
 
 /// The mean over seeds and its 95% bootstrap interval (none for one seed).
@@ -112,40 +121,57 @@ const PALETTE: [RGBColor; 10] = [
 
 fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let mut rng = band_rng(algo, 0, phase.greyed);
-    let series: Vec<Vec<f64>> = runs
-        .iter()
-        .map(|r| rolling(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10))
-        .collect();
-    let len = series.iter().map(Vec::len).min().unwrap_or(0);
-    let offset = if phase.greyed { -(len as f64) } else { 0.0 };
-    let points = (0..len)
+    let series: Vec<Vec<f64>> = runs.iter().map(|r| rolling_returns(r)).collect();
+    // The band while every seed has an episode; a seed the stop rule ended early drops out.
+    let common = series.iter().map(Vec::len).min().unwrap_or(0);
+    let longest = series.iter().map(Vec::len).max().unwrap_or(0);
+    let offset = if phase.greyed {
+        -(longest as f64)
+    } else {
+        0.0
+    };
+    let points = (0..common)
         .map(|i| {
             let column: Vec<f64> = series.iter().map(|s| s[i]).collect();
             let (m, lo, hi) = band(&column, &mut rng);
             ((i + 1) as f64 + offset, m, lo, hi)
         })
         .collect();
+    let seeds = if series.len() > 1 {
+        series
+            .iter()
+            .map(|s| {
+                s.iter()
+                    .enumerate()
+                    .map(|(i, &v)| ((i + 1) as f64 + offset, v))
+                    .collect()
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     Curve {
         label: String::new(),
         col: color(algo),
         greyed: phase.greyed,
         points,
-        evals: evals(runs, |e| e.episode as f64 + offset),
+        seeds,
+        evals: common_evals(runs, |e| e.episode as f64 + offset),
     }
 }
 
-/// The rolling-10 return as a step function of env steps, sampled on a common grid.
+/// The rolling-10 return as a step function of env steps, sampled on a common grid over the
+/// longest seed's steps: the mean and band up to where the shortest seed ends, each seed's own
+/// line over its whole run, and each seed's evaluations at its own env steps.
 fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let mut rng = band_rng(algo, 1, phase.greyed);
-    let max_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0);
+    let common_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0);
+    let max_steps = runs.iter().map(|r| r.env_steps()).max().unwrap_or(0);
     let series: Vec<(Vec<u64>, Vec<f64>)> = runs
         .iter()
         .map(|r| {
             let steps = r.episodes.iter().map(|e| e.env_steps).collect();
-            (
-                steps,
-                rolling(&r.episodes.iter().map(|e| e.ret).collect::<Vec<_>>(), 10),
-            )
+            (steps, rolling_returns(r))
         })
         .collect();
     let grid = 300;
@@ -157,6 +183,9 @@ fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let points = (1..=grid)
         .filter_map(|g| {
             let x = max_steps as f64 * g as f64 / grid as f64;
+            if x > common_steps as f64 {
+                return None;
+            }
             let values: Vec<f64> = series
                 .iter()
                 .filter_map(|(steps, vals)| {
@@ -170,13 +199,32 @@ fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
             })
         })
         .collect();
-    // Seeds take different numbers of steps per episode; mark evaluations at the mean.
+    let seeds = if series.len() > 1 {
+        series
+            .iter()
+            .map(|(steps, vals)| {
+                steps
+                    .iter()
+                    .zip(vals)
+                    .map(|(&s, &v)| (s as f64 + offset, v))
+                    .collect()
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // Seeds take different numbers of steps per episode: each evaluation at its own steps.
+    let evals = runs
+        .iter()
+        .flat_map(|r| r.evals.iter().map(|e| (e.env_steps as f64 + offset, e.mean)))
+        .collect();
     Curve {
         label: String::new(),
         col: color(algo),
         greyed: phase.greyed,
         points,
-        evals: evals(runs, |e| e.env_steps as f64 + offset),
+        seeds,
+        evals,
     }
 }
 
@@ -191,17 +239,25 @@ where
 {
     let pts = curves.iter().flat_map(|c| c.points.iter());
     let marks = curves.iter().flat_map(|c| c.evals.iter());
-    let x_max = pts.clone().map(|p| p.0).fold(1.0, f64::max);
-    let x_min = pts.clone().map(|p| p.0).fold(0.0, f64::min);
+    let lines = curves.iter().flat_map(|c| c.seeds.iter().flatten());
+    let xs = pts
+        .clone()
+        .map(|p| p.0)
+        .chain(lines.clone().map(|p| p.0))
+        .chain(marks.clone().map(|m| m.0));
+    let x_max = xs.clone().fold(1.0, f64::max);
+    let x_min = xs.fold(0.0, f64::min);
     let y_min = pts
         .clone()
         .map(|p| p.2)
         .chain(marks.clone().map(|m| m.1))
+        .chain(lines.clone().map(|p| p.1))
         .fold(-150.0, f64::min)
         .floor();
     let y_max = pts
         .map(|p| p.3)
         .chain(marks.map(|m| m.1))
+        .chain(lines.map(|p| p.1))
         .fold(320.0, f64::max)
         .ceil();
     let mut chart = ChartBuilder::on(area)
@@ -259,6 +315,19 @@ where
         } else {
             c.label.clone()
         };
+        for (k, line) in c.seeds.iter().enumerate() {
+            let drawn = chart
+                .draw_series(LineSeries::new(
+                    line.iter().copied(),
+                    ShapeStyle::from(&col.mix(0.45)).stroke_width(1),
+                ))
+                .map_err(|e| anyhow!("{e:?}"))?;
+            if k == 0 {
+                drawn.label(format!("{name}, each seed")).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], col.mix(0.45))
+                });
+            }
+        }
         let upper: Vec<(f64, f64)> = c.points.iter().map(|p| (p.0, p.3)).collect();
         let lower: Vec<(f64, f64)> = c.points.iter().rev().map(|p| (p.0, p.2)).collect();
         let polygon: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
@@ -291,10 +360,12 @@ where
                 .map_err(|e| anyhow!("{e:?}"))?;
         }
         if !c.evals.is_empty() {
+            // Each seed's own evaluations (several seeds) are many: smaller marks.
+            let radius = if c.seeds.is_empty() { 4 } else { 3 };
             chart
                 .draw_series(
                     c.evals.iter().map(|&(x, y)| {
-                        Circle::new((x, y), 4, ShapeStyle::from(&col).stroke_width(2))
+                        Circle::new((x, y), radius, ShapeStyle::from(&col).stroke_width(2))
                     }),
                 )
                 .map_err(|e| anyhow!("{e:?}"))?
@@ -350,21 +421,26 @@ pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Resu
             by_st.push(styled(by_steps(a.algo, &now, measured)));
         }
         let seeds = summary.seeds.len();
-        let band = if seeds > 1 {
-            format!(" (mean of {seeds} seeds, band: 95% bootstrap CI of the mean)")
+        // A title the panel's width holds; what the band and thin lines are goes on the axis.
+        let (band, episode_axis, steps_axis) = if seeds > 1 {
+            (
+                format!(", mean of {seeds} seeds"),
+                "episode (band: 95% bootstrap CI of the mean while every seed runs; thin lines: each seed)".to_string(),
+                "environment steps (band and thin lines as left; circles: each seed's evaluations at its own steps)".to_string(),
+            )
         } else {
-            String::new()
+            (String::new(), "episode".into(), "environment steps".into())
         };
         draw(
             &panels[0],
             &format!("Score vs episode{band}"),
-            "episode",
+            &episode_axis,
             &by_ep,
         )?;
         draw(
             &panels[1],
             &format!("Score vs env steps{band}"),
-            "environment steps",
+            &steps_axis,
             &by_st,
         )?;
         root.present().map_err(|e| anyhow!("{e:?}"))?;

@@ -149,7 +149,7 @@ impl RunData {
             metrics.values::<f64>("mean_10")?,
             metrics.values::<f64>("mean_100")?,
         );
-        let episodes = (0..episode.len())
+        let episodes: Vec<EpisodeRow> = (0..episode.len())
             .map(|i| EpisodeRow {
                 episode: episode[i],
                 env_steps: env_steps[i],
@@ -199,6 +199,14 @@ impl RunData {
             Ok(Some(file.summary))
         };
         let best = best::of_run(dir)?;
+        // A published run keeps no checkpoint; its updates follow from its env steps (the
+        // rule a checkpoint is verified against).
+        let updates = match state {
+            Some(s) => s.updates,
+            None => config
+                .agent
+                .updates_after(episodes.last().map_or(0, |e| e.env_steps)),
+        };
         Ok(RunData {
             dir: dir.to_path_buf(),
             algo,
@@ -209,7 +217,7 @@ impl RunData {
             episodes,
             evals,
             wall_seconds,
-            updates: state.map_or(0, |s| s.updates),
+            updates,
             solved: cached(Tested::Final)?,
             solved_best: if best.is_some() {
                 cached(Tested::Best)?

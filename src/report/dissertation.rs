@@ -2,7 +2,7 @@
 //! comparison measured, with the protocol behind each; a figure the comparison's protocol
 //! cannot measure says so instead of being left out.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::data::RunData;
 use crate::agent::Algo;
@@ -11,7 +11,7 @@ use crate::stats::mean_std;
 /// The study's pretraining phase (episodes) before the 500 it reports on.
 const PRETRAIN_EPISODES: u64 = 1500;
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Figure {
     /// `ddpg`, `td3`, or `all` for the study as a whole.
     pub algo: String,
@@ -23,7 +23,7 @@ pub struct Figure {
     pub measured: Measured,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Measured {
     /// Mean over the seeds that have it (and their spread), `seeds` of `runs`.

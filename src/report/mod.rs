@@ -5,6 +5,7 @@ pub mod curves;
 pub mod data;
 pub mod dissertation;
 pub mod render;
+pub mod results_table;
 pub mod selection;
 pub mod statistics;
 mod summary;

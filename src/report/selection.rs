@@ -3,7 +3,7 @@
 //! the final actor's, each labelled. The evaluations play their own courses, so the solved
 //! test that judges the best actor did not choose it.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::data::RunData;
 use super::statistics::{self, Estimate};
@@ -41,7 +41,7 @@ pub fn best_result(run: &RunData) -> Option<BestResult> {
 }
 
 /// Over an algorithm's seeds: the best actors' solved tests, when every seed kept one.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BestOverSeeds {
     pub test_iqm: Option<Estimate>,
     pub solved_seeds: usize,

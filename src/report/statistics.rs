@@ -8,7 +8,7 @@
 //! same intervals. With one seed there is no interval, and the report says so.
 
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::rng::Pcg64;
 
@@ -52,7 +52,7 @@ pub fn probability_of_improvement(x: &[f64], y: &[f64]) -> Option<f64> {
 }
 
 /// A point estimate and its 95% percentile bootstrap interval (None with fewer than 2 seeds).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     pub value: f64,
     pub ci95: Option<(f64, f64)>,
