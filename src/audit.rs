@@ -285,11 +285,12 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<usize>, AuditError> 
     if !path.is_file() {
         return Ok(None);
     }
-    let text = fs::read_to_string(&path).map_err(|source| AuditError::Io {
+    // Bytes, not text: a summary.json that is not UTF-8 is bad input, its reason named.
+    let bytes = fs::read(&path).map_err(|source| AuditError::Io {
         path: path.clone(),
         source,
     })?;
-    let written: serde_json::Value = serde_json::from_str(&text).map_err(|e| VerifyError {
+    let written: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| VerifyError {
         file: path.clone(),
         what: e.to_string(),
     })?;

@@ -184,11 +184,14 @@ fn write_aside(
 
 pub fn read_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     let path = dir.join("state.json");
-    let text = fs::read_to_string(&path).map_err(io(&path))?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|e| CheckpointError::Invalid {
-        file: path.display().to_string(),
-        reason: e.to_string(),
-    })?;
+    // Bytes, not text: a file that is not UTF-8 is an unreadable state.json (its reason
+    // named), not an I/O failure.
+    let bytes = fs::read(&path).map_err(io(&path))?;
+    let state: TrainState =
+        serde_json::from_slice(&bytes).map_err(|e| CheckpointError::Invalid {
+            file: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
     if state.format != FORMAT {
         return Err(CheckpointError::Invalid {
             file: path.display().to_string(),

@@ -125,11 +125,7 @@ fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     // The band while every seed has an episode; a seed the stop rule ended early drops out.
     let common = series.iter().map(Vec::len).min().unwrap_or(0);
     let longest = series.iter().map(Vec::len).max().unwrap_or(0);
-    let offset = if phase.greyed {
-        -(longest as f64)
-    } else {
-        0.0
-    };
+    let offset = if phase.greyed { -(longest as f64) } else { 0.0 };
     let points = (0..common)
         .map(|i| {
             let column: Vec<f64> = series.iter().map(|s| s[i]).collect();
@@ -216,7 +212,11 @@ fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     // Seeds take different numbers of steps per episode: each evaluation at its own steps.
     let evals = runs
         .iter()
-        .flat_map(|r| r.evals.iter().map(|e| (e.env_steps as f64 + offset, e.mean)))
+        .flat_map(|r| {
+            r.evals
+                .iter()
+                .map(|e| (e.env_steps as f64 + offset, e.mean))
+        })
         .collect();
     Curve {
         label: String::new(),
@@ -323,9 +323,11 @@ where
                 ))
                 .map_err(|e| anyhow!("{e:?}"))?;
             if k == 0 {
-                drawn.label(format!("{name}, each seed")).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], col.mix(0.45))
-                });
+                drawn
+                    .label(format!("{name}, each seed"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], col.mix(0.45))
+                    });
             }
         }
         let upper: Vec<(f64, f64)> = c.points.iter().map(|p| (p.0, p.3)).collect();
@@ -363,11 +365,9 @@ where
             // Each seed's own evaluations (several seeds) are many: smaller marks.
             let radius = if c.seeds.is_empty() { 4 } else { 3 };
             chart
-                .draw_series(
-                    c.evals.iter().map(|&(x, y)| {
-                        Circle::new((x, y), radius, ShapeStyle::from(&col).stroke_width(2))
-                    }),
-                )
+                .draw_series(c.evals.iter().map(|&(x, y)| {
+                    Circle::new((x, y), radius, ShapeStyle::from(&col).stroke_width(2))
+                }))
                 .map_err(|e| anyhow!("{e:?}"))?
                 .label(format!("{name} deterministic evaluation"))
                 .legend(move |(x, y)| {

@@ -258,14 +258,25 @@ mod tests {
         let text = markdown(&[(dir, "x".into())]).unwrap();
         // The folder's report.md gives these, from the same summary.
         assert!(text.contains("| DDPG | -101.8 [-132.6, -78.6] | 0 / 4 | -101.2 [-105.3, -57.5] | 0 / 4 | 118,505 (61,258-249,231) |"), "{text}");
-        assert!(text.contains("a score of about -100 after 200 episodes | -113.1 +- 6.1 (4 of 4 seeds) |"), "{text}");
-        assert!(!text.contains("P("), "one algorithm has no comparison: {text}");
+        assert!(
+            text.contains(
+                "a score of about -100 after 200 episodes | -113.1 +- 6.1 (4 of 4 seeds) |"
+            ),
+            "{text}"
+        );
+        assert!(
+            !text.contains("P("),
+            "one algorithm has no comparison: {text}"
+        );
     }
 
     #[test]
     fn a_folder_without_a_summary_is_named() {
         let err = markdown(&[(PathBuf::from("/nonexistent/walker"), "x".into())]).unwrap_err();
-        assert!(err.to_string().contains("/nonexistent/walker/summary.json"), "{err}");
+        assert!(
+            err.to_string().contains("/nonexistent/walker/summary.json"),
+            "{err}"
+        );
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("summary.json"), "{\"episodes\": 1}").unwrap();
         let err = markdown(&[(dir.path().into(), "x".into())]).unwrap_err();
