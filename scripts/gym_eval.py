@@ -8,7 +8,7 @@ Gymnasium version). Hardcore courses (`BipedalWalkerHardcore-v3`, 2000 steps) on
 A development tool like the fixture scripts (Gymnasium, Box2D 2.3 and PyTorch are not
 needed to build or test walker):
 
-    pip install torch safetensors gymnasium==1.4.0 box2d==2.3.10
+    pip install -r scripts/requirements.txt   # torch, safetensors, gymnasium 1.4.0, box2d 2.3.10, pygame
     python3 scripts/gym_eval.py --algo td3 \\
         --actor scripts/results/compare-thesis/td3-seed0/actor.safetensors --episodes 100
 

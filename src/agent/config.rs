@@ -515,6 +515,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn updates_start_once_the_buffer_holds_more_than_learning_starts() {
+        let mut agent = AgentConfig::preset(Preset::Thesis, Algo::Td3);
+        agent.learning_starts = 100;
+        assert_eq!(agent.updates_after(0), 0);
+        assert_eq!(agent.updates_after(100), 0);
+        assert_eq!(agent.updates_after(101), 1);
+        assert_eq!(agent.updates_after(91_640), 91_540);
+        // A buffer that can never hold more than learning_starts never updates.
+        agent.buffer_size = 100;
+        assert_eq!(agent.updates_after(91_640), 0);
+    }
+
+    #[test]
     fn presets_carry_the_study_settings() {
         let td3 = AgentConfig::preset(Preset::Thesis, Algo::Td3);
         assert_eq!(td3.buffer_size, 50_000);

@@ -368,6 +368,16 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             dir.display()
         ));
     }
+    // A mistyped source would otherwise be skipped silently and everything trained; refused
+    // before anything is written.
+    for source in &args.reuse {
+        if !source.join("compare.toml").is_file() {
+            return Err(bad_input!(
+                "--reuse {}: not a comparison's folder (it has no compare.toml)",
+                source.display()
+            ));
+        }
+    }
     if slurm {
         super::compare_slurm::check_usable(&dir, fresh && !args.dry_run)?;
     }
@@ -389,15 +399,6 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                     "--force {}: {} of its Slurm tasks are still queued or running (scancel them first)",
                     dir.display(),
                     queued.len()
-                ));
-            }
-        }
-        // A mistyped source would otherwise be skipped silently and everything trained.
-        for source in &args.reuse {
-            if !source.join("compare.toml").is_file() {
-                return Err(bad_input!(
-                    "--reuse {}: not a comparison's folder (it has no compare.toml)",
-                    source.display()
                 ));
             }
         }

@@ -1,9 +1,11 @@
 //! Learning curves in the spirit of the study's figures 6.1-6.4: score against episode and
-//! against env steps (interpolated onto a common grid), one line per algorithm (mean over
-//! seeds of the rolling-10 return) with a 95% bootstrap band of that mean (seeded: the same
-//! runs draw the same band), and the 300 line marked. Under the study's protocol the
-//! pretraining phase is drawn greyed left of 0, the measured phase from 0 on. Drawn with
-//! plotters as SVG; the PNG is that SVG rasterised (resvg), so both show the same picture.
+//! against env steps (a step function sampled on a common grid), one line per algorithm (mean
+//! over seeds of the rolling-10 return) with a 95% bootstrap band of that mean (seeded: the
+//! same runs draw the same band) while every seed has data, and with several seeds each seed's
+//! own thin line over its whole run, so that a group is drawn over its whole budget; the 300
+//! line marked. Under the study's protocol the pretraining phase is drawn greyed left of 0
+//! (each seed's ending at 0), the measured phase from 0 on. Drawn with plotters as SVG; the PNG
+//! is that SVG rasterised (resvg), so both show the same picture.
 
 use std::path::{Path, PathBuf};
 
@@ -30,19 +32,19 @@ fn color(algo: Algo) -> RGBColor {
 }
 
 /// Per group: x values and (mean, low, high) of the rolling-10 return over seeds.
-struct Curve {
+pub(super) struct Curve {
     /// The group's name in the legend (`TD3`, `TD3 tau=0.01`).
     label: String,
     col: RGBColor,
     /// A pretraining phase, drawn greyed.
     greyed: bool,
     /// The mean and band, while every seed has data.
-    points: Vec<(f64, f64, f64, f64)>,
+    pub(super) points: Vec<(f64, f64, f64, f64)>,
     /// With several seeds, each seed's own rolling-10 return over its whole run (thin lines),
     /// so that a seed that ran longer than the others is drawn to its end.
-    seeds: Vec<Vec<(f64, f64)>>,
+    pub(super) seeds: Vec<Vec<(f64, f64)>>,
     /// Deterministic evaluations (x, mean return).
-    evals: Vec<(f64, f64)>,
+    pub(super) evals: Vec<(f64, f64)>,
 }
 
 /// Evaluations where every seed has one at the same episode: (x, mean over seeds).
@@ -101,8 +103,8 @@ fn band_rng(algo: Algo, panel: u64, greyed: bool) -> Pcg64 {
 
 /// Where a phase starts on the x axis: pretraining ends at 0, the measured phase starts there.
 #[derive(Clone, Copy)]
-struct Phase {
-    greyed: bool,
+pub(super) struct Phase {
+    pub(super) greyed: bool,
 }
 
 /// A sweep's groups: distinct colours (matplotlib's tab10), in the report's order.
@@ -119,18 +121,45 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
+/// Each seed's evaluations at its own x (`x` of the seed's index and the row).
+fn own_evals(
+    runs: &[&RunData],
+    x: impl Fn(usize, &super::data::EvalRow) -> f64,
+) -> Vec<(f64, f64)> {
+    runs.iter()
+        .enumerate()
+        .flat_map(|(k, r)| r.evals.iter().map(move |e| (k, e)))
+        .map(|(k, e)| (x(k, e), e.mean))
+        .collect()
+}
+
+pub(super) fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let mut rng = band_rng(algo, 0, phase.greyed);
     let series: Vec<Vec<f64>> = runs.iter().map(|r| rolling_returns(r)).collect();
-    // The band while every seed has an episode; a seed the stop rule ended early drops out.
+    // The band ends where the shortest seed ends (a stop rule can end seeds early); a
+    // pretraining phase is aligned at its end, so every seed's pretraining ends at 0.
     let common = series.iter().map(Vec::len).min().unwrap_or(0);
-    let longest = series.iter().map(Vec::len).max().unwrap_or(0);
-    let offset = if phase.greyed { -(longest as f64) } else { 0.0 };
+    let shift = |len: usize| {
+        if phase.greyed {
+            -(len as f64)
+        } else {
+            0.0
+        }
+    };
     let points = (0..common)
-        .map(|i| {
-            let column: Vec<f64> = series.iter().map(|s| s[i]).collect();
+        .map(|k| {
+            let column: Vec<f64> = series
+                .iter()
+                .map(|s| {
+                    if phase.greyed {
+                        s[s.len() - common + k]
+                    } else {
+                        s[k]
+                    }
+                })
+                .collect();
             let (m, lo, hi) = band(&column, &mut rng);
-            ((i + 1) as f64 + offset, m, lo, hi)
+            ((k + 1) as f64 + shift(common), m, lo, hi)
         })
         .collect();
     let seeds = if series.len() > 1 {
@@ -139,12 +168,17 @@ fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
             .map(|s| {
                 s.iter()
                     .enumerate()
-                    .map(|(i, &v)| ((i + 1) as f64 + offset, v))
+                    .map(|(i, &v)| ((i + 1) as f64 + shift(s.len()), v))
                     .collect()
             })
             .collect()
     } else {
         Vec::new()
+    };
+    let evals = if phase.greyed {
+        own_evals(runs, |k, e| e.episode as f64 + shift(series[k].len()))
+    } else {
+        common_evals(runs, |e| e.episode as f64)
     };
     Curve {
         label: String::new(),
@@ -152,46 +186,64 @@ fn by_episode(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
         greyed: phase.greyed,
         points,
         seeds,
-        evals: common_evals(runs, |e| e.episode as f64 + offset),
+        evals,
     }
 }
 
 /// The rolling-10 return as a step function of env steps, sampled on a common grid over the
-/// longest seed's steps: the mean and band up to where the shortest seed ends, each seed's own
-/// line over its whole run, and each seed's evaluations at its own env steps.
-fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
+/// longest seed's steps: the mean and band while every seed has data (up to where the
+/// shortest seed ends; a pretraining phase aligned at its end), each seed's own step line over
+/// its whole run, and each seed's evaluations at its own env steps.
+pub(super) fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
     let mut rng = band_rng(algo, 1, phase.greyed);
-    let common_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0);
-    let max_steps = runs.iter().map(|r| r.env_steps()).max().unwrap_or(0);
-    let series: Vec<(Vec<u64>, Vec<f64>)> = runs
+    let common_steps = runs.iter().map(|r| r.env_steps()).min().unwrap_or(0) as f64;
+    let max_steps = runs.iter().map(|r| r.env_steps()).max().unwrap_or(0) as f64;
+    let shift = |r: &RunData| {
+        if phase.greyed {
+            -(r.env_steps() as f64)
+        } else {
+            0.0
+        }
+    };
+    // Per seed: the env steps at each episode's end (shifted) and the rolling-10 return.
+    let series: Vec<(Vec<f64>, Vec<f64>)> = runs
         .iter()
         .map(|r| {
-            let steps = r.episodes.iter().map(|e| e.env_steps).collect();
+            let steps = r
+                .episodes
+                .iter()
+                .map(|e| e.env_steps as f64 + shift(r))
+                .collect();
             (steps, rolling_returns(r))
         })
         .collect();
     let grid = 300;
-    let offset = if phase.greyed {
-        -(max_steps as f64)
+    let (lo, hi) = if phase.greyed {
+        (-max_steps, 0.0)
     } else {
-        0.0
+        (0.0, max_steps)
     };
-    let points = (1..=grid)
+    let points = (0..=grid)
         .filter_map(|g| {
-            let x = max_steps as f64 * g as f64 / grid as f64;
-            if x > common_steps as f64 {
+            let x = lo + (hi - lo) * g as f64 / grid as f64;
+            let inside = if phase.greyed {
+                x >= -common_steps
+            } else {
+                x <= common_steps
+            };
+            if !inside {
                 return None;
             }
             let values: Vec<f64> = series
                 .iter()
                 .filter_map(|(steps, vals)| {
-                    let i = steps.partition_point(|&s| (s as f64) <= x);
+                    let i = steps.partition_point(|&s| s <= x);
                     (i > 0).then(|| vals[i - 1])
                 })
                 .collect();
             (values.len() == series.len()).then(|| {
                 let (m, lo, hi) = band(&values, &mut rng);
-                (x + offset, m, lo, hi)
+                (x, m, lo, hi)
             })
         })
         .collect();
@@ -199,25 +251,23 @@ fn by_steps(algo: Algo, runs: &[&RunData], phase: Phase) -> Curve {
         series
             .iter()
             .map(|(steps, vals)| {
-                steps
-                    .iter()
-                    .zip(vals)
-                    .map(|(&s, &v)| (s as f64 + offset, v))
-                    .collect()
+                // The same step function as the band: each value holds until the next
+                // episode ends.
+                let mut line = Vec::with_capacity(2 * steps.len());
+                for (i, (&x, &v)) in steps.iter().zip(vals).enumerate() {
+                    if i > 0 {
+                        line.push((x, vals[i - 1]));
+                    }
+                    line.push((x, v));
+                }
+                line
             })
             .collect()
     } else {
         Vec::new()
     };
     // Seeds take different numbers of steps per episode: each evaluation at its own steps.
-    let evals = runs
-        .iter()
-        .flat_map(|r| {
-            r.evals
-                .iter()
-                .map(|e| (e.env_steps as f64 + offset, e.mean))
-        })
-        .collect();
+    let evals = own_evals(runs, |k, e| e.env_steps as f64 + shift(runs[k]));
     Curve {
         label: String::new(),
         col: color(algo),
@@ -362,7 +412,8 @@ where
                 .map_err(|e| anyhow!("{e:?}"))?;
         }
         if !c.evals.is_empty() {
-            // Each seed's own evaluations (several seeds) are many: smaller marks.
+            // With several seeds the marks are many (each seed's own, in the env-steps
+            // panel): smaller.
             let radius = if c.seeds.is_empty() { 4 } else { 3 };
             chart
                 .draw_series(c.evals.iter().map(|&(x, y)| {

@@ -65,11 +65,11 @@ struct Study {
 
 fn read(dir: &Path, link: &str) -> Result<Study, TableError> {
     let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path).map_err(|source| TableError::Read {
+    let bytes = std::fs::read(&path).map_err(|source| TableError::Read {
         path: path.clone(),
         source,
     })?;
-    let digest: Digest = serde_json::from_str(&text).map_err(|source| TableError::Parse {
+    let digest: Digest = serde_json::from_slice(&bytes).map_err(|source| TableError::Parse {
         path: path.clone(),
         source,
     })?;
@@ -143,7 +143,7 @@ fn study_table(out: &mut String, study: &Study) {
         study.link
     );
     out.push_str(
-        "| | solved test: IQM [95% CI] | seeds solved | best-evaluation actor: IQM [95% CI] | its seeds solved | env steps per run: mean (min-max) |\n\
+        "| | solved test: IQM [95% CI] | seeds solved | best-evaluation actor: IQM [95% CI] | its seeds solved | env steps per run (measured phase): mean (min-max) |\n\
          |---|---|---|---|---|---|\n",
     );
     for g in &d.algos {
@@ -177,7 +177,7 @@ fn study_table(out: &mut String, study: &Study) {
 fn measured(figure: Option<&Figure>) -> String {
     match figure.map(|f| &f.measured) {
         Some(Measured::Value { text, .. }) => text.clone(),
-        Some(Measured::NotMeasured { .. }) => "not measured (see the report)".into(),
+        Some(Measured::NotMeasured { why }) => format!("not measured: {why}"),
         None => "-".into(),
     }
 }
@@ -198,7 +198,11 @@ fn dissertation_table(out: &mut String, studies: &[Study]) {
     }
     out.push_str("Against the dissertation's own figures (each report says how every figure is measured):\n\n| | the dissertation |");
     for s in studies {
-        let _ = write!(out, " `{}` preset |", s.digest.preset);
+        let _ = write!(
+            out,
+            " [`{}` preset]({}/report.md) |",
+            s.digest.preset, s.link
+        );
     }
     out.push_str("\n|---|---|");
     for _ in studies {

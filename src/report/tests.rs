@@ -373,3 +373,59 @@ fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
     let json = serde_json::to_value(&summary).unwrap();
     assert_eq!(json["algos"][0]["seeds"][0]["best"]["test_mean"], 310.0);
 }
+
+/// Seeds of different lengths: the band ends where the shortest seed ends, each seed's own
+/// line runs to its end, evaluations sit at each seed's own steps, and a pretraining phase
+/// ends at 0 for every seed.
+#[test]
+fn curves_draw_the_band_while_every_seed_runs_and_each_seed_to_its_end() {
+    use super::curves::{by_episode, by_steps, Phase};
+    let mut short = run(Algo::Td3, 0, 50, 20, 0.0);
+    let long = run(Algo::Td3, 1, 80, 20, 0.0);
+    short.evals = vec![super::data::EvalRow {
+        episode: 50,
+        env_steps: 500,
+        mean: 12.5,
+        std: 0.0,
+    }];
+    let runs = [&short, &long];
+    let measured = Phase { greyed: false };
+    let episodes = by_episode(Algo::Td3, &runs, measured);
+    assert_eq!(episodes.points.len(), 50);
+    assert_eq!(episodes.points.last().unwrap().0, 50.0);
+    assert_eq!(episodes.seeds.len(), 2);
+    assert_eq!(episodes.seeds[1].last().unwrap().0, 80.0);
+    // The short seed's one evaluation is not every seed's: no mean is drawn for it.
+    assert!(episodes.evals.is_empty());
+    let steps = by_steps(Algo::Td3, &runs, measured);
+    let band_end = steps.points.last().unwrap().0;
+    assert!(band_end <= 500.0 && band_end > 490.0, "{band_end}");
+    assert_eq!(steps.seeds[0].last().unwrap().0, 500.0);
+    assert_eq!(steps.seeds[1].last().unwrap().0, 800.0);
+    assert_eq!(steps.evals, vec![(500.0, 12.5)]);
+    // The band's value is the mean of both seeds' rolling-10 returns at its last point.
+    let at = |r: &RunData, x: f64| {
+        let i = r.episodes.partition_point(|e| e.env_steps as f64 <= x);
+        let rets: Vec<f64> = r.episodes[..i].iter().map(|e| e.ret).collect();
+        let tail = &rets[rets.len().saturating_sub(10)..];
+        tail.iter().sum::<f64>() / tail.len() as f64
+    };
+    let expected = (at(&short, band_end) + at(&long, band_end)) / 2.0;
+    assert!((steps.points.last().unwrap().1 - expected).abs() < 1e-9);
+
+    let greyed = Phase { greyed: true };
+    let before = by_episode(Algo::Td3, &runs, greyed);
+    assert_eq!(before.points.last().unwrap().0, 0.0);
+    assert_eq!(before.seeds[0].last().unwrap().0, 0.0);
+    assert_eq!(before.seeds[1].last().unwrap().0, 0.0);
+    assert_eq!(before.seeds[1][0].0, -79.0);
+    let before = by_steps(Algo::Td3, &runs, greyed);
+    assert_eq!(before.points.last().unwrap().0, 0.0);
+    assert_eq!(before.seeds[0].last().unwrap().0, 0.0);
+    assert_eq!(before.seeds[1].last().unwrap().0, 0.0);
+    assert!(before.points[0].0 >= -500.0, "{}", before.points[0].0);
+    // One seed: no per-seed lines, the band is the seed.
+    let one = by_steps(Algo::Td3, &[&long], measured);
+    assert!(one.seeds.is_empty());
+    assert_eq!(one.points.last().unwrap().0, 800.0);
+}
