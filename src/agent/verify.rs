@@ -235,12 +235,7 @@ pub fn run_folder(
     }
     let mut unchecked = Vec::new();
     let ckpt = checkpoint::locate(dir);
-    // A run walker trains always holds its lock file; a published copy
-    // (`scripts/publish_results.sh`) keeps its CSVs, config, solved tests and actors only.
-    let published = ckpt.is_none()
-        && !dir.join(super::lock::LOCK_FILE).exists()
-        && fs::metadata(dir.join("metrics.csv"))
-            .is_ok_and(|m| m.len() > METRICS_HEADER.len() as u64 + 1);
+    let published = is_published(dir);
     let state = match &ckpt {
         Some(c) => Some(checkpoint::read_state(c).map_err(|e| bad_from(&c.join("state.json"), e))?),
         None => None,
@@ -519,6 +514,16 @@ fn settings_difference(planned: &RunSettings, found: &RunSettings) -> String {
         .take(3)
         .collect();
     diffs.join("; ")
+}
+
+/// Whether the run folder `dir` is a published copy (`scripts/publish_results.sh`): its CSVs,
+/// config, solved tests and actors only. A run walker trains always has its lock file and,
+/// once it has episodes, a checkpoint; a published copy has episodes and neither.
+pub fn is_published(dir: &Path) -> bool {
+    checkpoint::locate(dir).is_none()
+        && !dir.join(super::lock::LOCK_FILE).exists()
+        && fs::metadata(dir.join("metrics.csv"))
+            .is_ok_and(|m| m.len() > METRICS_HEADER.len() as u64 + 1)
 }
 
 /// state.json against itself and the run's configuration: the algorithm, the counters one

@@ -261,7 +261,19 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let (dir, plan, fresh) = match &args.resume {
         Some(dir) => {
             let mut plan = ComparePlan::read(dir).context("--resume")?;
-            if let Some(episodes) = args.run.episodes {
+            if let Some(episodes) = args.run.episodes.filter(|&e| e != plan.episodes) {
+                // A published copy has no checkpoint to train on from: refused before the
+                // plan (or anything else) is rewritten.
+                if let Some(run) = plan
+                    .runs()
+                    .into_iter()
+                    .find(|r| crate::agent::verify::is_published(&run_dir(dir, r)))
+                {
+                    return Err(bad_input!(
+                        "--episodes {episodes}: {} is a published copy, without the checkpoint a run goes on from; only a comparison that kept its checkpoints can train further",
+                        run_dir(dir, &run).display()
+                    ));
+                }
                 plan.episodes = episodes;
             }
             (dir.clone(), plan, false)
