@@ -397,6 +397,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         // Nothing is written: the script as it would be, for a comparison in `dir`.
         return super::compare_slurm::dry_run(&dir, &plan, args);
     }
+    let existed = dir.exists();
     std::fs::create_dir_all(&dir)
         .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
     // One comparison at a time in a folder (each run also locks its own).
@@ -420,8 +421,16 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         if !args.reuse.is_empty() {
             let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
             let mut reused_plan = plan.clone();
-            let reused = crate::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources)
-                .context("--reuse")?;
+            let reused =
+                match crate::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources) {
+                    Ok(reused) => reused,
+                    Err(e) => {
+                        // All or nothing: a refused reuse leaves no half-made comparison
+                        // (a plan, empty run folders, runs copied without their record).
+                        remove_new_comparison(&dir, existed);
+                        return Err(anyhow::Error::new(e).context("--reuse"));
+                    }
+                };
             reused_plan.write(&dir)?;
             progress.println(&format!(
                 "reused {} finished or checkpointed runs{}",
@@ -472,6 +481,26 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         eprintln!("report: {}", dir.join("report.md").display());
     }
     Ok(())
+}
+
+/// Undoes a new comparison that could not be made: its folder removed when this command
+/// created it, else emptied (it was empty, or emptied by `--force`, before). Best effort: the
+/// error that led here is the one reported.
+fn remove_new_comparison(dir: &Path, existed: bool) {
+    if !existed {
+        let _ = std::fs::remove_dir_all(dir);
+        return;
+    }
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let _ = if path.is_dir() && !path.is_symlink() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+        }
+    }
 }
 
 /// A new comparison's folder must be empty, or is emptied with `force`: everything in it
