@@ -29,6 +29,11 @@ for run in "$src"/*/; do
   for f in config.toml metrics.csv timing.csv eval.csv solved.json solved-best.json best-actor.safetensors; do
     [ -f "$run/$f" ] && cp "$run/$f" "$dest/$name/$f"
   done
-  [ -f "$run/checkpoint/actor.safetensors" ] && cp "$run/checkpoint/actor.safetensors" "$dest/$name/actor.safetensors"
+  # The final actor: from the checkpoint, or beside the CSVs for a run reused from a published copy.
+  if [ -f "$run/checkpoint/actor.safetensors" ]; then
+    cp "$run/checkpoint/actor.safetensors" "$dest/$name/actor.safetensors"
+  elif [ -f "$run/actor.safetensors" ]; then
+    cp "$run/actor.safetensors" "$dest/$name/actor.safetensors"
+  fi
 done
 echo "published $src to $dest ($(du -sh "$dest" | cut -f1))"

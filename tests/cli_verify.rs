@@ -98,6 +98,10 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         t.replacen("\"solved_seeds\"", "\"solved_seedz\"", 1)
     });
     refused(&verify(&cmp, &[]), "solved_seedz");
+    // Bytes that are not text: bad input with a reason, not a failed run.
+    fs::write(&summary, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
+    let err = refused(&verify(&cmp, &[]), "summary.json");
+    assert!(err.contains("line 1"), "no reason given: {err}");
     fs::write(&summary, &original).unwrap();
 
     // Its published copy (no checkpoints): verified and replayed from its files alone.
@@ -174,6 +178,11 @@ fn a_hand_edited_run_is_never_reported() {
             .unwrap(),
         "stop rule",
     );
+    // Random bytes in state.json: refused with the parser's reason, the file named once.
+    fs::write(&state, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
+    let err = refused(&verify(&cmp, &[]), "state.json");
+    assert!(err.contains("line 1"), "no reason given: {err}");
+    assert_eq!(err.matches("state.json").count(), 1, "{err}");
     fs::write(&state, &kept_state).unwrap();
 
     // config.toml of another seed than the plan's.
@@ -266,6 +275,19 @@ fn reuse_takes_over_the_same_runs_and_refuses_other_ones() {
         .status()
         .unwrap()
         .success());
+    // A published copy cannot train further: refused before anything in it is rewritten.
+    let plan_before = fs::read(published.join("compare.toml")).unwrap();
+    let more = walker()
+        .args(["compare", "--quiet", "--episodes", "5", "--resume"])
+        .arg(&published)
+        .output()
+        .unwrap();
+    refused(&more, "is a published copy");
+    assert_eq!(
+        fs::read(published.join("compare.toml")).unwrap(),
+        plan_before
+    );
+    assert!(!published.join("td3-seed0").join(".walker.lock").exists());
     let second = dir.path().join("second");
     let arg = format!("--reuse={}", published.display());
     ok(&compare(&second, &[&arg]));
@@ -281,6 +303,23 @@ fn reuse_takes_over_the_same_runs_and_refuses_other_ones() {
     let arg = format!("--reuse={}", first.display());
     let err = refused(&compare(&third, &[&arg, "--set", "tau=0.01"]), "--reuse");
     assert!(err.contains("agent.tau"), "{err}");
+    // All or nothing: the refused comparison leaves no folder behind.
+    assert!(
+        !third.exists(),
+        "the refused reuse left {}",
+        third.display()
+    );
+    // A source that is not a comparison (a typo) is refused before anything is written.
+    let fourth = dir.path().join("fourth");
+    let missing = dir.path().join("no-such-comparison");
+    let arg = format!("--reuse={}", missing.display());
+    let err = refused(&compare(&fourth, &[&arg]), "no-such-comparison");
+    assert!(err.contains("no compare.toml"), "{err}");
+    assert!(
+        !fourth.exists(),
+        "the refused comparison left {}",
+        fourth.display()
+    );
 }
 
 #[test]
@@ -404,4 +443,47 @@ fn init_from_is_recorded_absolute_and_must_be_finished_and_free() {
         "src",
     );
     assert!(err.contains("has not finished"), "{err}");
+}
+
+/// The README's results table is, character for character, what `walker table` prints from
+/// the published folders its opening marker names: a figure in the README that the files do
+/// not give fails here.
+#[test]
+fn the_readmes_results_table_is_what_the_published_summaries_give() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = fs::read_to_string(root.join("README.md")).unwrap();
+    let (begin, end) = ("<!-- walker table ", "<!-- end of walker table -->");
+    let start = readme
+        .find(begin)
+        .expect("README.md has no '<!-- walker table DIR... -->' marker");
+    let marker = &readme[start + begin.len()..];
+    let folders: Vec<&str> = marker[..marker.find("-->").unwrap()]
+        .split_whitespace()
+        .collect();
+    assert!(!folders.is_empty(), "the marker names no folder");
+    let body = start + readme[start..].find('\n').unwrap() + 1;
+    let stop = readme
+        .find(end)
+        .expect("README.md's results table has no end marker");
+    let out = walker()
+        .current_dir(root)
+        .arg("table")
+        .args(&folders)
+        .output()
+        .unwrap();
+    ok(&out);
+    let printed = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(
+        &readme[body..stop],
+        printed,
+        "README.md's results table differs from `walker table {}` (bash scripts/readme_table.sh rewrites it)",
+        folders.join(" ")
+    );
+}
+
+#[test]
+fn table_refuses_a_folder_without_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = walker().arg("table").arg(dir.path()).output().unwrap();
+    refused(&out, "summary.json");
 }

@@ -165,9 +165,15 @@ fn study_table(out: &mut String, study: &Study) {
         );
     }
     if let Some((what, p)) = &d.probability_of_improvement {
+        let meaning = match what.split_once(" > ") {
+            Some((a, b)) => {
+                format!("the chance that a {a} seed's solved-test score beats a {b} seed's")
+            }
+            None => "in the solved test".to_string(),
+        };
         let _ = writeln!(
             out,
-            "\nP({what}) = {} (95% CI; the chance that a seed of the one scores above a seed of the other in the solved test).",
+            "\nP({what}) = {} (95% CI): {meaning}.",
             estimate(Some(p), 2)
         );
     }
@@ -257,20 +263,18 @@ mod tests {
 
     #[test]
     fn a_published_summary_gives_its_groups_figures() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("scripts/results/compare-corrected-ddpg-seeds0-3");
+        let dir =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-corrected-5seeds");
         let text = markdown(&[(dir, "x".into())]).unwrap();
-        // The folder's report.md gives these, from the same summary.
-        assert!(text.contains("| DDPG | -101.8 [-132.6, -78.6] | 0 / 4 | -101.2 [-105.3, -57.5] | 0 / 4 | 118,505 (61,258-249,231) |"), "{text}");
+        // The folder's report.md gives these, from the same summary; env steps are the mean
+        // and range of the five DDPG runs' 91,640, 249,231, 61,258, 71,891 and 186,838.
+        assert!(text.contains("| DDPG | -97.7 [-122.4, -82.3] | 0 / 5 | -97.3 [-103.6, -68.2] | 0 / 5 | 132,172 (61,258-249,231) |"), "{text}");
+        assert!(text.contains("| TD3 | 246.2 [161.7, 296.8] | 1 / 5 | 282.3 [252.4, 297.0] | 1 / 5 | 301,465 (201,127-343,447) |"), "{text}");
+        assert!(text.contains("P(TD3 > DDPG) = 1.00 [1.00, 1.00]"), "{text}");
+        assert!(text.contains("| DDPG | a score of about -100 after 200 episodes | -114.8 +- 6.5 (5 of 5 seeds) |"), "{text}");
         assert!(
-            text.contains(
-                "a score of about -100 after 200 episodes | -113.1 +- 6.1 (4 of 4 seeds) |"
-            ),
+            text.contains("not measured: these runs trained from scratch"),
             "{text}"
-        );
-        assert!(
-            !text.contains("P("),
-            "one algorithm has no comparison: {text}"
         );
     }
 
