@@ -1,0 +1,489 @@
+//! A comparison folder that cannot lie: `walker verify`, and the same verification inside
+//! `compare --resume`, `--status` and the report. Each case edits a real folder the way a
+//! hand or a bug would, and each edit is refused naming the file.
+
+use crate::common;
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::cli::{ok, refused, walker, SMALL};
+
+/// A finished comparison of TD3 (3 episodes, solved test of 2) in `out`.
+fn compare(out: &Path, extra: &[&str]) -> std::process::Output {
+    walker()
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "3",
+            "--test-episodes",
+            "2",
+            "--checkpoint-every",
+            "1",
+            "--eval-every",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out)
+        .args(SMALL)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn verify(dir: &Path, extra: &[&str]) -> std::process::Output {
+    walker()
+        .arg("verify")
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn stdout(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn edit(path: &Path, f: impl FnOnce(String) -> String) {
+    let text = fs::read_to_string(path).unwrap();
+    fs::write(path, f(text)).unwrap();
+}
+
+#[test]
+fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    ok(&compare(&cmp, &[]));
+    let out = verify(&cmp, &["--replay", "2"]);
+    ok(&out);
+    let text = stdout(&out);
+    assert!(
+        text.contains("td3 seed 0") && text.contains("finished, 3 episodes"),
+        "{text}"
+    );
+    assert!(
+        text.contains("first 2 episodes replayed byte for byte"),
+        "{text}"
+    );
+    assert!(
+        text.contains("summary.json:") && text.contains("figures equal"),
+        "{text}"
+    );
+    ok(&verify(&cmp.join("td3-seed0"), &[]));
+
+    // A figure of summary.json edited: named, exit 2.
+    let summary = cmp.join("summary.json");
+    let original = fs::read_to_string(&summary).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&original).unwrap();
+    let mean = v["algos"][0]["seeds"][0]["test_mean"].as_f64().unwrap();
+    edit(&summary, |t| {
+        t.replacen(&format!("\"test_mean\": {mean}"), "\"test_mean\": 310.5", 1)
+    });
+    assert_ne!(
+        fs::read_to_string(&summary).unwrap(),
+        original,
+        "the edit took"
+    );
+    let err = refused(&verify(&cmp, &[]), "summary.json");
+    assert!(err.contains("test_mean is 310.5"), "{err}");
+    fs::write(&summary, &original).unwrap();
+    // A figure renamed (so no longer compared) is refused too.
+    edit(&summary, |t| {
+        t.replacen("\"solved_seeds\"", "\"solved_seedz\"", 1)
+    });
+    refused(&verify(&cmp, &[]), "solved_seedz");
+    // Bytes that are not text: bad input with a reason, not a failed run.
+    fs::write(&summary, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
+    let err = refused(&verify(&cmp, &[]), "summary.json");
+    assert!(err.contains("line 1"), "no reason given: {err}");
+    fs::write(&summary, &original).unwrap();
+
+    // Its published copy (no checkpoints): verified and replayed from its files alone.
+    let published = dir.path().join("published");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/publish_results.sh");
+    let status = Command::new("bash")
+        .arg(&script)
+        .arg(&cmp)
+        .arg(&published)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = verify(&published, &["--replay", "3"]);
+    ok(&out);
+    assert!(
+        stdout(&out).contains("(published copy)"),
+        "{}",
+        stdout(&out)
+    );
+}
+
+#[test]
+fn a_hand_edited_run_is_never_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    ok(&compare(&cmp, &[]));
+    let run = cmp.join("td3-seed0");
+    let metrics = run.join("metrics.csv");
+    let kept = fs::read_to_string(&metrics).unwrap();
+    // A line appended: more episodes than the checkpoint.
+    let last: Vec<String> = kept
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let steps: u64 = last[1].parse::<u64>().unwrap() + 10;
+    edit(&metrics, |t| {
+        format!("{t}4,{steps},500,10,{},{},,,\n", last[4], last[5])
+    });
+    let err = refused(
+        &walker()
+            .args(["compare", "--quiet", "--resume"])
+            .arg(&cmp)
+            .output()
+            .unwrap(),
+        "metrics.csv",
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    refused(&verify(&cmp, &[]), "metrics.csv");
+    let status = walker()
+        .args(["compare", "--status"])
+        .arg(&cmp)
+        .output()
+        .unwrap();
+    ok(&status);
+    assert!(stdout(&status).contains("invalid: "), "{}", stdout(&status));
+    fs::write(&metrics, &kept).unwrap();
+
+    // state.json claiming the stop rule ended the run.
+    let state = run.join("checkpoint/state.json");
+    let kept_state = fs::read_to_string(&state).unwrap();
+    edit(&state, |t| {
+        t.replace("\"stopped\": false", "\"stopped\": true")
+    });
+    refused(&verify(&cmp, &[]), "state.json");
+    refused(
+        &walker()
+            .args(["train", "--quiet", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap(),
+        "stop rule",
+    );
+    // Random bytes in state.json: refused with the parser's reason, the file named once.
+    fs::write(&state, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
+    let err = refused(&verify(&cmp, &[]), "state.json");
+    assert!(err.contains("line 1"), "no reason given: {err}");
+    assert_eq!(err.matches("state.json").count(), 1, "{err}");
+    fs::write(&state, &kept_state).unwrap();
+
+    // config.toml of another seed than the plan's.
+    let config = run.join("config.toml");
+    let kept_config = fs::read_to_string(&config).unwrap();
+    edit(&config, |t| t.replace("seed = 0", "seed = 1"));
+    refused(&verify(&cmp, &[]), "seed 1, planned as seed 0");
+    fs::write(&config, &kept_config).unwrap();
+
+    // Garbage where a finished run's files were: invalid, not "missing" or "planned".
+    fs::write(&config, "{").unwrap();
+    let status = walker()
+        .args(["compare", "--status"])
+        .arg(&cmp)
+        .output()
+        .unwrap();
+    assert!(stdout(&status).contains("invalid: "), "{}", stdout(&status));
+    fs::write(&config, &kept_config).unwrap();
+
+    // A repeated seed in the plan.
+    let plan = cmp.join("compare.toml");
+    let kept_plan = fs::read_to_string(&plan).unwrap();
+    edit(&plan, |t| t.replace("seeds = [0]", "seeds = [0, 0]"));
+    refused(&verify(&cmp, &[]), "seed 0 is listed twice");
+    fs::write(&plan, &kept_plan).unwrap();
+    ok(&verify(&cmp, &[]));
+}
+
+#[test]
+fn a_solved_test_of_another_plan_is_run_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    ok(&compare(&cmp, &[]));
+    let plan = cmp.join("compare.toml");
+    edit(&plan, |t| {
+        t.replace("test_episodes = 2", "test_episodes = 3")
+            .replace("test_seed = 1000", "test_seed = 7")
+    });
+    // What a killed report left half-written is cleared at the next start.
+    let leftover = cmp.join(".report.md.tmp-12345");
+    fs::write(&leftover, "half").unwrap();
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&cmp)
+        .output()
+        .unwrap());
+    assert!(
+        !leftover.exists(),
+        "a killed report's temporary is still there"
+    );
+    let solved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cmp.join("td3-seed0/solved.json")).unwrap())
+            .unwrap();
+    assert_eq!(solved["seed"], 7);
+    assert_eq!(solved["returns"].as_array().unwrap().len(), 3);
+    ok(&verify(&cmp, &[]));
+}
+
+#[test]
+fn a_missing_run_folder_is_planned_again_and_trains_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    ok(&compare(&cmp, &[]));
+    let run = cmp.join("td3-seed0");
+    let before = fs::read(run.join("metrics.csv")).unwrap();
+    fs::remove_dir_all(&run).unwrap();
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&cmp)
+        .output()
+        .unwrap());
+    assert_eq!(fs::read(run.join("metrics.csv")).unwrap(), before);
+    ok(&verify(&cmp, &[]));
+}
+
+#[test]
+fn reuse_takes_over_the_same_runs_and_refuses_other_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first");
+    ok(&compare(&first, &[]));
+    // Published (no checkpoints), then taken over by a comparison of the same plan: it
+    // trains nothing and reports the same figures.
+    let published = dir.path().join("published");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/publish_results.sh");
+    assert!(Command::new("bash")
+        .arg(&script)
+        .arg(&first)
+        .arg(&published)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap()
+        .success());
+    // A published copy cannot train further: refused before anything in it is rewritten.
+    let plan_before = fs::read(published.join("compare.toml")).unwrap();
+    let more = walker()
+        .args(["compare", "--quiet", "--episodes", "5", "--resume"])
+        .arg(&published)
+        .output()
+        .unwrap();
+    refused(&more, "is a published copy");
+    assert_eq!(
+        fs::read(published.join("compare.toml")).unwrap(),
+        plan_before
+    );
+    assert!(!published.join("td3-seed0").join(".walker.lock").exists());
+    let second = dir.path().join("second");
+    let arg = format!("--reuse={}", published.display());
+    ok(&compare(&second, &[&arg]));
+    assert_eq!(
+        fs::read(second.join("td3-seed0/metrics.csv")).unwrap(),
+        fs::read(first.join("td3-seed0/metrics.csv")).unwrap()
+    );
+    let plan = fs::read_to_string(second.join("compare.toml")).unwrap();
+    assert!(plan.contains("[reused]"), "{plan}");
+    ok(&verify(&second, &[]));
+    // Other settings than the reused run's: refused, naming the setting.
+    let third = dir.path().join("third");
+    let arg = format!("--reuse={}", first.display());
+    let err = refused(&compare(&third, &[&arg, "--set", "tau=0.01"]), "--reuse");
+    assert!(err.contains("agent.tau"), "{err}");
+    // All or nothing: the refused comparison leaves no folder behind.
+    assert!(
+        !third.exists(),
+        "the refused reuse left {}",
+        third.display()
+    );
+    // A source that is not a comparison (a typo) is refused before anything is written.
+    let fourth = dir.path().join("fourth");
+    let missing = dir.path().join("no-such-comparison");
+    let arg = format!("--reuse={}", missing.display());
+    let err = refused(&compare(&fourth, &[&arg]), "no-such-comparison");
+    assert!(err.contains("no compare.toml"), "{err}");
+    assert!(
+        !fourth.exists(),
+        "the refused comparison left {}",
+        fourth.display()
+    );
+}
+
+#[test]
+fn a_killed_comparison_leaves_no_training_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmp = dir.path().join("cmp");
+    let mut child = Command::new(assert_cmd::cargo::cargo_bin("walker"))
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "100000",
+            "--jobs",
+            "1",
+            "--checkpoint-every",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&cmp)
+        .args(SMALL)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let metrics = cmp.join("td3-seed0/metrics.csv");
+    let started = Instant::now();
+    while fs::read_to_string(&metrics).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no episode");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    child.kill().unwrap(); // SIGKILL: no handler runs in the comparison
+    child.wait().unwrap();
+    let started = Instant::now();
+    loop {
+        let status = walker()
+            .args(["compare", "--status"])
+            .arg(&cmp)
+            .output()
+            .unwrap();
+        let text = stdout(&status);
+        if !text.contains("running") {
+            assert!(text.contains("interrupted (checkpointed"), "{text}");
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "the run still trains after its comparison was killed: {text}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn a_grid_value_that_cannot_be_allocated_is_refused_before_anything_trains() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    let result = walker()
+        .args(["compare", "td3", "--episodes", "1", "--quiet", "--grid"])
+        .arg("buffer_size=99999999999,5000")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    refused(&result, "--grid buffer_size=99999999999");
+    assert!(
+        !out.exists(),
+        "a refused comparison wrote {}",
+        out.display()
+    );
+}
+
+#[test]
+fn init_from_is_recorded_absolute_and_must_be_finished_and_free() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = |args: &[&str]| {
+        walker()
+            .current_dir(dir.path())
+            .args(["train", "td3", "--quiet", "--checkpoint-every", "1"])
+            .args(SMALL)
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    ok(&train(&["--episodes", "2", "--out", "src"]));
+    ok(&train(&[
+        "--episodes",
+        "1",
+        "--init-from",
+        "src",
+        "--out",
+        "dst",
+    ]));
+    let config = fs::read_to_string(dir.path().join("dst/config.toml")).unwrap();
+    let source = fs::canonicalize(dir.path().join("src/checkpoint")).unwrap();
+    assert!(
+        config.contains(&format!("checkpoint = \"{}\"", source.display())),
+        "the source is not recorded absolute: {config}"
+    );
+    // Resumed from another folder, the record still finds its source.
+    ok(&walker()
+        .args(["train", "--quiet", "--episodes", "2", "--resume"])
+        .arg(dir.path().join("dst"))
+        .output()
+        .unwrap());
+    // A source still training (its lock held) is refused.
+    let lock = fs::File::open(dir.path().join("src/.walker.lock")).unwrap();
+    lock.lock().unwrap();
+    refused(
+        &train(&["--episodes", "1", "--init-from", "src", "--out", "d2"]),
+        "src",
+    );
+    lock.unlock().unwrap();
+    // An unfinished source (2 of 5 episodes): refused.
+    let src_config = dir.path().join("src/config.toml");
+    edit(&src_config, |t| {
+        t.replace("\nepisodes = 2\n", "\nepisodes = 5\n")
+    });
+    let err = refused(
+        &train(&["--episodes", "1", "--init-from", "src", "--out", "d3"]),
+        "src",
+    );
+    assert!(err.contains("has not finished"), "{err}");
+}
+
+/// The README's results table is, character for character, what `walker table` prints from
+/// the published folders its opening marker names: a figure in the README that the files do
+/// not give fails here.
+#[test]
+fn the_readmes_results_table_is_what_the_published_summaries_give() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = fs::read_to_string(root.join("README.md")).unwrap();
+    let (begin, end) = ("<!-- walker table ", "<!-- end of walker table -->");
+    let start = readme
+        .find(begin)
+        .expect("README.md has no '<!-- walker table DIR... -->' marker");
+    let marker = &readme[start + begin.len()..];
+    let folders: Vec<&str> = marker[..marker.find("-->").unwrap()]
+        .split_whitespace()
+        .collect();
+    assert!(!folders.is_empty(), "the marker names no folder");
+    let body = start + readme[start..].find('\n').unwrap() + 1;
+    let stop = readme
+        .find(end)
+        .expect("README.md's results table has no end marker");
+    let out = walker()
+        .current_dir(root)
+        .arg("table")
+        .args(&folders)
+        .output()
+        .unwrap();
+    ok(&out);
+    let printed = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(
+        &readme[body..stop],
+        printed,
+        "README.md's results table differs from `walker table {}` (bash scripts/readme_table.sh rewrites it)",
+        folders.join(" ")
+    );
+}
+
+#[test]
+fn table_refuses_a_folder_without_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = walker().arg("table").arg(dir.path()).output().unwrap();
+    refused(&out, "summary.json");
+}
