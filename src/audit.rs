@@ -99,8 +99,7 @@ pub fn folder(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
 
 fn comparison(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
     let plan = ComparePlan::read(dir)?;
-    let mut runs = Vec::new();
-    let mut unchecked = Vec::new();
+    let mut checked = Vec::new();
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
         if !folder.join("config.toml").is_file() {
@@ -122,7 +121,17 @@ fn comparison(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
             }
             .into());
         }
-        let replayed = replay_run(&folder, &verified, replay)?;
+        checked.push((run, folder, verified));
+    }
+    // Replays retrain, so they take the time: one run per core, each on one thread as it
+    // trained; a failure is reported for the first run in the plan's order that failed.
+    let replays = crate::parallel::map(&checked, |(_, folder, verified)| {
+        replay_run(folder, verified, replay)
+    });
+    let mut runs = Vec::new();
+    let mut unchecked = Vec::new();
+    for ((run, folder, verified), replayed) in checked.into_iter().zip(replays) {
+        let replayed = replayed?;
         if replay > 0 && replayed.is_none() {
             unchecked.push(replay_note(&folder, &verified.config));
         }
@@ -205,14 +214,22 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
     };
     config.episodes = episodes;
     config.init_from = None;
-    let scratch = tempdir_beside(dir)?;
+    // Removed when dropped, also when the replay fails.
+    let scratch_dir = tempfile::Builder::new()
+        .prefix("walker-replay-")
+        .tempdir()
+        .map_err(|source| AuditError::Io {
+            path: std::env::temp_dir(),
+            source,
+        })?;
+    let scratch = scratch_dir.path();
     let replay = |e| AuditError::Replay {
         dir: dir.to_path_buf(),
         source: Box::new(e),
     };
     let result = (|| {
         let mut trainer =
-            Trainer::create(&scratch, config.clone(), false, source.as_deref()).map_err(replay)?;
+            Trainer::create(scratch, config.clone(), false, source.as_deref()).map_err(replay)?;
         trainer
             .run(&AtomicBool::new(false), &mut |_| {})
             .map_err(replay)?;
@@ -252,25 +269,7 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
         }
         Ok(Some(episodes))
     })();
-    let _ = fs::remove_dir_all(&scratch);
     result
-}
-
-/// A fresh folder for a replay, under the system's temporary folder.
-fn tempdir_beside(dir: &Path) -> Result<PathBuf, AuditError> {
-    let base = std::env::temp_dir();
-    for k in 0..1000u32 {
-        let p = base.join(format!("walker-replay-{}-{k}", std::process::id()));
-        match fs::create_dir(&p) {
-            Ok(()) => return Ok(p),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(source) => return Err(AuditError::Io { path: p, source }),
-        }
-    }
-    Err(AuditError::Io {
-        path: base,
-        source: std::io::Error::other(format!("no free folder to replay {} in", dir.display())),
-    })
 }
 
 /// Fields of summary.json that come from files a published folder no longer has (the

@@ -17,6 +17,7 @@ pub mod experiment;
 pub mod files;
 pub mod learn;
 pub mod nn;
+pub mod parallel;
 pub mod physics;
 pub mod policy;
 pub mod report;

@@ -75,36 +75,18 @@ pub fn write_all(
     let missing: Vec<(usize, Tested)> = (0..runs.len())
         .flat_map(|i| runs[i].missing_tests().into_iter().map(move |t| (i, t)))
         .collect();
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .max(1);
-    let results = std::sync::Mutex::new(Vec::new());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..workers.min(missing.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                let Some(&(i, tested)) = missing.get(k) else {
-                    break;
-                };
-                let run = &runs[i];
-                log(&format!(
-                    "solved test: {} seed {}, {}, {} episodes",
-                    run.algo,
-                    run.seed,
-                    tested.label(),
-                    plan.test_episodes
-                ));
-                let result =
-                    data::solved_test(run, tested, plan.test_seed, plan.test_episodes, stop);
-                results
-                    .lock()
-                    .expect("results lock")
-                    .push((i, tested, result));
-            });
-        }
+    let results = crate::parallel::map(&missing, |&(i, tested)| {
+        let run = &runs[i];
+        log(&format!(
+            "solved test: {} seed {}, {}, {} episodes",
+            run.algo,
+            run.seed,
+            tested.label(),
+            plan.test_episodes
+        ));
+        data::solved_test(run, tested, plan.test_seed, plan.test_episodes, stop)
     });
-    for (i, tested, result) in results.into_inner().expect("results lock") {
+    for (&(i, tested), result) in missing.iter().zip(results) {
         let solved = result.with_context(|| {
             format!(
                 "solved test of the {} of {}",
