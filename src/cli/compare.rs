@@ -406,7 +406,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     if fresh {
         if args.force && crate::experiment::slurm::is_slurm(&dir) {
             // Tasks still queued would train into the new comparison's folders.
-            let queued = crate::experiment::slurm::queue(&dir)?;
+            let queued = crate::experiment::slurm::queue(&dir, &plan)?;
             if !queued.is_empty() {
                 return Err(bad_input!(
                     "--force {}: {} of its Slurm tasks are still queued or running (scancel them first)",

@@ -178,7 +178,7 @@ fn wait(dir: &Path, plan: &ComparePlan, progress: &Progress, interrupt: &AtomicB
                 dir.display()
             ));
         }
-        let queued = slurm::queue(dir)?;
+        let queued = slurm::queue(dir, plan)?;
         let done = written();
         match &bar {
             Some(bar) => bar.set_position(done),

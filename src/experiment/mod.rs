@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use crate::agent::run::TrainError;
 use crate::agent::{RunConfig, Trainer};
 
-pub use plan::{run_dir, ComparePlan, Phase, RunSpec, PLAN_FILE};
+pub use plan::{is_published, run_dir, ComparePlan, Phase, RunSpec, PLAN_FILE};
 pub use state::RunState;
 
 /// Why an experiment could not be planned, run or read. Messages name the file or run

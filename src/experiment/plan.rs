@@ -342,6 +342,17 @@ pub fn run_dir(dir: &Path, run: &RunSpec) -> PathBuf {
     dir.join(run.name())
 }
 
+/// Whether the comparison in `dir` is a published copy (`scripts/publish_results.sh`): every
+/// run of its plan is one. A comparison that took some runs over with `--reuse` and trains
+/// the others is not.
+pub fn is_published(dir: &Path, plan: &ComparePlan) -> bool {
+    let runs = plan.runs();
+    !runs.is_empty()
+        && runs
+            .iter()
+            .all(|run| crate::agent::verify::is_published(&run_dir(dir, run)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -282,9 +282,14 @@ pub enum Queued {
 }
 
 /// The comparison's tasks still in the queue (any of its submissions), by task index.
-pub fn queue(dir: &Path) -> Result<Vec<(usize, Queued, String)>, ExperimentError> {
+/// None for a published copy: its jobs ran on the cluster that made it, and their ids mean
+/// nothing (or another job) to this machine's Slurm, if it has one.
+pub fn queue(
+    dir: &Path,
+    plan: &ComparePlan,
+) -> Result<Vec<(usize, Queued, String)>, ExperimentError> {
     let jobs = jobs(dir);
-    if jobs.is_empty() {
+    if jobs.is_empty() || super::is_published(dir, plan) {
         return Ok(Vec::new());
     }
     // One line per array task (-r), `TASK STATE JOBID_TASK`.
@@ -368,7 +373,7 @@ pub fn status(
     dir: &Path,
     plan: &ComparePlan,
 ) -> Result<Vec<(super::RunSpec, usize, Status)>, ExperimentError> {
-    let queued = queue(dir)?;
+    let queued = queue(dir, plan)?;
     let mut out = Vec::new();
     for (task, chain) in plan.chains().iter().enumerate() {
         let in_queue = queued.iter().find(|q| q.0 == task).map(|q| q.1);

@@ -487,3 +487,38 @@ fn table_refuses_a_folder_without_a_summary() {
     let out = walker().arg("table").arg(dir.path()).output().unwrap();
     refused(&out, "summary.json");
 }
+
+/// A published copy of a Slurm comparison keeps its `slurm/` files, whose job ids belong to
+/// the cluster that made it: `--status` shows its runs from their folders and never asks this
+/// machine's Slurm (here one that cannot even be configured) about them.
+#[test]
+fn status_of_a_published_slurm_copy_never_asks_the_queue() {
+    let published =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-thesis-5seeds");
+    assert!(
+        published.join("slurm/jobs.tsv").is_file(),
+        "the published study was made with Slurm"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy");
+    let cp = Command::new("cp")
+        .arg("-r")
+        .arg(&published)
+        .arg(&copy)
+        .status()
+        .unwrap();
+    assert!(cp.success());
+    let out = walker()
+        .args(["compare", "--status"])
+        .arg(&copy)
+        .env("SLURM_CONF", dir.path().join("no-such-slurm.conf"))
+        .output()
+        .unwrap();
+    ok(&out);
+    let text = stdout(&out);
+    assert_eq!(text.matches("done (").count(), 10, "{text}");
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("squeue"),
+        "{out:?}"
+    );
+}
