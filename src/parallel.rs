@@ -3,7 +3,7 @@
 //!
 //! Plain threads rather than a rayon pool: inside a rayon pool the learner splits its
 //! products over the pool's threads (`nn::threads`), so a replayed run would no longer train
-//! on one thread as it did when it was made, and two jobs would steal each other's work.
+//! on one thread as it did when it was made.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
