@@ -133,6 +133,48 @@ pub struct AgentConfig {
     /// (`nn::optim::flush_subnormal`): much faster on Intel CPUs, other bits than PyTorch's.
     #[serde(default)]
     pub flush_subnormals: bool,
+    /// The first this many env steps act uniformly at random and make no update, as
+    /// Fujimoto's TD3 (`start_timesteps`) and SB3 (`learning_starts`) begin. 0: the study's
+    /// start, the policy with noise from the first step. Left out of config.toml when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub random_steps: u64,
+    /// The reward stored for learning when the walker falls; the env gives -100 and every
+    /// return, evaluation and solved test keeps it. A fall costs -100 against about +300
+    /// for a walk, which teaches standing still (DI-engine clips it to -10, the FORK authors
+    /// to -5; the environment's author advised removing it). Left out of config.toml when
+    /// it is the env's -100.
+    #[serde(
+        default = "env_fall_reward",
+        skip_serializing_if = "is_env_fall_reward"
+    )]
+    pub fall_reward: f64,
+}
+
+/// What BipedalWalker gives for a fall.
+pub const ENV_FALL_REWARD: f64 = -100.0;
+
+fn env_fall_reward() -> f64 {
+    ENV_FALL_REWARD
+}
+
+fn is_env_fall_reward(v: &f64) -> bool {
+    v.to_bits() == ENV_FALL_REWARD.to_bits()
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
+}
+
+/// Fields an older config.toml may lack, and that are written only when set: what their
+/// absence means, so that overrides and files can name them.
+fn optional_fields(config: &AgentConfig) -> [(&'static str, toml::Value); 2] {
+    [
+        (
+            "random_steps",
+            toml::Value::Integer(config.random_steps as i64),
+        ),
+        ("fall_reward", toml::Value::Float(config.fall_reward)),
+    ]
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -144,6 +186,15 @@ fn bad(field: &str, value: impl fmt::Display, why: &str) -> ConfigError {
 }
 
 impl AgentConfig {
+    /// Every field as TOML, those left out of config.toml at their defaults included.
+    fn table(&self) -> toml::Table {
+        let mut table = toml::Table::try_from(self).expect("a config serialises");
+        for (key, value) in optional_fields(self) {
+            table.entry(key).or_insert(value);
+        }
+        table
+    }
+
     /// The preset's section for `algo`.
     pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
         let table: toml::Table = preset.toml().parse().expect("shipped presets parse");
@@ -167,7 +218,7 @@ impl AgentConfig {
         let table: toml::Table = text
             .parse()
             .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
-        let mut merged = toml::Table::try_from(self).expect("a config serialises");
+        let mut merged = self.table();
         let names: std::collections::BTreeSet<String> = merged.keys().cloned().collect();
         let known = |key: &str, place: &str| {
             if names.contains(key) {
@@ -239,7 +290,7 @@ impl AgentConfig {
                 .split_once('=')
                 .ok_or_else(|| ConfigError(format!("'{item}': expected FIELD=VALUE")))?;
             let key = key.trim();
-            let mut table = toml::Table::try_from(&config).expect("a config serialises");
+            let mut table = config.table();
             if !table.contains_key(key) {
                 return Err(ConfigError(format!(
                     "'{item}': unknown config field '{key}'"
@@ -259,14 +310,31 @@ impl AgentConfig {
         Ok(config)
     }
 
+    /// Whether the env step numbered `step` (from 0) is followed by an update, the buffer
+    /// then holding `stored` transitions: once it holds more than `learning_starts` and the
+    /// random steps are over.
+    pub fn updates_at(&self, step: u64, stored: usize) -> bool {
+        stored > self.learning_starts && step >= self.random_steps
+    }
+
     /// The updates a run of these settings has made after `env_steps`: one per env step once
-    /// the replay buffer holds more than `learning_starts` transitions (none when it never
-    /// can). Checkpoints must agree, and a published run, which keeps none, is counted so.
+    /// the replay buffer holds more than `learning_starts` transitions and the random steps
+    /// are over (none when the buffer never can). Checkpoints must agree, and a published
+    /// run, which keeps none, is counted so.
     pub fn updates_after(&self, env_steps: u64) -> u64 {
         if self.buffer_size as u64 > self.learning_starts as u64 {
-            env_steps.saturating_sub(self.learning_starts as u64)
+            env_steps.saturating_sub((self.learning_starts as u64).max(self.random_steps))
         } else {
             0
+        }
+    }
+
+    /// The reward stored for learning in place of the env's `reward`.
+    pub fn stored_reward(&self, reward: f64, terminated: bool) -> f64 {
+        if terminated && reward == ENV_FALL_REWARD {
+            self.fall_reward
+        } else {
+            reward
         }
     }
 
@@ -356,6 +424,9 @@ impl AgentConfig {
         if self.stop_window == 0 {
             return Err(bad("stop_window", 0, "must be at least 1"));
         }
+        if !self.fall_reward.is_finite() {
+            return Err(bad("fall_reward", self.fall_reward, "must be finite"));
+        }
         if !self.stop_mean_return.is_finite() {
             return Err(bad(
                 "stop_mean_return",
@@ -403,6 +474,10 @@ pub struct RunConfig {
     pub hardcore: bool,
     /// Evaluate every this many episodes (0: never during training).
     pub eval_every: u64,
+    /// Evaluate after the episode in which the env steps pass a multiple of this (0: by
+    /// episodes only). Left out of config.toml when 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub eval_every_steps: u64,
     pub eval_episodes: u64,
     pub checkpoint_every: u64,
     /// Stop after the episode in which the run's env steps reach this (0: no bound).
@@ -430,6 +505,8 @@ pub struct RunSettings {
     pub preset: Preset,
     pub hardcore: bool,
     pub eval_every: u64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub eval_every_steps: u64,
     pub eval_episodes: u64,
     pub checkpoint_every: u64,
     pub max_env_steps: u64,
@@ -447,6 +524,7 @@ impl RunSettings {
             seed,
             hardcore: self.hardcore,
             eval_every: self.eval_every,
+            eval_every_steps: self.eval_every_steps,
             eval_episodes: self.eval_episodes,
             checkpoint_every: self.checkpoint_every,
             max_env_steps: self.max_env_steps,
@@ -497,11 +575,22 @@ impl RunConfig {
             preset: self.preset,
             hardcore: self.hardcore,
             eval_every: self.eval_every,
+            eval_every_steps: self.eval_every_steps,
             eval_episodes: self.eval_episodes,
             checkpoint_every: self.checkpoint_every,
             max_env_steps: self.max_env_steps,
             agent: self.agent.clone(),
         }
+    }
+
+    /// Whether the run evaluates after its `episode`-th episode, which took its env steps
+    /// from `steps_before` to `steps_after`: every `eval_every` episodes, and after each
+    /// episode in which the env steps pass a multiple of `eval_every_steps`.
+    pub fn evaluates_after(&self, episode: u64, steps_before: u64, steps_after: u64) -> bool {
+        let by_episode = self.eval_every > 0 && episode.is_multiple_of(self.eval_every);
+        let by_steps = self.eval_every_steps > 0
+            && steps_after / self.eval_every_steps > steps_before / self.eval_every_steps;
+        by_episode || by_steps
     }
 
     /// Seed of the evaluation environment: a different stream from the training env's.
@@ -647,6 +736,7 @@ mod tests {
             seed: 3,
             hardcore: false,
             eval_every: 0,
+            eval_every_steps: 0,
             eval_episodes: 10,
             checkpoint_every: 1,
             max_env_steps: 0,

@@ -339,22 +339,30 @@ impl Trainer {
             let (mut critic_loss, mut mean_q, mut actor_loss) = (0.0f64, 0.0f64, 0.0f64);
             let (mut n_updates, mut n_actor) = (0u64, 0u64);
             loop {
-                let deterministic = self.learner.act(&obs);
-                let noise = self.noise.sample(&mut self.exploration_rng);
                 let mut action = [0.0f64; ACT_DIM];
-                for (k, a) in action.iter_mut().enumerate() {
-                    *a = deterministic[k] as f64 + noise[k];
-                    if agent.clip_actions {
-                        *a = a.clamp(-1.0, 1.0);
+                if self.env_steps < agent.random_steps {
+                    // Uniform on the action box; no noise drawn, the policy not asked.
+                    for a in action.iter_mut() {
+                        *a = self.exploration_rng.uniform(-1.0, 1.0);
+                    }
+                } else {
+                    let deterministic = self.learner.act(&obs);
+                    let noise = self.noise.sample(&mut self.exploration_rng);
+                    for (k, a) in action.iter_mut().enumerate() {
+                        *a = deterministic[k] as f64 + noise[k];
+                        if agent.clip_actions {
+                            *a = a.clamp(-1.0, 1.0);
+                        }
                     }
                 }
                 let step = self.env.step(&action)?;
                 let stop_bootstrap =
                     step.terminated || (agent.time_limit_is_terminal && step.truncated);
                 let stored = action.map(|a| a as f32);
+                let reward = agent.stored_reward(step.reward, step.terminated);
                 self.replay
-                    .push(&obs, &stored, step.reward as f32, &step.obs, stop_bootstrap);
-                if self.replay.len() > agent.learning_starts {
+                    .push(&obs, &stored, reward as f32, &step.obs, stop_bootstrap);
+                if agent.updates_at(self.env_steps, self.replay.len()) {
                     self.replay
                         .sample_into(&mut self.batch, &mut self.replay_rng);
                     let stats = self.learner.update(&self.batch, &mut self.update_rng);
@@ -407,7 +415,10 @@ impl Trainer {
             )?;
 
             let mut eval = None;
-            if self.config.eval_every > 0 && self.episode.is_multiple_of(self.config.eval_every) {
+            if self
+                .config
+                .evaluates_after(self.episode, self.env_steps - length, self.env_steps)
+            {
                 let summary = self.evaluate()?;
                 self.append(
                     "eval.csv",

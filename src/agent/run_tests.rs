@@ -19,6 +19,7 @@ fn config(algo: Algo, preset: Preset, episodes: u64) -> RunConfig {
         seed: 3,
         hardcore: false,
         eval_every: 0,
+        eval_every_steps: 0,
         eval_episodes: 1,
         checkpoint_every: 0,
         max_env_steps: 0,

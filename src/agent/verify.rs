@@ -677,9 +677,9 @@ fn timing(dir: &Path, episodes: u64) -> Result<(), VerifyError> {
     Ok(())
 }
 
-/// eval.csv: an evaluation after every `eval_every` episodes, of `eval_episodes` episodes,
-/// at the env steps metrics.csv gives; and the best actor is the first best of them.
-/// Returns the best evaluation the folder's best actor records.
+/// eval.csv: an evaluation after each episode `RunConfig::evaluates_after` names, of
+/// `eval_episodes` episodes, at the env steps metrics.csv gives; and the best actor is the
+/// first best of them. Returns the best evaluation the folder's best actor records.
 fn evaluations(
     dir: &Path,
     config: &RunConfig,
@@ -689,6 +689,22 @@ fn evaluations(
 ) -> Result<Option<BestEval>, VerifyError> {
     let path = dir.join("eval.csv");
     let best_path = best::path(dir);
+    // The episodes after which the run evaluated, from the env steps of each.
+    let expected: Vec<&MetricsRow> = rows
+        .iter()
+        .enumerate()
+        .filter(|(i, row)| {
+            let before = if *i == 0 { 0 } else { rows[i - 1].env_steps };
+            config.evaluates_after(row.episode, before, row.env_steps)
+        })
+        .map(|(_, row)| row)
+        .collect();
+    let schedule = match (config.eval_every, config.eval_every_steps) {
+        (0, 0) => "the run never evaluates".to_string(),
+        (k, 0) => format!("the run evaluates every {k} episodes"),
+        (0, n) => format!("the run evaluates every {n} env steps"),
+        (k, n) => format!("the run evaluates every {k} episodes and every {n} env steps"),
+    };
     let mut evals: Vec<BestEval> = Vec::new();
     if path.is_file() {
         let text =
@@ -711,8 +727,7 @@ fn evaluations(
                 })
                 .flatten();
             let Some(eval) = parsed else {
-                let at = (i as u64 + 1).saturating_mul(config.eval_every.max(1));
-                if at > rows.len() as u64 && !progress.is_complete() {
+                if i >= expected.len() && !progress.is_complete() {
                     break; // past the checkpoint: a live run's half-written row
                 }
                 return Err(bad(&path, format!("line {}: not an evaluation row", i + 2)));
@@ -720,40 +735,37 @@ fn evaluations(
             if eval.episode > rows.len() as u64 && !progress.is_complete() {
                 break; // past the checkpoint; it is written again on resume
             }
-            let want_episode = (i as u64 + 1).saturating_mul(config.eval_every);
-            let at = rows.get(eval.episode.saturating_sub(1) as usize);
-            if config.eval_every == 0
-                || eval.episode != want_episode
-                || at.map(|r| r.env_steps) != Some(eval.env_steps)
+            let want = expected.get(i);
+            if want.map(|r| (r.episode, r.env_steps)) != Some((eval.episode, eval.env_steps))
                 || eval.episodes != config.eval_episodes
             {
                 return Err(bad(
                     &path,
                     format!(
-                        "line {}: an evaluation at episode {} ({} env steps, {} episodes), where the run evaluates every {} episodes for {}",
+                        "line {}: an evaluation at episode {} ({} env steps, {} episodes), where {schedule} for {}{}",
                         i + 2,
                         eval.episode,
                         eval.env_steps,
                         eval.episodes,
-                        config.eval_every,
-                        config.eval_episodes
+                        config.eval_episodes,
+                        want.map_or(String::new(), |r| format!(
+                            " (this one after episode {}, {} env steps)",
+                            r.episode, r.env_steps
+                        ))
                     ),
                 ));
             }
             evals.push(eval);
         }
     }
-    let expected_count = (rows.len() as u64)
-        .checked_div(config.eval_every)
-        .unwrap_or(0);
-    if evals.len() as u64 != expected_count {
+    if evals.len() != expected.len() {
         return Err(bad(
             &path,
             format!(
-                "{} evaluations in {} episodes, where the run evaluates every {} episodes",
+                "{} evaluations in {} episodes, where {schedule} ({} expected)",
                 evals.len(),
                 rows.len(),
-                config.eval_every
+                expected.len()
             ),
         ));
     }

@@ -23,6 +23,7 @@ fn config(episodes: u64) -> RunConfig {
         seed: 5,
         hardcore: false,
         eval_every: 2,
+        eval_every_steps: 0,
         eval_episodes: 1,
         checkpoint_every: 1,
         max_env_steps: 0,

@@ -35,6 +35,11 @@ pub struct RunOptions {
     /// Deterministic evaluation every K episodes (0: only the final solved test of compare).
     #[arg(long, value_name = "K", default_value_t = 0, conflicts_with = "resume")]
     pub eval_every: u64,
+    /// Also evaluate after each episode in which the env steps pass a multiple of N
+    /// (model selection by env steps: runs whose episodes differ in length are evaluated
+    /// alike).
+    #[arg(long, value_name = "N", default_value_t = 0, conflicts_with = "resume")]
+    pub eval_every_steps: u64,
     /// Episodes per evaluation.
     #[arg(long, value_name = "M", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     pub eval_episodes: u64,
@@ -82,6 +87,7 @@ impl RunOptions {
             preset: self.preset,
             hardcore: self.hardcore,
             eval_every: self.eval_every,
+            eval_every_steps: self.eval_every_steps,
             eval_episodes: self.eval_episodes,
             checkpoint_every: self.checkpoint_every,
             max_env_steps: self.max_env_steps,

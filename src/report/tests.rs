@@ -53,6 +53,7 @@ fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> Run
             seed,
             hardcore: false,
             eval_every: 0,
+            eval_every_steps: 0,
             eval_episodes: 10,
             checkpoint_every: 10,
             max_env_steps: 0,
