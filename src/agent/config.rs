@@ -12,6 +12,7 @@ use crate::nn::AdamConfig;
 
 pub const THESIS_TOML: &str = include_str!("presets/thesis.toml");
 pub const CORRECTED_TOML: &str = include_str!("presets/corrected.toml");
+pub const TUNED_TOML: &str = include_str!("presets/tuned.toml");
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
@@ -53,6 +54,8 @@ impl FromStr for Algo {
 pub enum Preset {
     Thesis,
     Corrected,
+    /// Beyond the study: corrected, with the departures a screening chose.
+    Tuned,
 }
 
 impl Preset {
@@ -60,6 +63,7 @@ impl Preset {
         match self {
             Preset::Thesis => "thesis",
             Preset::Corrected => "corrected",
+            Preset::Tuned => "tuned",
         }
     }
 
@@ -67,6 +71,7 @@ impl Preset {
         match self {
             Preset::Thesis => THESIS_TOML,
             Preset::Corrected => CORRECTED_TOML,
+            Preset::Tuned => TUNED_TOML,
         }
     }
 }
@@ -77,8 +82,9 @@ impl FromStr for Preset {
         match s {
             "thesis" => Ok(Preset::Thesis),
             "corrected" => Ok(Preset::Corrected),
+            "tuned" => Ok(Preset::Tuned),
             other => Err(ConfigError(format!(
-                "unknown preset '{other}' (known: thesis, corrected)"
+                "unknown preset '{other}' (known: thesis, corrected, tuned)"
             ))),
         }
     }
@@ -617,6 +623,98 @@ mod tests {
     }
 
     #[test]
+    fn random_steps_delay_the_first_update() {
+        let mut agent = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+        agent.random_steps = 10_000;
+        assert_eq!(agent.updates_after(10_000), 0);
+        assert_eq!(agent.updates_after(10_001), 1);
+        assert!(!agent.updates_at(9_999, 10_000) && agent.updates_at(10_000, 10_001));
+        // learning_starts still counts when it is the later of the two.
+        agent.random_steps = 50;
+        assert_eq!(agent.updates_after(150), 50);
+        assert!(!agent.updates_at(60, 61) && agent.updates_at(100, 101));
+    }
+
+    #[test]
+    fn only_a_fall_is_stored_with_fall_reward() {
+        let mut agent = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+        assert_eq!(
+            agent.stored_reward(-100.0, true),
+            -100.0,
+            "the env's by default"
+        );
+        agent.fall_reward = -10.0;
+        assert_eq!(agent.stored_reward(-100.0, true), -10.0);
+        assert_eq!(
+            agent.stored_reward(-0.5, true),
+            -0.5,
+            "the end of the course"
+        );
+        assert_eq!(agent.stored_reward(-100.0, false), -100.0);
+        let e = agent
+            .with_overrides(&["fall_reward=nan".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'fall_reward'"), "{e}");
+    }
+
+    #[test]
+    fn evaluations_follow_episodes_and_env_steps() {
+        let mut run = RunSettings {
+            preset: Preset::Corrected,
+            hardcore: false,
+            eval_every: 0,
+            eval_every_steps: 10_000,
+            eval_episodes: 20,
+            checkpoint_every: 10,
+            max_env_steps: 0,
+            agent: AgentConfig::preset(Preset::Corrected, Algo::Td3),
+        }
+        .run_config(Algo::Td3, 0, 100);
+        assert!(!run.evaluates_after(3, 8_000, 9_999));
+        assert!(run.evaluates_after(4, 9_999, 10_000));
+        assert!(
+            run.evaluates_after(9, 19_000, 31_000),
+            "two multiples passed: one evaluation"
+        );
+        assert!(!run.evaluates_after(10, 30_000, 30_500));
+        run.eval_every = 5;
+        assert!(run.evaluates_after(10, 30_000, 30_500));
+        run.eval_every_steps = 0;
+        assert!(!run.evaluates_after(9, 19_000, 31_000));
+    }
+
+    #[test]
+    fn fields_at_their_defaults_stay_out_of_config_toml_and_can_be_set() {
+        let agent = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+        let text = toml::to_string(&agent).unwrap();
+        for field in ["random_steps", "fall_reward"] {
+            assert!(
+                !text.contains(field),
+                "{field} written at its default: {text}"
+            );
+        }
+        let set = agent
+            .with_overrides(&["random_steps=10000".into(), "fall_reward=-10".into()])
+            .unwrap();
+        assert_eq!((set.random_steps, set.fall_reward), (10_000, -10.0));
+        let text = toml::to_string(&set).unwrap();
+        assert!(text.contains("random_steps = 10000") && text.contains("fall_reward = -10.0"));
+        let read: AgentConfig = toml::from_str(&text).unwrap();
+        assert_eq!(read, set);
+        let merged = agent
+            .merge_toml(
+                Algo::Td3,
+                "[td3]
+random_steps = 500
+",
+                "my.toml",
+            )
+            .unwrap();
+        assert_eq!(merged.random_steps, 500);
+    }
+
+    #[test]
     fn presets_carry_the_study_settings() {
         let td3 = AgentConfig::preset(Preset::Thesis, Algo::Td3);
         assert_eq!(td3.buffer_size, 50_000);
@@ -645,6 +743,21 @@ mod tests {
             td3.flush_subnormals && ddpg.flush_subnormals,
             "the thesis preset flushes subnormals too"
         );
+    }
+
+    #[test]
+    fn tuned_is_corrected_with_the_departures_it_names() {
+        for algo in [Algo::Td3, Algo::Ddpg] {
+            let mut expect = AgentConfig::preset(Preset::Corrected, algo);
+            expect.fall_reward = -10.0;
+            expect.random_steps = 10_000;
+            expect.gamma = 0.98;
+            assert_eq!(AgentConfig::preset(Preset::Tuned, algo), expect, "{algo}");
+        }
+        for field in ["fall_reward = -10", "random_steps = 10000", "gamma = 0.98"] {
+            assert!(TUNED_TOML.contains(&format!("#   {field}")), "{field} not explained");
+        }
+        assert_eq!("tuned".parse::<Preset>().unwrap(), Preset::Tuned);
     }
 
     #[test]

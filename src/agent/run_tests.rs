@@ -336,3 +336,77 @@ fn a_run_whose_checkpoint_was_deleted_is_refused_not_restarted() {
     let t = Trainer::resume(dir.path(), None, None).unwrap();
     assert_eq!(t.episode(), 0);
 }
+
+/// A small TD3 run of the corrected preset that learns within its episodes.
+fn small_config(episodes: u64) -> RunConfig {
+    let mut c = config(Algo::Td3, Preset::Corrected, episodes);
+    c.agent.actor_hidden = [16, 16];
+    c.agent.critic_hidden = [16, 16];
+    c.agent.batch_size = 16;
+    c.agent.learning_starts = 16;
+    c
+}
+
+#[test]
+fn random_steps_act_uniformly_and_make_no_update_then_the_policy_learns() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = small_config(4);
+    c.agent.random_steps = 70;
+    let mut t = trainer(dir.path(), c.clone());
+    run(&mut t);
+    let steps = episode_lengths(dir.path()).iter().sum::<usize>() as u64;
+    assert!(steps > 100, "{steps} steps: too few past the random ones");
+    // The first 70 actions are the exploration stream's uniform draws, nothing else drawn.
+    let mut rng = Pcg64::for_purpose(c.seed, EXPLORATION_STREAM);
+    let actions = t.replay.stored().1.to_vec();
+    for (i, got) in actions[..70 * ACT_DIM].iter().enumerate() {
+        assert_eq!(*got, rng.uniform(-1.0, 1.0) as f32, "random action {i}");
+    }
+    // Then the policy with Gaussian noise: no longer the uniform stream.
+    let next: Vec<f32> = (0..ACT_DIM)
+        .map(|_| rng.uniform(-1.0, 1.0) as f32)
+        .collect();
+    assert_ne!(&actions[70 * ACT_DIM..71 * ACT_DIM], next.as_slice());
+    // One update per step from step 70 on (learning_starts alone would start at 16).
+    assert_eq!(t.learner.updates(), steps - 70);
+    assert_eq!(c.agent.updates_after(steps), steps - 70);
+}
+
+#[test]
+fn a_fall_is_stored_with_fall_reward_and_returned_as_the_env_gave_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = small_config(6);
+    c.agent.fall_reward = -10.0;
+    // Random actions on the real time limit: the walker falls within a few dozen steps.
+    c.agent.random_steps = 100_000;
+    let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
+    run(&mut t);
+    let lengths = episode_lengths(dir.path());
+    let returns: Vec<f64> = fs::read_to_string(dir.path().join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    let (_, _, rewards, _, dones) = t.replay.stored();
+    let (mut falls, mut start) = (0, 0);
+    for (&len, &ret) in lengths.iter().zip(&returns) {
+        let last = start + len - 1;
+        let episode = &rewards[start..=last];
+        assert!(
+            episode.iter().all(|&r| r != -100.0),
+            "a fall stored as -100"
+        );
+        let fell = episode[len - 1] == -10.0 && dones[last] == 1.0;
+        falls += usize::from(fell);
+        // The return keeps the env's -100 for a fall.
+        let stored: f64 = episode.iter().map(|&r| r as f64).sum();
+        let expected = if fell { stored - 90.0 } else { stored };
+        assert!(
+            (ret - expected).abs() < 1e-3,
+            "return {ret}, stored {stored}"
+        );
+        start += len;
+    }
+    assert!(falls >= 2, "only {falls} falls to check");
+}

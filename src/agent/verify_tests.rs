@@ -344,3 +344,57 @@ fn a_planned_run_passes_as_planned() {
     let e = err(dir.path(), &c);
     assert!(e.contains("config.toml"), "{e}");
 }
+
+#[test]
+fn evaluations_by_env_steps_are_checked_against_the_steps_metrics_csv_gives() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config(6);
+    c.eval_every = 0;
+    c.eval_every_steps = 150;
+    let mut t = Trainer::create(dir.path(), c.clone(), false, None).unwrap();
+    t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    drop(t);
+    let rows = read_metrics(dir.path(), None).unwrap();
+    let wanted: Vec<u64> = rows
+        .iter()
+        .enumerate()
+        .filter(|(i, r)| {
+            let before = if *i == 0 { 0 } else { rows[i - 1].env_steps };
+            r.env_steps / 150 > before / 150
+        })
+        .map(|(_, r)| r.episode)
+        .collect();
+    let eval = dir.path().join("eval.csv");
+    let text = fs::read_to_string(&eval).unwrap();
+    let got: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        wanted.len() >= 2,
+        "too few evaluations to check: {wanted:?}"
+    );
+    assert_eq!(got, wanted);
+    check(dir.path(), &c).unwrap();
+    // A row dropped, or one evaluated after another episode, is refused.
+    let lines: Vec<&str> = text.lines().collect();
+    fs::write(&eval, lines[..lines.len() - 1].join("\n") + "\n").unwrap();
+    let e = err(dir.path(), &c);
+    assert!(e.contains("every 150 env steps"), "{e}");
+    let moved = lines[1].replacen(
+        &format!("{},", wanted[0]),
+        &format!("{},", wanted[0] + 1),
+        1,
+    );
+    fs::write(
+        &eval,
+        [lines[0], &moved].join("\n") + "\n" + &lines[2..].join("\n") + "\n",
+    )
+    .unwrap();
+    let e = err(dir.path(), &c);
+    assert!(
+        e.contains("line 2") && e.contains("every 150 env steps"),
+        "{e}"
+    );
+}

@@ -16,7 +16,8 @@ use crate::bad_input;
 pub struct RunOptions {
     /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
     /// limit, a fixed Ornstein-Uhlenbeck noise and subnormals flushed to zero, everything
-    /// else the same.
+    /// else the same; tuned: corrected with the departures a screening chose (a fall stored
+    /// as -10, random actions first, ...: src/agent/presets/tuned.toml names each).
     #[arg(long, default_value = "thesis", value_parser = parse_preset, conflicts_with = "resume")]
     pub preset: Preset,
     /// A TOML file whose fields override the preset's: bare fields for every algorithm, a

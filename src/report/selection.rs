@@ -40,6 +40,14 @@ pub fn best_result(run: &RunData) -> Option<BestResult> {
     })
 }
 
+/// The env steps at which the first actor of a run that passed the solved test was saved:
+/// the best-evaluation actor's when it passed, else the final actor's (the run's end).
+pub fn solved_within(final_solved: bool, env_steps: u64, best: Option<BestResult>) -> Option<u64> {
+    let best = best.filter(|b| b.solved).map(|b| b.env_steps);
+    let last = final_solved.then_some(env_steps);
+    best.into_iter().chain(last).min()
+}
+
 /// Over an algorithm's seeds: the best actors' solved tests, when every seed kept one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BestOverSeeds {
@@ -66,12 +74,12 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
         return String::new();
     }
     let mut md = format!(
-        "\n## Final and best actors\n\nEach run evaluated its actor every few episodes on courses of \
+        "\n## Final and best actors\n\nEach run evaluated its actor at regular intervals on courses of \
          its own seed and kept the actor of its best evaluation (as RL Baselines3 Zoo's \
          EvalCallback keeps best_model). Both actors then played the same solved test \
          ({test_episodes} deterministic episodes, courses apart from the evaluations').\n\n\
-         | run | final actor: solved test | best-evaluation actor: episode (eval mean) | best-evaluation actor: solved test |\n\
-         |---|---|---|---|\n"
+         | run | final actor: solved test | best-evaluation actor: episode (eval mean) | best-evaluation actor: solved test | solved within |\n\
+         |---|---|---|---|---|\n"
     );
     let solved = |yes: bool| if yes { " (solved)" } else { "" };
     for a in algos {
@@ -97,8 +105,11 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
                 ),
                 None => ("no evaluation kept".into(), "-".into()),
             };
+            let within = s
+                .solved_within
+                .map_or("-".into(), |n| format!("{n} env steps"));
             md.push_str(&format!(
-                "| {} | {final_test} | {chosen} | {best_test} |\n",
+                "| {} | {final_test} | {chosen} | {best_test} | {within} |\n",
                 a.run_label(s.seed)
             ));
         }
@@ -108,8 +119,21 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
         .filter_map(|a| {
             let best = a.best.as_ref()?;
             let iqm = |e: Option<Estimate>| e.map_or("-".into(), |e| e.text(1));
+            let mut within: Vec<u64> = a.seeds.iter().filter_map(|s| s.solved_within).collect();
+            within.sort_unstable();
+            let by_either = match within.as_slice() {
+                [] => String::new(),
+                [one] => format!(", 1 / {} solved by either actor, within {one} env steps", a.seeds.len()),
+                w => format!(
+                    ", {} / {} solved by either actor, within {}-{} env steps",
+                    w.len(),
+                    a.seeds.len(),
+                    w[0],
+                    w[w.len() - 1]
+                ),
+            };
             Some(format!(
-                "{}: final actor IQM {} ({} / {} solved), best-evaluation actor IQM {} ({} / {} solved)",
+                "{}: final actor IQM {} ({} / {} solved), best-evaluation actor IQM {} ({} / {} solved){by_either}",
                 a.group,
                 iqm(a.test_iqm),
                 a.solved_seeds,
@@ -124,4 +148,44 @@ pub fn markdown(algos: &[AlgoSummary], test_episodes: u64) -> String {
         md.push_str(&format!("\nOver seeds: {}.\n", over.join("; ")));
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn best(env_steps: u64, solved: bool) -> BestResult {
+        BestResult {
+            episode: 1,
+            env_steps,
+            eval_mean: 300.0,
+            eval_std: 0.0,
+            eval_episodes: 20,
+            test_mean: 300.0,
+            test_std: 0.0,
+            solved,
+        }
+    }
+
+    #[test]
+    fn solved_within_is_where_the_first_passing_actor_was_saved() {
+        assert_eq!(solved_within(false, 150_000, None), None);
+        assert_eq!(solved_within(true, 150_000, None), Some(150_000));
+        assert_eq!(
+            solved_within(true, 150_000, Some(best(80_000, true))),
+            Some(80_000)
+        );
+        assert_eq!(
+            solved_within(true, 150_000, Some(best(80_000, false))),
+            Some(150_000)
+        );
+        assert_eq!(
+            solved_within(false, 150_000, Some(best(80_000, true))),
+            Some(80_000)
+        );
+        assert_eq!(
+            solved_within(false, 150_000, Some(best(80_000, false))),
+            None
+        );
+    }
 }

@@ -341,7 +341,7 @@ fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
     for (r, test) in runs.iter_mut().zip([310.0, 305.0]) {
         r.best = Some(crate::agent::best::BestEval {
             episode: 200 + r.seed,
-            env_steps: 2000,
+            env_steps: 2000 + 1000 * r.seed,
             mean: 301.5,
             std: 2.0,
             episodes: 10,
@@ -366,11 +366,16 @@ fn final_and_best_actors_side_by_side_when_the_runs_kept_one() {
     assert!(md.contains("## Final and best actors"), "{md}");
     assert!(
         md.contains(
-            "| td3 seed 1 | 280.0 +- 5.0 | 201 (301.5 +- 2.0 over 10) | 305.0 +- 4.0 (solved) |"
+            "| td3 seed 1 | 280.0 +- 5.0 | 201 (301.5 +- 2.0 over 10) | 305.0 +- 4.0 (solved) | 3000 env steps |"
         ),
         "{md}"
     );
     assert!(md.contains("best-evaluation actor IQM 307.5"), "{md}");
+    assert_eq!(td3.seeds[0].solved_within, Some(2000));
+    assert!(
+        md.contains("2 / 2 solved by either actor, within 2000-3000 env steps"),
+        "{md}"
+    );
     let json = serde_json::to_value(&summary).unwrap();
     assert_eq!(json["algos"][0]["seeds"][0]["best"]["test_mean"], 310.0);
 }

@@ -37,6 +37,9 @@ pub struct SeedResult {
     pub stopped_by_rule: bool,
     /// The actor of its best periodic evaluation, when it kept one (`--eval-every`).
     pub best: Option<BestResult>,
+    /// The env steps done when the first of its actors that passed the solved test was
+    /// saved (the best-evaluation actor's, or the run's end for the final actor's).
+    pub solved_within: Option<u64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -144,6 +147,7 @@ fn pair(values: &[f64]) -> (f64, f64) {
 fn seed_result(run: &RunData) -> SeedResult {
     let solved = run.solved.expect("solved tests run before the summary");
     let last = run.episodes.last();
+    let best = selection::best_result(run);
     SeedResult {
         seed: run.seed,
         episodes: last.map_or(0, |e| e.episode),
@@ -161,9 +165,22 @@ fn seed_result(run: &RunData) -> SeedResult {
         } else {
             0.0
         },
-        stopped_by_rule: last.is_some_and(|e| e.episode < run.config.episodes),
-        best: selection::best_result(run),
+        stopped_by_rule: stopped_by_rule(run),
+        best,
+        solved_within: selection::solved_within(solved.solved, run.env_steps(), best),
     }
+}
+
+/// Whether the study's stop rule ended the run: fewer episodes than configured, and not
+/// because the env-step bound was reached.
+fn stopped_by_rule(run: &RunData) -> bool {
+    let bound = run.config.max_env_steps;
+    let bounded = bound > 0 && run.env_steps() >= bound;
+    !bounded
+        && run
+            .episodes
+            .last()
+            .is_some_and(|e| e.episode < run.config.episodes)
 }
 
 fn opt(v: Option<f64>) -> Option<f64> {
@@ -265,10 +282,7 @@ impl Summary {
                     episodes: r.episodes.last().map_or(0, |e| e.episode),
                     env_steps: r.env_steps(),
                     best_mean_100: r.best_mean_100(),
-                    stopped_by_rule: r
-                        .episodes
-                        .last()
-                        .is_some_and(|e| e.episode < r.config.episodes),
+                    stopped_by_rule: stopped_by_rule(r),
                     wall_seconds: r.wall_seconds,
                 })
                 .collect(),
