@@ -2,16 +2,17 @@
 //! `scripts/results/` is what it says. Every run folder goes through the one verification
 //! of [`agent::verify`](crate::agent::verify), against the comparison's plan where there is
 //! one; a comparison's `summary.json` is rebuilt from its runs' files and compared figure by
-//! figure; and a replay retrains a run's first episodes from its config.toml and compares
-//! them byte for byte with its metrics.csv, so that a reader who doubts a table can check
-//! it with one command.
+//! figure; a replay retrains a run's first episodes from its config.toml and compares
+//! them byte for byte with its metrics.csv; and a retest plays a solved test's first
+//! episodes again with the actor it names and compares the returns to the bit, so that a
+//! reader who doubts a table can check it with one command.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use crate::agent::verify::{self, Depth, Progress, Verified, VerifyError};
-use crate::agent::{RunConfig, Trainer};
+use crate::agent::{best, evaluate, RunConfig, TrainedActor, Trainer};
 use crate::experiment::{run_dir, ComparePlan, ExperimentError, RunSpec, PLAN_FILE};
 use crate::report::{RunData, Summary};
 
@@ -30,6 +31,12 @@ pub enum AuditError {
         #[source]
         source: Box<crate::agent::TrainError>,
     },
+    #[error("retesting {}", dir.display())]
+    Retest {
+        dir: PathBuf,
+        #[source]
+        source: crate::env::EnvError,
+    },
     #[error("{}", path.display())]
     Io {
         path: PathBuf,
@@ -46,7 +53,7 @@ impl AuditError {
             AuditError::Invalid(_) | AuditError::NotAFolder(_) => true,
             AuditError::Experiment(e) => e.is_bad_input(),
             AuditError::Replay { source, .. } => source.is_bad_input(),
-            AuditError::Io { .. } => false,
+            AuditError::Io { .. } | AuditError::Retest { .. } => false,
         }
     }
 }
@@ -59,6 +66,18 @@ pub struct RunAudit {
     pub verified: Verified,
     /// Episodes retrained and found identical, when replayed.
     pub replayed: Option<u64>,
+    /// Episodes of its solved tests played again and found identical, when retested.
+    pub retested: Option<u64>,
+}
+
+/// What verification does beyond reading the files (both 0: only read them).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Checks {
+    /// Retrain each run's first N episodes and compare its CSVs byte for byte.
+    pub replay: u64,
+    /// Play each solved test's first N episodes again with the actor it names and compare
+    /// the returns bit for bit.
+    pub retest: u64,
 }
 
 /// A folder that passed, and what its files did not allow to check.
@@ -71,24 +90,24 @@ pub struct Audit {
     pub unchecked: Vec<String>,
 }
 
-/// Verifies the run or comparison in `dir`; with `replay`, the first `replay` episodes of
-/// each run retrained and compared byte for byte.
-pub fn folder(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
+/// Verifies the run or comparison in `dir`, and replays and retests its runs as `checks`
+/// asks.
+pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     if dir.join(PLAN_FILE).is_file() {
-        return comparison(dir, replay);
+        return comparison(dir, checks);
     }
     if dir.join("config.toml").is_file() {
         let verified = verify::run_folder(dir, None, Depth::Full)?;
-        let replayed = replay_run(dir, &verified, replay)?;
+        let (replayed, retested) = replay_and_retest(dir, &verified, checks);
+        let (replayed, retested) = (replayed?, retested?);
         let mut unchecked = verified.unchecked.clone();
-        if replay > 0 && replayed.is_none() {
-            unchecked.push(replay_note(dir, &verified.config));
-        }
+        unchecked.extend(notes(dir, &verified.config, checks, replayed, retested));
         return Ok(Audit {
             runs: vec![RunAudit {
                 name: dir.display().to_string(),
                 verified,
                 replayed,
+                retested,
             }],
             summary_figures: None,
             unchecked,
@@ -97,7 +116,39 @@ pub fn folder(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
     Err(AuditError::NotAFolder(dir.to_path_buf()))
 }
 
-fn comparison(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
+type Replayed = Result<Option<u64>, AuditError>;
+
+fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (Replayed, Replayed) {
+    (
+        replay_run(dir, verified, checks.replay),
+        retest_run(dir, verified, checks.retest),
+    )
+}
+
+/// What was asked and could not be done here, for the closing notes.
+fn notes(
+    dir: &Path,
+    config: &RunConfig,
+    checks: Checks,
+    replayed: Option<u64>,
+    retested: Option<u64>,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    if checks.replay > 0 && replayed.is_none() {
+        out.push(replay_note(dir, config));
+    }
+    if checks.retest > 0 && retested.is_none() && config.physics != crate::physics::backend_name() {
+        out.push(format!(
+            "{}: not retested: trained on {}, and this walker runs {}",
+            dir.display(),
+            config.physics,
+            crate::physics::backend_name()
+        ));
+    }
+    out
+}
+
+fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     let plan = ComparePlan::read(dir)?;
     let mut checked = Vec::new();
     for run in plan.runs() {
@@ -126,20 +177,19 @@ fn comparison(dir: &Path, replay: u64) -> Result<Audit, AuditError> {
     // Replays retrain, so they take the time: one run per core, each on one thread as it
     // trained; a failure is reported for the first run in the plan's order that failed.
     let replays = crate::parallel::map(&checked, |(_, folder, verified)| {
-        replay_run(folder, verified, replay)
+        replay_and_retest(folder, verified, checks)
     });
     let mut runs = Vec::new();
     let mut unchecked = Vec::new();
-    for ((run, folder, verified), replayed) in checked.into_iter().zip(replays) {
-        let replayed = replayed?;
-        if replay > 0 && replayed.is_none() {
-            unchecked.push(replay_note(&folder, &verified.config));
-        }
+    for ((run, folder, verified), (replayed, retested)) in checked.into_iter().zip(replays) {
+        let (replayed, retested) = (replayed?, retested?);
+        unchecked.extend(notes(&folder, &verified.config, checks, replayed, retested));
         unchecked.extend(verified.unchecked.iter().cloned());
         runs.push(RunAudit {
             name: run.label(),
             verified,
             replayed,
+            retested,
         });
     }
     let summary_figures = if runs.iter().all(|r| r.verified.progress.is_complete()) {
@@ -270,6 +320,70 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
         Ok(Some(episodes))
     })();
     result
+}
+
+/// Plays the first `episodes` episodes of each of the run's solved tests (`solved.json`
+/// with its final actor, `solved-best.json` with its best-evaluation actor) again, on the
+/// test's own courses, and compares the returns with the file's bit for bit: a return
+/// edited by hand, or an actor swapped after its test, fails. Returns the episodes
+/// compared per test (the fewest), None when there is no test to play, or the physics
+/// differs.
+fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u64>, AuditError> {
+    let config = &verified.config;
+    if episodes == 0 || config.physics != crate::physics::backend_name() {
+        return Ok(None);
+    }
+    let mut tested: Option<u64> = None;
+    for (name, best_actor) in [("solved.json", false), ("solved-best.json", true)] {
+        let path = dir.join(name);
+        if !path.is_file() {
+            continue;
+        }
+        let file = verify::read_solved(&path)?;
+        let n = episodes.min(file.returns.len() as u64);
+        let loaded = if best_actor {
+            let actor = best::path(dir);
+            TrainedActor::from_file(config.algo, &actor).map_err(|e| VerifyError {
+                file: actor,
+                what: e.to_string(),
+            })
+        } else {
+            TrainedActor::final_of_run(dir, config.algo).map_err(|e| VerifyError {
+                file: dir.to_path_buf(),
+                what: format!("its final actor: {e}"),
+            })
+        };
+        let mut actor = loaded?;
+        let returns =
+            evaluate::returns(&mut actor, config.hardcore, file.seed, n).map_err(|source| {
+                AuditError::Retest {
+                    dir: dir.to_path_buf(),
+                    source,
+                }
+            })?;
+        if let Some(k) =
+            (0..n as usize).find(|&k| returns[k].to_bits() != file.returns[k].to_bits())
+        {
+            let whose = if best_actor {
+                "the best-evaluation actor"
+            } else {
+                "the final actor"
+            };
+            return Err(VerifyError {
+                file: path,
+                what: format!(
+                    "episode {} of the test (seed {}): {whose} returns {}, the file says {}",
+                    k + 1,
+                    file.seed,
+                    returns[k],
+                    file.returns[k]
+                ),
+            }
+            .into());
+        }
+        tested = Some(tested.map_or(n, |t| t.min(n)));
+    }
+    Ok(tested)
 }
 
 /// Fields of summary.json that come from files a published folder no longer has (the

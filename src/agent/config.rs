@@ -755,7 +755,10 @@ random_steps = 500
             assert_eq!(AgentConfig::preset(Preset::Tuned, algo), expect, "{algo}");
         }
         for field in ["fall_reward = -10", "random_steps = 10000", "gamma = 0.98"] {
-            assert!(TUNED_TOML.contains(&format!("#   {field}")), "{field} not explained");
+            assert!(
+                TUNED_TOML.contains(&format!("#   {field}")),
+                "{field} not explained"
+            );
         }
         assert_eq!("tuned".parse::<Preset>().unwrap(), Preset::Tuned);
     }

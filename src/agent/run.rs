@@ -47,6 +47,8 @@ pub enum TrainError {
     NotEmpty(PathBuf),
     #[error("{}: not a run's folder (no config.toml of a run); nothing in it was removed", .0.display())]
     NotARun(PathBuf),
+    #[error("{}: a published copy of a run (no checkpoint), which is never written over", .0.display())]
+    Published(PathBuf),
     #[error(transparent)]
     Lock(#[from] LockError),
     #[error("{}: no checkpoint in this folder", .0.display())]
@@ -125,6 +127,7 @@ impl TrainError {
             TrainError::Config(_)
             | TrainError::NotEmpty(_)
             | TrainError::NotARun(_)
+            | TrainError::Published(_)
             | TrainError::NoCheckpoint(_)
             | TrainError::ReadConfig { .. }
             | TrainError::AlgoMismatch { .. }

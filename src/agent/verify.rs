@@ -875,6 +875,12 @@ fn full_checkpoint(
     finite_file(&ckpt.join("replay.safetensors"))
 }
 
+/// A solved test's file (`solved.json`, `solved-best.json`), as written.
+pub fn read_solved(path: &Path) -> Result<SolvedFile, VerifyError> {
+    let bytes = read(path)?;
+    serde_json::from_slice(&bytes).map_err(|e| bad(path, e.to_string()))
+}
+
 /// `solved.json` and `solved-best.json`: their summary recomputed from their returns; those
 /// of another test than `test`, of a run not finished, or of a best actor the run no
 /// longer has, are stale.
@@ -890,10 +896,7 @@ fn solved_tests(
         if !path.is_file() {
             continue;
         }
-        let text =
-            fs::read_to_string(&path).map_err(|e| bad(&path, format!("cannot read it: {e}")))?;
-        let file: SolvedFile =
-            serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
+        let file = read_solved(&path)?;
         let recomputed = evaluate::summarize(&file.returns);
         if recomputed != file.summary {
             return Err(bad(

@@ -261,9 +261,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let (dir, plan, fresh) = match &args.resume {
         Some(dir) => {
             let mut plan = ComparePlan::read(dir).context("--resume")?;
+            refuse_published(dir, &plan, "--resume")?;
             if let Some(episodes) = args.run.episodes.filter(|&e| e != plan.episodes) {
-                // A published copy has no checkpoint to train on from: refused before the
-                // plan (or anything else) is rewritten.
+                // A run published alone (the rest kept their checkpoints) cannot go on.
                 if let Some(run) = plan
                     .runs()
                     .into_iter()
@@ -397,6 +397,11 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         // Nothing is written: the script as it would be, for a comparison in `dir`.
         return super::compare_slurm::dry_run(&dir, &plan, args);
     }
+    if fresh && args.force {
+        if let Ok(existing) = ComparePlan::read(&dir) {
+            refuse_published(&dir, &existing, "--force")?;
+        }
+    }
     let existed = dir.exists();
     std::fs::create_dir_all(&dir)
         .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
@@ -505,6 +510,20 @@ fn remove_new_comparison(dir: &Path, existed: bool) {
 
 /// A new comparison's folder must be empty, or is emptied with `force`: everything in it
 /// removed, but only once every run folder's lock is held (not while a `train --resume`
+/// A published copy (`scripts/publish_results.sh`: every run without its checkpoint) is
+/// a record: no command but `walker verify` writes in it. Refused before anything is
+/// written, the flag named.
+fn refuse_published(dir: &Path, plan: &ComparePlan, flag: &str) -> Result<()> {
+    if crate::experiment::is_published(dir, plan) {
+        return Err(bad_input!(
+            "{flag} {}: a published copy of a comparison (its runs keep no checkpoints), which walker never changes; `walker verify` checks it, and `walker compare --reuse {} --out NEW` builds on it",
+            dir.display(),
+            dir.display()
+        ));
+    }
+    Ok(())
+}
+
 /// writes there), and nothing at all when one is held.
 fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
     let others: Vec<PathBuf> = std::fs::read_dir(dir)

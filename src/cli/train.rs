@@ -145,6 +145,10 @@ pub fn classify(e: TrainError) -> anyhow::Error {
             "--force: {} is not a run's folder (no config.toml of a run); nothing was deleted",
             dir.display()
         ),
+        TrainError::Published(dir) => bad_input!(
+            "--force: {} is a published copy of a run (no checkpoint), which walker never writes over; nothing was deleted",
+            dir.display()
+        ),
         TrainError::FewerEpisodes { dir, done, asked } => bad_input!(
             "--episodes {asked}: the run in {} already has {done} episodes",
             dir.display()

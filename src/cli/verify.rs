@@ -22,10 +22,18 @@ pub struct VerifyArgs {
     /// byte for byte with its metrics.csv and eval.csv.
     #[arg(long, value_name = "N", default_value_t = 0)]
     replay: u64,
+    /// Also play each solved test's first N episodes again with the actor it names and
+    /// compare the returns bit for bit with solved.json and solved-best.json.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    retest: u64,
 }
 
 pub fn run(args: &VerifyArgs) -> Result<()> {
-    let found = audit::folder(&args.dir, args.replay)?;
+    let checks = audit::Checks {
+        replay: args.replay,
+        retest: args.retest,
+    };
+    let found = audit::folder(&args.dir, checks)?;
     let mut out = Out::stdout();
     for run in &found.runs {
         let v = &run.verified;
@@ -43,6 +51,11 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         }
         if let Some(n) = run.replayed {
             line.push_str(&format!("; first {n} episodes replayed byte for byte"));
+        }
+        if let Some(n) = run.retested {
+            line.push_str(&format!(
+                "; solved tests' first {n} episodes played again, the same returns"
+            ));
         }
         out.text(&line)?;
     }

@@ -50,6 +50,17 @@ fn stdout(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `cp -r`: a folder copied whole, as a reviewer copies a published one.
+fn copy_dir(from: &Path, to: &Path) {
+    let cp = Command::new("cp")
+        .arg("-r")
+        .arg(from)
+        .arg(to)
+        .status()
+        .unwrap();
+    assert!(cp.success(), "cp -r {} {}", from.display(), to.display());
+}
+
 fn edit(path: &Path, f: impl FnOnce(String) -> String) {
     let text = fs::read_to_string(path).unwrap();
     fs::write(path, f(text)).unwrap();
@@ -282,7 +293,7 @@ fn reuse_takes_over_the_same_runs_and_refuses_other_ones() {
         .arg(&published)
         .output()
         .unwrap();
-    refused(&more, "is a published copy");
+    refused(&more, "a published copy");
     assert_eq!(
         fs::read(published.join("compare.toml")).unwrap(),
         plan_before
@@ -501,13 +512,7 @@ fn status_of_a_published_slurm_copy_never_asks_the_queue() {
     );
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("copy");
-    let cp = Command::new("cp")
-        .arg("-r")
-        .arg(&published)
-        .arg(&copy)
-        .status()
-        .unwrap();
-    assert!(cp.success());
+    copy_dir(&published, &copy);
     let out = walker()
         .args(["compare", "--status"])
         .arg(&copy)
@@ -521,4 +526,148 @@ fn status_of_a_published_slurm_copy_never_asks_the_queue() {
         !String::from_utf8_lossy(&out.stderr).contains("squeue"),
         "{out:?}"
     );
+}
+
+/// `solved.json`'s returns moved by `by`, its summary recomputed to match, as a forger would.
+fn forge_returns(path: &Path, by: f64) {
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(path).unwrap()).unwrap();
+    let returns: Vec<f64> = v["returns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap() + by)
+        .collect();
+    let n = returns.len() as f64;
+    let mean = returns.iter().sum::<f64>() / n;
+    let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    v["returns"] = serde_json::json!(returns);
+    v["mean"] = serde_json::json!(mean);
+    v["std"] = serde_json::json!(std);
+    v["min"] = serde_json::json!(returns.iter().copied().fold(f64::INFINITY, f64::min));
+    v["max"] = serde_json::json!(returns.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    v["solved"] = serde_json::json!(mean >= 300.0);
+    fs::write(path, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+}
+
+#[test]
+fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    ok(&compare(&out, &["--seeds", "2"]));
+    let v = verify(&out, &["--retest", "2"]);
+    ok(&v);
+    assert!(
+        stdout(&v).contains("solved tests' first 2 episodes played again, the same returns"),
+        "{}",
+        stdout(&v)
+    );
+
+    // Returns raised by hand, the summary made to match, summary.json gone: the files agree
+    // with each other, and only playing the test again shows the actor never scored so.
+    let forged = dir.path().join("forged");
+    copy_dir(&out, &forged);
+    forge_returns(&forged.join("td3-seed0/solved.json"), 440.0);
+    fs::remove_file(forged.join("summary.json")).unwrap();
+    ok(&verify(&forged, &[]));
+    let e = refused(
+        &verify(&forged, &["--retest", "1"]),
+        "td3-seed0/solved.json",
+    );
+    assert!(
+        e.contains("episode 1 of the test") && e.contains("the final actor returns"),
+        "{e}"
+    );
+
+    // Final actors swapped between the seeds after their tests: each test names the other.
+    let swapped = dir.path().join("swapped");
+    copy_dir(&out, &swapped);
+    let (a, b) = (
+        swapped.join("td3-seed0/checkpoint/actor.safetensors"),
+        swapped.join("td3-seed1/checkpoint/actor.safetensors"),
+    );
+    let (bytes_a, bytes_b) = (fs::read(&a).unwrap(), fs::read(&b).unwrap());
+    assert_ne!(bytes_a, bytes_b);
+    fs::write(&a, bytes_b).unwrap();
+    fs::write(&b, bytes_a).unwrap();
+    refused(
+        &verify(&swapped, &["--retest", "1"]),
+        "td3-seed0/solved.json",
+    );
+}
+
+/// Lock files under `dir`, which a command that wrote nothing never leaves.
+fn lock_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().is_some_and(|n| n == ".walker.lock") {
+                found.push(p);
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn a_published_copy_is_written_by_no_command() {
+    let published =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-thesis-protocol-td3");
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy");
+    copy_dir(&published, &copy);
+    let before = common::cli::snapshot(&copy);
+    let run = copy.join("td3-seed0");
+    let attempts: Vec<(Vec<&str>, &Path, &str)> = vec![
+        (vec!["compare", "--quiet", "--resume"], &copy, "--resume"),
+        (
+            vec!["compare", "--quiet", "--episodes", "600", "--resume"],
+            &copy,
+            "--resume",
+        ),
+        (
+            vec![
+                "compare",
+                "td3",
+                "--quiet",
+                "--episodes",
+                "3",
+                "--force",
+                "--out",
+            ],
+            &copy,
+            "--force",
+        ),
+        (
+            vec![
+                "train",
+                "td3",
+                "--quiet",
+                "--episodes",
+                "2",
+                "--force",
+                "--out",
+            ],
+            &run,
+            "--force",
+        ),
+    ];
+    for (args, target, flag) in attempts {
+        let out = walker().args(&args).arg(target).output().unwrap();
+        let e = refused(&out, "a published copy");
+        assert!(e.contains(flag), "{args:?}: {e}");
+        assert!(
+            common::cli::snapshot(&copy) == before,
+            "{args:?} changed the copy"
+        );
+        assert_eq!(
+            lock_files(&copy),
+            Vec::<std::path::PathBuf>::new(),
+            "{args:?}"
+        );
+    }
+    ok(&verify(&copy, &[]));
 }

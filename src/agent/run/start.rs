@@ -22,6 +22,10 @@ fn claim(dir: &Path, force: bool) -> Result<(FolderLock, bool), TrainError> {
         path: dir.to_path_buf(),
         source,
     };
+    // A published copy is a record: nothing, not even a lock file, is written in it.
+    if super::super::verify::is_published(dir) {
+        return Err(TrainError::Published(dir.to_path_buf()));
+    }
     fs::create_dir_all(dir).map_err(folder)?;
     let lock = FolderLock::acquire(dir)?;
     let mut contents = fs::read_dir(dir).map_err(folder)?;
