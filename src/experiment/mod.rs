@@ -151,6 +151,10 @@ pub fn replan_missing(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentEr
             if state::of_run(&run_dir(dir, run), plan.episodes_of(run)) != RunState::Missing {
                 continue;
             }
+            // There but unreadable: not planned over; the engine that runs it says why.
+            if run_dir(dir, run).join("config.toml").exists() {
+                continue;
+            }
             if step > 0 {
                 if state::of_run(&run_dir(dir, &chain[0]), plan.episodes_of(&chain[0]))
                     != RunState::Missing

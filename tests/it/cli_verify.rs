@@ -671,3 +671,47 @@ fn a_published_copy_is_written_by_no_command() {
     }
     ok(&verify(&copy, &[]));
 }
+
+#[test]
+fn every_unreadable_file_is_bad_input_with_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    ok(&compare(&out, &[]));
+    // Bytes that are neither UTF-8 nor JSON nor TOML nor safetensors.
+    let garbage: Vec<u8> = (0..200u32).map(|i| (i * 151 % 256) as u8 | 0x80).collect();
+    for (file, reason) in [
+        ("summary.json", "expected value"),
+        ("compare.toml", "valid UTF-8"),
+        ("td3-seed0/config.toml", "valid UTF-8"),
+        ("td3-seed0/metrics.csv", "valid UTF-8"),
+        ("td3-seed0/eval.csv", "valid UTF-8"),
+        ("td3-seed0/timing.csv", "valid UTF-8"),
+        ("td3-seed0/solved.json", "expected value"),
+        ("td3-seed0/checkpoint/state.json", "expected value"),
+        (
+            "td3-seed0/checkpoint/actor.safetensors",
+            "not a valid safetensors file",
+        ),
+        (
+            "td3-seed0/best-actor.safetensors",
+            "not a valid safetensors file",
+        ),
+    ] {
+        let copy = dir.path().join("copy");
+        let _ = fs::remove_dir_all(&copy);
+        copy_dir(&out, &copy);
+        fs::write(copy.join(file), &garbage).unwrap();
+        let e = refused(&verify(&copy, &[]), file);
+        assert!(e.contains(reason), "{file}: {e}");
+        if file != "summary.json" {
+            // Resuming reads the same files and refuses the same way, planning nothing over.
+            let resumed = walker()
+                .args(["compare", "--quiet", "--resume"])
+                .arg(&copy)
+                .output()
+                .unwrap();
+            let e = refused(&resumed, file);
+            assert!(e.contains(reason), "--resume, {file}: {e}");
+        }
+    }
+}
