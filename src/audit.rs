@@ -125,6 +125,16 @@ fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (Replay
     )
 }
 
+/// Whether the actor a solved test names is kept in the run's folder (a published copy may
+/// leave it out).
+fn actor_kept(dir: &Path, best_actor: bool) -> bool {
+    if best_actor {
+        best::path(dir).is_file()
+    } else {
+        crate::agent::checkpoint::locate(dir).is_some() || dir.join("actor.safetensors").is_file()
+    }
+}
+
 /// What was asked and could not be done here, for the closing notes.
 fn notes(
     dir: &Path,
@@ -137,19 +147,49 @@ fn notes(
     if checks.replay > 0 && replayed.is_none() {
         out.push(replay_note(dir, config));
     }
-    if checks.retest > 0 && retested.is_none() && config.physics != crate::physics::backend_name() {
-        out.push(format!(
-            "{}: not retested: trained on {}, and this walker runs {}",
-            dir.display(),
-            config.physics,
-            crate::physics::backend_name()
-        ));
+    if checks.retest > 0 && retested.is_none() {
+        out.push(if config.physics != crate::physics::backend_name() {
+            format!(
+                "{}: not retested: trained on {}, and this walker runs {}",
+                dir.display(),
+                config.physics,
+                crate::physics::backend_name()
+            )
+        } else {
+            format!(
+                "{}: not retested: the folder does not keep the actor its solved test names",
+                dir.display()
+            )
+        });
     }
     out
 }
 
 fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     let plan = ComparePlan::read(dir)?;
+    // Every run folder is one the plan names: a run added by hand would be verified by
+    // nobody and could be read for another.
+    let planned: Vec<String> = plan.runs().iter().map(RunSpec::name).collect();
+    let entries = fs::read_dir(dir).map_err(|source| AuditError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut extra: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("config.toml").is_file())
+        .filter(|p| {
+            p.file_name()
+                .is_none_or(|n| !planned.iter().any(|name| n == name.as_str()))
+        })
+        .collect();
+    extra.sort();
+    if let Some(folder) = extra.first() {
+        return Err(VerifyError {
+            file: folder.clone(),
+            what: format!("a run's folder that {PLAN_FILE} does not plan"),
+        }
+        .into());
+    }
     let mut checked = Vec::new();
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
@@ -174,13 +214,57 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         }
         checked.push((run, folder, verified));
     }
+    // One physics for every run: returns of two backends are not one comparison.
+    if let Some((first, _, v0)) = checked.first() {
+        if let Some((run, folder, v)) = checked
+            .iter()
+            .find(|(_, _, v)| v.config.physics != v0.config.physics)
+        {
+            return Err(VerifyError {
+                file: folder.join("config.toml"),
+                what: format!(
+                    "{} trained on {}, but {} on {}: a comparison's runs share one physics",
+                    run.label(),
+                    v.config.physics,
+                    first.label(),
+                    v0.config.physics
+                ),
+            }
+            .into());
+        }
+    }
+    // A plan from before compare.toml kept the settings: the runs of each group must at
+    // least agree with each other, and the notes say what could not be checked.
+    let mut unchecked = Vec::new();
+    if plan.settings.is_empty() {
+        for (k, (run, folder, v)) in checked.iter().enumerate() {
+            let same_group = checked[..k].iter().find(|(r, _, _)| {
+                r.algo == run.algo && r.point == run.point && r.phase == run.phase
+            });
+            if let Some((other, _, w)) = same_group {
+                if w.config.settings() != v.config.settings() {
+                    return Err(VerifyError {
+                        file: folder.join("config.toml"),
+                        what: format!(
+                            "settings other than {}'s, in one group of a plan that keeps none",
+                            other.label()
+                        ),
+                    }
+                    .into());
+                }
+            }
+        }
+        unchecked.push(format!(
+            "{}: keeps no [settings] (an older walker): each group's runs were checked against each other, not against a plan",
+            dir.join(PLAN_FILE).display()
+        ));
+    }
     // Replays retrain, so they take the time: one run per core, each on one thread as it
     // trained; a failure is reported for the first run in the plan's order that failed.
     let replays = crate::parallel::map(&checked, |(_, folder, verified)| {
         replay_and_retest(folder, verified, checks)
     });
     let mut runs = Vec::new();
-    let mut unchecked = Vec::new();
     for ((run, folder, verified), (replayed, retested)) in checked.into_iter().zip(replays) {
         let (replayed, retested) = (replayed?, retested?);
         unchecked.extend(notes(&folder, &verified.config, checks, replayed, retested));
@@ -326,8 +410,8 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
 /// with its final actor, `solved-best.json` with its best-evaluation actor) again, on the
 /// test's own courses, and compares the returns with the file's bit for bit: a return
 /// edited by hand, or an actor swapped after its test, fails. Returns the episodes
-/// compared per test (the fewest), None when there is no test to play, or the physics
-/// differs.
+/// compared per test (the fewest; 0 when the run has no solved test), None when the
+/// physics differs or the folder does not keep the actor a test names.
 fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u64>, AuditError> {
     let config = &verified.config;
     if episodes == 0 || config.physics != crate::physics::backend_name() {
@@ -340,6 +424,9 @@ fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
             continue;
         }
         let file = verify::read_solved(&path)?;
+        if !actor_kept(dir, best_actor) {
+            return Ok(None); // nothing to play it with; the notes say so
+        }
         let n = episodes.min(file.returns.len() as u64);
         let loaded = if best_actor {
             let actor = best::path(dir);
@@ -383,7 +470,7 @@ fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
         }
         tested = Some(tested.map_or(n, |t| t.min(n)));
     }
-    Ok(tested)
+    Ok(Some(tested.unwrap_or(0)))
 }
 
 /// Fields of summary.json that come from files a published folder no longer has (the

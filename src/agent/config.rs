@@ -201,6 +201,15 @@ impl AgentConfig {
         table
     }
 
+    /// The names of every field, as config files and `--set` spell them.
+    pub fn field_names() -> Vec<String> {
+        AgentConfig::preset(Preset::Corrected, Algo::Td3)
+            .table()
+            .keys()
+            .cloned()
+            .collect()
+    }
+
     /// The preset's section for `algo`.
     pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
         let table: toml::Table = preset.toml().parse().expect("shipped presets parse");

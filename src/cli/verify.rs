@@ -52,7 +52,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         if let Some(n) = run.replayed {
             line.push_str(&format!("; first {n} episodes replayed byte for byte"));
         }
-        if let Some(n) = run.retested {
+        if let Some(n) = run.retested.filter(|&n| n > 0) {
             line.push_str(&format!(
                 "; solved tests' first {n} episodes played again, the same returns"
             ));
@@ -67,11 +67,31 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
     for note in &found.unchecked {
         out.text(&format!("--  {note}"))?;
     }
+    // What was asked and not done here is said in the last line too, not only beside a run.
+    let mut missed = Vec::new();
+    for (asked, done, what) in [
+        (
+            args.replay,
+            found.runs.iter().filter(|r| r.replayed.is_some()).count(),
+            "replayed",
+        ),
+        (
+            args.retest,
+            found.runs.iter().filter(|r| r.retested.is_some()).count(),
+            "retested",
+        ),
+    ] {
+        let not = found.runs.len() - done;
+        if asked > 0 && not > 0 {
+            missed.push(format!("{not} not {what}"));
+        }
+    }
     out.text(&format!(
-        "{}: verified ({} run{})",
+        "{}: verified ({} run{}{})",
         args.dir.display(),
         found.runs.len(),
-        if found.runs.len() == 1 { "" } else { "s" }
+        if found.runs.len() == 1 { "" } else { "s" },
+        missed.iter().map(|m| format!("; {m}")).collect::<String>()
     ))?;
     out.flush()
 }

@@ -327,6 +327,15 @@ impl ComparePlan {
         {
             return Err(bad("a [[grid]] axis without a field or values"));
         }
+        // Run folders are named from the fields: one that is no config field's name (a '/'
+        // or '..' in it would point a run at another folder) is refused.
+        let fields = crate::agent::AgentConfig::field_names();
+        if let Some(axis) = plan.grid.iter().find(|a| !fields.contains(&a.field)) {
+            return Err(bad(&format!(
+                "the [[grid]] field '{}' is not a config field",
+                axis.field
+            )));
+        }
         Ok(plan)
     }
 

@@ -715,3 +715,49 @@ fn every_unreadable_file_is_bad_input_with_its_reason() {
         }
     }
 }
+
+#[test]
+fn the_plan_is_the_contract_every_run_folder_and_one_physics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    ok(&compare(&out, &["--seeds", "2"]));
+    let fresh = |name: &str| {
+        let copy = dir.path().join(name);
+        copy_dir(&out, &copy);
+        copy
+    };
+    // A run's folder the plan does not name.
+    let extra = fresh("extra");
+    copy_dir(&extra.join("td3-seed1"), &extra.join("td3-seed4"));
+    let e = refused(&verify(&extra, &[]), "td3-seed4");
+    assert!(e.contains("does not plan"), "{e}");
+    // One run's physics edited: not one comparison.
+    let mixed = fresh("mixed");
+    edit(&mixed.join("td3-seed1/config.toml"), |t| {
+        t.replacen("physics = \"", "physics = \"box2d 9.9 ", 1)
+    });
+    let e = refused(&verify(&mixed, &[]), "td3-seed1/config.toml");
+    assert!(e.contains("share one physics"), "{e}");
+    // Every run's physics edited: nothing can be replayed here, and the last line says so.
+    let other = fresh("other");
+    for seed in [0, 1] {
+        edit(&other.join(format!("td3-seed{seed}/config.toml")), |t| {
+            t.replacen("physics = \"", "physics = \"box2d 9.9 ", 1)
+        });
+    }
+    let v = verify(&other, &["--replay", "1", "--retest", "1"]);
+    ok(&v);
+    let last = stdout(&v).lines().last().unwrap().to_string();
+    assert!(
+        last.ends_with("verified (2 runs; 2 not replayed; 2 not retested)"),
+        "{last}"
+    );
+    // A grid field that is no config field's name (it names the run folders).
+    let grid = dir.path().join("grid");
+    ok(&compare(&grid, &["--grid", "tau=0.005,0.01"]));
+    edit(&grid.join("compare.toml"), |t| {
+        t.replace("field = \"tau\"", "field = \"/../../tau\"")
+    });
+    let e = refused(&verify(&grid, &[]), "compare.toml");
+    assert!(e.contains("'/../../tau' is not a config field"), "{e}");
+}
