@@ -85,21 +85,28 @@ impl ExperimentError {
 }
 
 /// Removes what a killed comparison left half-written in its folder: files written aside
-/// (`.report.md.tmp-PID`, ...) and runs half-copied by `--reuse`. Called with the
-/// comparison's lock held, so no writer of this comparison is using them.
+/// (`.report.md.tmp-PID`, ...) and runs `--reuse` copied aside before its plan recorded
+/// them; those the plan records are moved into place. Called with the comparison's lock
+/// held, so no writer of this comparison is using them.
 pub fn clear_temporaries(dir: &Path) -> Result<(), ExperimentError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| ExperimentError::Io { path, source }
     };
+    // A reuse killed after its plan recorded the copies: they count, and are moved in.
+    let recorded = ComparePlan::read(dir).map(|p| p.reused).unwrap_or_default();
     for entry in fs::read_dir(dir).map_err(io(dir))? {
         let entry = entry.map_err(io(dir))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
         if crate::files::is_temporary(&name) {
             fs::remove_file(&path).map_err(io(&path))?;
-        } else if name.starts_with('.') && name.ends_with(".reuse") && path.is_dir() {
-            fs::remove_dir_all(&path).map_err(io(&path))?;
+        } else if let Some(run) = reuse::aside_of(&name).filter(|_| path.is_dir()) {
+            if recorded.contains_key(run) {
+                reuse::move_into_place(dir, run).map_err(io(&path))?;
+            } else {
+                fs::remove_dir_all(&path).map_err(io(&path))?;
+            }
         }
     }
     Ok(())

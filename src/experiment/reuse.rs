@@ -17,12 +17,22 @@ use crate::agent::verify::{self, Depth, Progress, VerifyError};
 /// against this plan: its algorithm, seed, settings, episodes and solved test. A run there
 /// that is not the one planned here is refused, not skipped; one only planned there is
 /// left to train here. Records each copy's source in the plan and returns the run names.
+///
+/// All or nothing, also when killed: every run is first copied aside (`.NAME.reuse`), then
+/// the plan recording their sources is written, then the copies are renamed into place. A
+/// kill before the plan is written leaves only asides, which the next start removes; one
+/// after it leaves asides the plan names, which the next start renames into place
+/// ([`super::clear_temporaries`]). A copied run never counts without its record.
 pub fn reuse_runs(
     dir: &Path,
     plan: &mut ComparePlan,
     sources: &[&Path],
 ) -> Result<Vec<String>, ExperimentError> {
     let mut reused = Vec::new();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ExperimentError::Io { path, source }
+    };
     for run in plan.runs() {
         for source in sources {
             let from = run_dir(source, &run);
@@ -85,12 +95,7 @@ pub fn reuse_runs(
                 }
                 Progress::Partial { .. } | Progress::Complete { .. } => {}
             }
-            let to = run_dir(dir, &run);
-            let aside = dir.join(format!(".{}.reuse", run.name()));
-            let io = |path: &Path| {
-                let path = path.to_path_buf();
-                move |source| ExperimentError::Io { path, source }
-            };
+            let aside = aside(dir, &run.name());
             if aside.exists() {
                 fs::remove_dir_all(&aside).map_err(io(&aside))?;
             }
@@ -100,16 +105,38 @@ pub fn reuse_runs(
                     fs::remove_file(aside.join(name)).map_err(io(stale))?;
                 }
             }
-            if to.exists() {
-                fs::remove_dir_all(&to).map_err(io(&to))?;
-            }
-            fs::rename(&aside, &to).map_err(io(&to))?;
             plan.reused.insert(run.name(), source.display().to_string());
             reused.push(run.name());
             break;
         }
     }
+    if reused.is_empty() {
+        return Ok(reused);
+    }
+    plan.write(dir)?;
+    for name in &reused {
+        move_into_place(dir, name).map_err(io(&dir.join(name)))?;
+    }
     Ok(reused)
+}
+
+/// Where a run is copied before it counts.
+fn aside(dir: &Path, name: &str) -> std::path::PathBuf {
+    dir.join(format!(".{name}.reuse"))
+}
+
+/// The run's name when `entry` is a reuse's copy aside.
+pub(super) fn aside_of(entry: &str) -> Option<&str> {
+    entry.strip_prefix('.')?.strip_suffix(".reuse")
+}
+
+/// Replaces the planned folder of run `name` by its copy aside.
+pub(super) fn move_into_place(dir: &Path, name: &str) -> std::io::Result<()> {
+    let to = dir.join(name);
+    if to.exists() {
+        fs::remove_dir_all(&to)?;
+    }
+    fs::rename(aside(dir, name), &to)
 }
 
 /// A run folder's files and its checkpoint, without its lock or a killed writer's

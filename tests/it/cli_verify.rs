@@ -761,3 +761,53 @@ fn the_plan_is_the_contract_every_run_folder_and_one_physics() {
     let e = refused(&verify(&grid, &[]), "compare.toml");
     assert!(e.contains("'/../../tau' is not a config field"), "{e}");
 }
+
+#[test]
+fn a_reuse_killed_mid_copy_counts_only_the_copies_its_plan_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let source = dir.path().join("source");
+    ok(&compare(&source, &["--seeds", "2"]));
+    let target = dir.path().join("target");
+    ok(&compare(
+        &target,
+        &["--seeds", "2", "--reuse", source.to_str().unwrap()],
+    ));
+    let plan = fs::read_to_string(target.join("compare.toml")).unwrap();
+    assert!(plan.contains("[reused]"), "{plan}");
+    // As a kill between the plan's write and the renames leaves it: the copy aside, the run's
+    // folder only planned. The next start moves the copy in (its wall times are the source's:
+    // nothing trained again).
+    let (run, aside) = (target.join("td3-seed0"), target.join(".td3-seed0.reuse"));
+    fs::rename(&run, &aside).unwrap();
+    fs::create_dir(&run).unwrap();
+    fs::copy(aside.join("config.toml"), run.join("config.toml")).unwrap();
+    fs::remove_file(target.join("summary.json")).unwrap();
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&target)
+        .output()
+        .unwrap());
+    assert!(!aside.exists());
+    let timing = |d: &Path| fs::read(d.join("td3-seed0/timing.csv")).unwrap();
+    assert_eq!(
+        timing(&target),
+        timing(&source),
+        "the copy was not moved in"
+    );
+    ok(&verify(&target, &[]));
+    // A copy aside that the plan does not record (killed before the plan was written) never
+    // counts: it is removed, and the run trains here.
+    let unrecorded = dir.path().join("unrecorded");
+    ok(&compare(&unrecorded, &["--seeds", "2"]));
+    let aside = unrecorded.join(".td3-seed1.reuse");
+    copy_dir(&source.join("td3-seed1"), &aside);
+    ok(&walker()
+        .args(["compare", "--quiet", "--resume"])
+        .arg(&unrecorded)
+        .output()
+        .unwrap());
+    assert!(!aside.exists());
+    assert!(!fs::read_to_string(unrecorded.join("compare.toml"))
+        .unwrap()
+        .contains("[reused]"));
+}
