@@ -760,10 +760,14 @@ random_steps = 500
             let mut expect = AgentConfig::preset(Preset::Corrected, algo);
             expect.fall_reward = -10.0;
             expect.random_steps = 10_000;
-            expect.gamma = 0.98;
+            expect.stop_mean_return = 0.0;
             assert_eq!(AgentConfig::preset(Preset::Tuned, algo), expect, "{algo}");
         }
-        for field in ["fall_reward = -10", "random_steps = 10000", "gamma = 0.98"] {
+        for field in [
+            "fall_reward = -10",
+            "random_steps = 10000",
+            "stop_mean_return = 0",
+        ] {
             assert!(
                 TUNED_TOML.contains(&format!("#   {field}")),
                 "{field} not explained"
