@@ -435,3 +435,19 @@ fn curves_draw_the_band_while_every_seed_runs_and_each_seed_to_its_end() {
     assert!(one.seeds.is_empty());
     assert_eq!(one.points.last().unwrap().0, 800.0);
 }
+
+#[test]
+fn a_run_bounded_in_env_steps_is_neither_called_stopped_nor_counted_in_episodes_alone() {
+    let p = plan(vec![Algo::Td3], vec![0]);
+    // 300 episodes of 10 steps against a plan of 5000 episodes: the 3,000-step bound ended it.
+    let mut runs = vec![run(Algo::Td3, 0, 300, 50, 250.0)];
+    runs[0].config.episodes = 5000;
+    runs[0].config.max_env_steps = 3000;
+    let summary = Summary::build(&p, &runs, &[]);
+    assert!(!summary.algos[0].seeds[0].stopped_by_rule);
+    let md = summary.markdown(&runs, &[], &[]);
+    assert!(md.contains("or 3000 env steps per run"), "{md}");
+    // The same run short of its bound stopped by the rule.
+    runs[0].config.max_env_steps = 4000;
+    assert!(Summary::build(&p, &runs, &[]).algos[0].seeds[0].stopped_by_rule);
+}

@@ -35,6 +35,11 @@ impl Summary {
                      replay buffer, noise and optimizers",
                     self.pretrain_episodes, self.episodes
                 )
+            } else if self.max_env_steps > 0 {
+                format!(
+                    "Up to {} episodes or {} env steps per run (a run ends after the episode that reaches either)",
+                    self.episodes, self.max_env_steps
+                )
             } else {
                 format!("{} episodes per run", self.episodes)
             },

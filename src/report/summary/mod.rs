@@ -97,6 +97,8 @@ pub struct Machine {
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub episodes: u64,
+    /// The runs' env-step bound (0: none).
+    pub max_env_steps: u64,
     pub seeds: Vec<u64>,
     pub test_episodes: u64,
     pub test_seed: u64,
@@ -260,6 +262,7 @@ impl Summary {
             test_episodes: plan.test_episodes,
             test_seed: plan.test_seed,
             preset: first.map_or("?".into(), |r| r.config.preset.name().to_string()),
+            max_env_steps: first.map_or(0, |r| r.config.max_env_steps),
             hardcore: first.is_some_and(|r| r.hardcore),
             machine: Machine {
                 cpu: crate::nn::kernel::cpu_name(),
