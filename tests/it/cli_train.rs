@@ -413,6 +413,62 @@ fn max_env_steps_bounds_a_run() {
 }
 
 #[test]
+fn the_tuned_preset_and_evaluations_by_env_steps_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("tuned");
+    ok(&train(
+        "td3",
+        &run,
+        50,
+        &[
+            "--preset",
+            "tuned",
+            "--set",
+            "random_steps=200",
+            "--max-env-steps",
+            "600",
+            "--eval-every-steps",
+            "250",
+            "--eval-episodes",
+            "1",
+        ],
+    ));
+    let config = fs::read_to_string(run.join("config.toml")).unwrap();
+    for line in [
+        "preset = \"tuned\"",
+        "eval_every_steps = 250",
+        "random_steps = 200",
+        "fall_reward = -10.0",
+        "stop_mean_return = 0.0",
+    ] {
+        assert!(config.contains(line), "{line} not in {config}");
+    }
+    // An evaluation after each episode that passed 250 and 500 env steps, at its steps.
+    let eval = fs::read_to_string(run.join("eval.csv")).unwrap();
+    let steps: Vec<u64> = eval
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(steps.len(), 2, "{eval}");
+    assert!(
+        steps[0] >= 250 && steps[0] < 500 && steps[1] >= 500,
+        "{eval}"
+    );
+    let state: Value =
+        serde_json::from_str(&fs::read_to_string(run.join("checkpoint/state.json")).unwrap())
+            .unwrap();
+    let env_steps = state["env_steps"].as_u64().unwrap();
+    assert_eq!(state["updates"].as_u64().unwrap(), env_steps - 200);
+    let v = walker()
+        .args(["verify", "--replay", "50"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    ok(&v);
+}
+
+#[test]
 fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let source = dir.path().join("pretrained");
