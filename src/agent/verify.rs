@@ -726,6 +726,26 @@ fn evaluations(
                     })
                 })
                 .flatten();
+            // What one row's figures allow: min <= mean <= max, a std within the range.
+            let consistent = parsed.is_some_and(|e| {
+                let (min, max) = (
+                    f[4].parse::<f64>().unwrap_or(f64::NAN),
+                    f[5].parse::<f64>().unwrap_or(f64::NAN),
+                );
+                min <= e.mean
+                    && e.mean <= max
+                    && e.std >= 0.0
+                    && e.std <= max - min + 1e-9 * max.abs().max(1.0)
+            });
+            if parsed.is_some() && !consistent && (i < expected.len() || progress.is_complete()) {
+                return Err(bad(
+                    &path,
+                    format!(
+                        "line {}: its mean, std, min and max cannot be one evaluation's",
+                        i + 2
+                    ),
+                ));
+            }
             let Some(eval) = parsed else {
                 if i >= expected.len() && !progress.is_complete() {
                     break; // past the checkpoint: a live run's half-written row

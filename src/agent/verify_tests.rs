@@ -255,7 +255,9 @@ fn a_best_actor_that_is_not_the_first_best_evaluation_is_refused() {
     edit(&eval, |t| {
         let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
         let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+        // A higher mean, its max raised to match: one evaluation's figures still.
         f[2] = "1000".into();
+        f[5] = "1000".into();
         lines[1] = f.join(",");
         lines.join("\n") + "\n"
     });
@@ -264,6 +266,28 @@ fn a_best_actor_that_is_not_the_first_best_evaluation_is_refused() {
         e.contains("best-actor.safetensors") && e.contains("first best"),
         "{e}"
     );
+}
+
+#[test]
+fn an_evaluation_row_whose_figures_disagree_is_refused() {
+    for (field, value) in [(2, "1000"), (4, "1000"), (3, "-1"), (3, "5000")] {
+        let dir = tempfile::tempdir().unwrap();
+        let c = trained(dir.path(), 4);
+        edit(&dir.path().join("eval.csv"), |t| {
+            let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
+            let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+            f[field] = value.into();
+            lines[1] = f.join(",");
+            lines.join("\n") + "\n"
+        });
+        let e = err(dir.path(), &c);
+        assert!(
+            e.contains("eval.csv")
+                && e.contains("line 2")
+                && e.contains("cannot be one evaluation's"),
+            "field {field} = {value}: {e}"
+        );
+    }
 }
 
 #[test]
