@@ -154,6 +154,19 @@ pub struct AgentConfig {
         skip_serializing_if = "is_env_fall_reward"
     )]
     pub fall_reward: f64,
+    /// Stop once the kept (best-evaluation) actor's solved test (the 100 test courses of
+    /// seed 1000) reaches this mean: each new best evaluation that reaches it is tested.
+    /// inf: never (left out of config.toml); 300 stops a run at its first solved actor.
+    #[serde(default = "never", skip_serializing_if = "is_never")]
+    pub stop_test_mean: f64,
+}
+
+fn never() -> f64 {
+    f64::INFINITY
+}
+
+fn is_never(v: &f64) -> bool {
+    *v == f64::INFINITY
 }
 
 /// What BipedalWalker gives for a fall.
@@ -173,13 +186,14 @@ fn is_zero(v: &u64) -> bool {
 
 /// Fields an older config.toml may lack, and that are written only when set: what their
 /// absence means, so that overrides and files can name them.
-fn optional_fields(config: &AgentConfig) -> [(&'static str, toml::Value); 2] {
+fn optional_fields(config: &AgentConfig) -> [(&'static str, toml::Value); 3] {
     [
         (
             "random_steps",
             toml::Value::Integer(config.random_steps as i64),
         ),
         ("fall_reward", toml::Value::Float(config.fall_reward)),
+        ("stop_test_mean", toml::Value::Float(config.stop_test_mean)),
     ]
 }
 
@@ -439,6 +453,13 @@ impl AgentConfig {
         if self.stop_window == 0 {
             return Err(bad("stop_window", 0, "must be at least 1"));
         }
+        if self.stop_test_mean.is_nan() || self.stop_test_mean == f64::NEG_INFINITY {
+            return Err(bad(
+                "stop_test_mean",
+                self.stop_test_mean,
+                "must be a number (inf: never)",
+            ));
+        }
         if !self.fall_reward.is_finite() {
             return Err(bad("fall_reward", self.fall_reward, "must be finite"));
         }
@@ -697,16 +718,25 @@ mod tests {
     fn fields_at_their_defaults_stay_out_of_config_toml_and_can_be_set() {
         let agent = AgentConfig::preset(Preset::Corrected, Algo::Td3);
         let text = toml::to_string(&agent).unwrap();
-        for field in ["random_steps", "fall_reward"] {
+        for field in ["random_steps", "fall_reward", "stop_test_mean"] {
             assert!(
                 !text.contains(field),
                 "{field} written at its default: {text}"
             );
         }
+        assert_eq!(agent.stop_test_mean, f64::INFINITY, "never, by default");
         let set = agent
-            .with_overrides(&["random_steps=10000".into(), "fall_reward=-10".into()])
+            .with_overrides(&[
+                "random_steps=10000".into(),
+                "fall_reward=-10".into(),
+                "stop_test_mean=300".into(),
+            ])
             .unwrap();
         assert_eq!((set.random_steps, set.fall_reward), (10_000, -10.0));
+        assert_eq!(set.stop_test_mean, 300.0);
+        assert!(agent
+            .with_overrides(&["stop_test_mean=nan".into()])
+            .is_err());
         let text = toml::to_string(&set).unwrap();
         assert!(text.contains("random_steps = 10000") && text.contains("fall_reward = -10.0"));
         let read: AgentConfig = toml::from_str(&text).unwrap();

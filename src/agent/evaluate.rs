@@ -73,6 +73,19 @@ pub struct SolvedFile {
 
 pub const SOLVED_MEAN: f64 = 300.0;
 
+/// The solved test's courses and length unless a comparison says otherwise: `walker eval`'s
+/// and `walker compare`'s defaults, and the test a run's `stop_test_mean` plays.
+pub const TEST_SEED: u64 = 1000;
+pub const TEST_EPISODES: u64 = 100;
+
+impl SolvedFile {
+    /// Writes it aside and renames it into `path`.
+    pub fn write(&self, path: &std::path::Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(self).expect("a solved test serialises") + "\n";
+        crate::files::write_atomic(path, text.as_bytes())
+    }
+}
+
 pub fn summarize(returns: &[f64]) -> Summary {
     let (mean, _) = mean_std(returns);
     Summary {

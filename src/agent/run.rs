@@ -446,6 +446,9 @@ impl Trainer {
                     };
                     best::save(&self.dir, &self.learner, &chosen).map_err(TrainError::SaveBest)?;
                     self.best_eval_mean = Some(summary.mean);
+                    if self.test_kept_actor(summary.mean)? {
+                        self.stopped = true;
+                    }
                 }
                 eval = Some(summary);
             }
@@ -482,6 +485,34 @@ impl Trainer {
         } else {
             Outcome::Finished
         })
+    }
+
+    /// After a new best evaluation of mean `eval_mean`: the solved test of the kept actor
+    /// when the evaluation reached `stop_test_mean`, written as the run's solved-best.json
+    /// (any earlier one was another actor's and is removed). Whether the test reached it too,
+    /// which ends the run.
+    fn test_kept_actor(&mut self, eval_mean: f64) -> Result<bool, TrainError> {
+        let path = self.dir.join("solved-best.json");
+        if path.exists() {
+            fs::remove_file(&path).map_err(io(&path))?;
+        }
+        let threshold = self.config.agent.stop_test_mean;
+        if eval_mean < threshold {
+            return Ok(false);
+        }
+        let returns = evaluate::returns(
+            &mut LearnerPolicy(&mut self.learner),
+            self.config.hardcore,
+            evaluate::TEST_SEED,
+            evaluate::TEST_EPISODES,
+        )?;
+        let test = evaluate::SolvedFile {
+            summary: evaluate::summarize(&returns),
+            seed: evaluate::TEST_SEED,
+            returns,
+        };
+        test.write(&path).map_err(io(&path))?;
+        Ok(test.summary.mean >= threshold)
     }
 
     /// `eval_episodes` deterministic episodes on the evaluation env (its own seed).

@@ -410,3 +410,40 @@ fn a_fall_is_stored_with_fall_reward_and_returned_as_the_env_gave_it() {
     }
     assert!(falls >= 2, "only {falls} falls to check");
 }
+
+#[test]
+fn stop_test_mean_ends_the_run_once_a_kept_actor_passes_its_test() {
+    // A mean every actor reaches: the first evaluation keeps an actor, its test reaches the
+    // mean, and the run stops there, its folder valid.
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = small_config(20);
+    c.eval_every = 2;
+    c.agent.stop_test_mean = -1e9;
+    let mut t = Trainer::create(dir.path(), c.clone(), false, None).unwrap();
+    let outcome = t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    assert_eq!((outcome, t.episode()), (Outcome::Stopped, 2));
+    drop(t);
+    let test = crate::agent::verify::read_solved(&dir.path().join("solved-best.json")).unwrap();
+    assert_eq!((test.seed, test.returns.len()), (1000, 100));
+    let depth = crate::agent::verify::Depth::Full;
+    let v = crate::agent::verify::run_folder(dir.path(), None, depth).unwrap();
+    assert!(v.progress.is_complete());
+    // Without the test that ended it, the stop is not explained.
+    fs::rename(
+        dir.path().join("solved-best.json"),
+        dir.path().join("aside.json"),
+    )
+    .unwrap();
+    let e = crate::agent::verify::run_folder(dir.path(), None, depth)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("stop rule ended the run"), "{e}");
+    // A mean no evaluation reaches: nothing tested, the run goes to its end.
+    let dir = tempfile::tempdir().unwrap();
+    c.episodes = 4;
+    c.agent.stop_test_mean = 1e9;
+    let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
+    let outcome = t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    assert_eq!((outcome, t.episode()), (Outcome::Finished, 4));
+    assert!(!dir.path().join("solved-best.json").exists());
+}

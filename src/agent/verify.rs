@@ -285,7 +285,8 @@ pub fn run_folder(
             Some((state.episode, state.env_steps, state.stopped))
         }
         (None, true) => {
-            let stopped = stop_rule_met(&config.agent, &returns);
+            let stopped =
+                stop_rule_met(&config.agent, &returns) || stopped_by_test(dir, &config, &rows)?;
             Some((
                 rows.len() as u64,
                 rows.last().map_or(0, |r| r.env_steps),
@@ -313,7 +314,7 @@ pub fn run_folder(
     let progress = match done {
         None => Progress::Planned,
         Some((episode, env_steps, stopped)) => {
-            stop_and_bound(&metrics, &config, &rows[..episode as usize], stopped)?;
+            stop_and_bound(dir, &config, &rows[..episode as usize], stopped)?;
             if episode > planned_episodes {
                 return Err(bad(
                     &metrics,
@@ -614,15 +615,39 @@ fn stop_rule_met(agent: &AgentConfig, returns: &[f64]) -> bool {
         && mean_last(returns, agent.stop_window) >= agent.stop_mean_return
 }
 
+/// Whether `stop_test_mean` ended the run after its last row: the actor kept at that
+/// episode, its solved test (solved-best.json, the rule's courses) reaching the mean.
+fn stopped_by_test(
+    dir: &Path,
+    config: &RunConfig,
+    rows: &[MetricsRow],
+) -> Result<bool, VerifyError> {
+    let threshold = config.agent.stop_test_mean;
+    let (Some(last), true) = (rows.last(), threshold.is_finite()) else {
+        return Ok(false);
+    };
+    let kept = best::of_run(dir).map_err(|e| bad_from(&best::path(dir), e))?;
+    let path = dir.join("solved-best.json");
+    if kept.is_none_or(|k| k.episode != last.episode) || !path.is_file() {
+        return Ok(false);
+    }
+    let test = read_solved(&path)?;
+    Ok(test.seed == evaluate::TEST_SEED
+        && test.returns.len() as u64 == evaluate::TEST_EPISODES
+        && evaluate::summarize(&test.returns).mean >= threshold)
+}
+
 /// The run ended where its rules end it, no earlier and no later: `stopped` exactly when
-/// the stop rule is met after the last episode, never before it, and no episode but the
-/// last reaches the env-step bound.
+/// the stop rule (or the kept actor's test, `stop_test_mean`) is met after the last
+/// episode, the stop rule never before it, and no episode but the last reaches the
+/// env-step bound.
 fn stop_and_bound(
-    metrics: &Path,
+    dir: &Path,
     config: &RunConfig,
     rows: &[MetricsRow],
     stopped: bool,
 ) -> Result<(), VerifyError> {
+    let metrics = &dir.join("metrics.csv");
     let returns: Vec<f64> = rows.iter().map(|r| r.ret).collect();
     let n = rows.len();
     if let Some(early) = (1..n).find(|&i| stop_rule_met(&config.agent, &returns[..i])) {
@@ -631,7 +656,8 @@ fn stop_and_bound(
             format!("the stop rule was met at episode {early}, yet the run went on to {n}"),
         ));
     }
-    if stopped != stop_rule_met(&config.agent, &returns) {
+    let by_test = stopped_by_test(dir, config, rows)?;
+    if stopped != (stop_rule_met(&config.agent, &returns) || by_test) {
         return Err(bad(
             metrics,
             if stopped {

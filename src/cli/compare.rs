@@ -87,7 +87,7 @@ pub struct CompareArgs {
     #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "wait", "algos", "out", "force", "grid", "episodes", "engine", "dry_run"])]
     status: Option<PathBuf>,
     /// Deterministic episodes of the final solved test of each run.
-    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
+    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = crate::agent::evaluate::TEST_EPISODES, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     test_episodes: u64,
 }
 

@@ -8,7 +8,7 @@ use super::output::Out;
 use crate::agent::evaluate;
 
 /// Seed of the solved test's courses unless --seed says otherwise (training uses 0 by default).
-pub const DEFAULT_TEST_SEED: u64 = 1000;
+pub const DEFAULT_TEST_SEED: u64 = crate::agent::evaluate::TEST_SEED;
 
 #[derive(Debug, Args)]
 #[command(

@@ -319,10 +319,7 @@ pub fn solved_test(
         returns,
     };
     let path = dir.join(tested.cache());
-    crate::files::write_atomic(
-        &path,
-        (serde_json::to_string_pretty(&file)? + "\n").as_bytes(),
-    )
-    .with_context(|| format!("writing {}", path.display()))?;
+    file.write(&path)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(Some(summary))
 }
