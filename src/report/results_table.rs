@@ -34,6 +34,9 @@ pub enum TableError {
 #[derive(Debug, Deserialize)]
 struct Digest {
     episodes: u64,
+    /// Absent from summaries written before walker recorded it: no bound.
+    #[serde(default)]
+    max_env_steps: u64,
     seeds: Vec<u64>,
     preset: String,
     hardcore: bool,
@@ -132,7 +135,15 @@ fn study_table(out: &mut String, study: &Study) {
             d.pretrain_episodes, d.episodes
         )
     } else {
-        format!("{} episodes each from scratch", d.episodes)
+        if d.max_env_steps > 0 {
+            format!(
+                "{} env steps each from scratch (at most {} episodes)",
+                thousands(d.max_env_steps),
+                d.episodes
+            )
+        } else {
+            format!("{} episodes each from scratch", d.episodes)
+        }
     };
     let course = if d.hardcore { ", hardcore" } else { "" };
     let _ = writeln!(
@@ -276,6 +287,22 @@ mod tests {
             text.contains("not measured: these runs trained from scratch"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn a_study_bounded_in_env_steps_is_headed_by_them() {
+        let dir =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-tuned-5seeds");
+        let text = markdown(&[(dir, "x".into())]).unwrap();
+        assert!(
+            text.contains("5 seeds, 200,000 env steps each from scratch (at most 5000 episodes)"),
+            "{text}"
+        );
+        // A summary from before the bound was recorded reads as unbounded.
+        let dir =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-corrected-5seeds");
+        let text = markdown(&[(dir, "x".into())]).unwrap();
+        assert!(text.contains("500 episodes each from scratch"), "{text}");
     }
 
     #[test]
