@@ -131,7 +131,7 @@ fn actor_kept(dir: &Path, best_actor: bool) -> bool {
     if best_actor {
         best::path(dir).is_file()
     } else {
-        crate::agent::checkpoint::locate(dir).is_some() || dir.join("actor.safetensors").is_file()
+        TrainedActor::final_is_kept(dir)
     }
 }
 

@@ -31,6 +31,9 @@ fn width(file: &Loaded, tensor: &str) -> Result<usize, SerializeError> {
     }
 }
 
+/// A published run's final actor, beside its CSVs (`scripts/publish_results.sh`).
+const PUBLISHED_ACTOR: &str = "actor.safetensors";
+
 impl TrainedActor {
     /// An actor from a safetensors state_dict (`fc1`, `fc2`, `mu` for TD3; `fc1`..`fc3`,
     /// `bn1`, `bn2` for DDPG); `num_batches_tracked` may be absent.
@@ -77,8 +80,14 @@ impl TrainedActor {
 
     /// The final actor of the `algo` run in `dir`: its checkpoint's, or, in a published copy
     /// of a run (no checkpoint), the `actor.safetensors` beside its CSV files.
+    /// Whether the run in `dir` keeps its final actor, where [`TrainedActor::final_of_run`]
+    /// looks for it (a published copy may leave it out).
+    pub fn final_is_kept(dir: &Path) -> bool {
+        checkpoint::locate(dir).is_some() || dir.join(PUBLISHED_ACTOR).is_file()
+    }
+
     pub fn final_of_run(dir: &Path, algo: Algo) -> Result<TrainedActor, CheckpointError> {
-        let published = dir.join("actor.safetensors");
+        let published = dir.join(PUBLISHED_ACTOR);
         if checkpoint::locate(dir).is_none() && published.is_file() {
             return Ok(TrainedActor::from_file(algo, &published)?);
         }
