@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Times the study's TD3 and DDPG updates in PyTorch, single-threaded, batch 100, on random
-data: the same work `walker bench learner` times (listings 8.7 and 8.14, their networks and
-optimizers). Prints JSON {"td3_ms_per_update", "ddpg_ms_per_update", "torch", "threads"}.
+data, and SAC's (CleanRL's sac_continuous_action.py update on the `paper` preset: 256-256,
+batch 256, the temperature learned): the same work `walker bench learner` times (listings
+8.7 and 8.14, their networks and optimizers). Prints JSON {"td3_ms_per_update",
+"ddpg_ms_per_update", "sac_ms_per_update", "torch", "threads"}.
 
     python3 scripts/bench_torch.py [--updates 400] [--threads 1]
 """
@@ -16,7 +18,8 @@ import torch
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from torch_fixtures import DdpgActor, DdpgCritic, Td3Actor, Td3Critic, td3_init  # noqa: E402
+from torch_fixtures import (DdpgActor, DdpgCritic, SacActor, SoftQNetwork, Td3Actor, Td3Critic,  # noqa: E402
+                            td3_init)
 
 
 def batch(n=100):
@@ -89,6 +92,45 @@ class Ddpg:
                 t.data.copy_(tau * p.data + (1.0 - tau) * t.data)
 
 
+class Sac:
+    """CleanRL's update, one actor and temperature step per critic step (policy_frequency 1),
+    the noise drawn by rsample as CleanRL does."""
+
+    def __init__(self):
+        self.actor = SacActor(24, 4)
+        self.qf1, self.qf2 = SoftQNetwork(24, 4), SoftQNetwork(24, 4)
+        self.qf1_target, self.qf2_target = copy.deepcopy(self.qf1), copy.deepcopy(self.qf2)
+        self.q_optimizer = torch.optim.Adam(list(self.qf1.parameters()) + list(self.qf2.parameters()), lr=1e-3)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=3e-4)
+        self.log_alpha = torch.zeros(1, requires_grad=True)
+        self.a_optimizer = torch.optim.Adam([self.log_alpha], lr=1e-3)
+
+    def train(self, b, gamma=0.99, tau=0.005, target_entropy=-4.0):
+        state, action, reward, next_state, done = b
+        alpha = self.log_alpha.exp().item()
+        with torch.no_grad():
+            next_a, next_lp, _ = self.actor.get_action(next_state, torch.randn_like(action))
+            min_next = torch.min(self.qf1_target(next_state, next_a), self.qf2_target(next_state, next_a)) - alpha * next_lp
+            target = reward + (1 - done) * gamma * min_next
+        qf_loss = F.mse_loss(self.qf1(state, action), target) + F.mse_loss(self.qf2(state, action), target)
+        self.q_optimizer.zero_grad()
+        qf_loss.backward()
+        self.q_optimizer.step()
+        pi, log_pi, _ = self.actor.get_action(state, torch.randn_like(action))
+        actor_loss = (alpha * log_pi - torch.min(self.qf1(state, pi), self.qf2(state, pi))).mean()
+        self.actor_optimizer.zero_grad()
+        actor_loss.backward()
+        self.actor_optimizer.step()
+        alpha_loss = (-self.log_alpha.exp() * (log_pi.detach() + target_entropy)).mean()
+        self.a_optimizer.zero_grad()
+        alpha_loss.backward()
+        self.a_optimizer.step()
+        with torch.no_grad():
+            for net, target_net in ((self.qf1, self.qf1_target), (self.qf2, self.qf2_target)):
+                for p, t in zip(net.parameters(), target_net.parameters()):
+                    t.data.copy_(tau * p.data + (1 - tau) * t.data)
+
+
 def time_it(step, n, warmup=20):
     for _ in range(warmup):
         step()
@@ -108,9 +150,12 @@ def main():
     b = batch()
     td3 = Td3()
     ddpg = Ddpg()
+    sac = Sac()
+    b256 = batch(256)
     result = {
         "td3_ms_per_update": time_it(lambda: td3.train(b), args.updates),
         "ddpg_ms_per_update": time_it(lambda: ddpg.learn(b), max(1, args.updates // 2)),
+        "sac_ms_per_update": time_it(lambda: sac.train(b256), max(1, args.updates // 2)),
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
     }

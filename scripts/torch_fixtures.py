@@ -22,8 +22,14 @@ target read from the wrong network shows), `b<k>.<obs|action|reward|next_obs|don
 both optimizers' moments `adam<k>.<actor|critic>.<name>.<exp_avg|exp_avg_sq>` and the losses
 `loss<k>.<critic|mean_q|actor>`. The soft-update rate is larger than the study's (metadata
 `tau`) so that a wrong soft update moves the targets by more than the tolerance.
+
+`sac_update` is the same for SAC on CleanRL's modules (`sac_actor_state` a CleanRL actor as
+saved, with its deterministic actions in `sac_actor_io`): the sampling noise of both samples
+given (`b<k>.eps_next`, `b<k>.eps`), the temperature's parameter `log_alpha` and its optimizer
+`alpha` beside the actor's and the critics' (`critic.qf1.*`, `critic.qf2.*`).
 """
 import copy
+import math
 import os
 import zlib
 
@@ -308,6 +314,149 @@ def ddpg_update():
     print(f"wrote ddpg_update.safetensors ({len(data)} tensors)")
 
 
+# --- SAC, with CleanRL's modules (sac_continuous_action.py) ---------------------------------
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class SoftQNetwork(nn.Module):
+    def __init__(self, obs=24, act=4, fc1=256, fc2=256):
+        super().__init__()
+        self.fc1 = nn.Linear(obs + act, fc1)
+        self.fc2 = nn.Linear(fc1, fc2)
+        self.fc3 = nn.Linear(fc2, 1)
+
+    def forward(self, x, a):
+        x = torch.cat([x, a], 1)
+        x = F.relu(self.fc1(x))
+        x = F.relu(self.fc2(x))
+        return self.fc3(x)
+
+
+class SacActor(nn.Module):
+    """CleanRL's `Actor`, for BipedalWalker's [-1, 1] box (scale 1, bias 0)."""
+
+    def __init__(self, obs=24, act=4, fc1=256, fc2=256):
+        super().__init__()
+        self.fc1 = nn.Linear(obs, fc1)
+        self.fc2 = nn.Linear(fc1, fc2)
+        self.fc_mean = nn.Linear(fc2, act)
+        self.fc_logstd = nn.Linear(fc2, act)
+        self.register_buffer("action_scale", torch.ones(act))
+        self.register_buffer("action_bias", torch.zeros(act))
+
+    def forward(self, x):
+        x = F.relu(self.fc1(x))
+        x = F.relu(self.fc2(x))
+        mean = self.fc_mean(x)
+        log_std = torch.tanh(self.fc_logstd(x))
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (log_std + 1)
+        return mean, log_std
+
+    def get_action(self, x, eps):
+        """CleanRL's `get_action` with the reparameterisation noise given (its `rsample`
+        draws it), and the tanh correction in its exact form 2 (log 2 - u - softplus(-2u))
+        instead of CleanRL's log(1 - tanh(u)^2 + 1e-6), which differs by up to 1e-6 / (1 -
+        a^2) per dimension: walker computes the exact form."""
+        mean, log_std = self(x)
+        std = log_std.exp()
+        x_t = mean + std * eps
+        y_t = torch.tanh(x_t)
+        action = y_t * self.action_scale + self.action_bias
+        log_prob = -0.5 * eps.pow(2) - log_std - 0.5 * math.log(2 * math.pi)
+        log_prob = log_prob - 2.0 * (math.log(2.0) - x_t - F.softplus(-2.0 * x_t))
+        return action, log_prob.sum(1, keepdim=True), torch.tanh(mean) * self.action_scale + self.action_bias
+
+
+def sac_update():
+    """Two SAC updates as walker makes them, on CleanRL's modules: the soft target from the
+    next states' sample, both heads' MSE through one Adam (CleanRL's q_optimizer), the actor
+    through the updated critics (the smaller head), the temperature with CleanRL's loss
+    -exp(log_alpha) (log pi + target entropy) on the actor step's sample (held fixed, as
+    Stable-Baselines3 samples once), then the critics' target by tau. Noise `b<k>.eps_next`
+    and `b<k>.eps` is given."""
+    g = torch.Generator().manual_seed(13)
+    torch.manual_seed(13)
+    gamma, tau, actor_lr, critic_lr, alpha_lr, target_entropy = 0.99, 0.3, 3e-4, 1e-3, 1e-3, -4.0
+    actor = SacActor(24, 4, 32, 24)
+    qf1, qf2 = SoftQNetwork(24, 4, 32, 24), SoftQNetwork(24, 4, 32, 24)
+    qf1_t, qf2_t = copy.deepcopy(qf1), copy.deepcopy(qf2)
+    set_apart(qf1_t, 0.05, g)
+    set_apart(qf2_t, 0.05, g)
+    log_alpha = torch.full((1,), -0.3, requires_grad=True)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=actor_lr)
+    q_opt = torch.optim.Adam(list(qf1.parameters()) + list(qf2.parameters()), lr=critic_lr)
+    alpha_opt = torch.optim.Adam([log_alpha], lr=alpha_lr)
+
+    def record(tag, moments):
+        for k, v in actor.state_dict().items():
+            data[f"{tag}.actor.{k}"] = v.detach().clone()
+        for head, net in (("qf1", qf1), ("qf2", qf2)):
+            for k, v in net.state_dict().items():
+                data[f"{tag}.critic.{head}.{k}"] = v.detach().clone()
+        for head, net in (("qf1", qf1_t), ("qf2", qf2_t)):
+            for k, v in net.state_dict().items():
+                data[f"{tag}.critic_target.{head}.{k}"] = v.detach().clone()
+        data[f"{tag}.log_alpha.log_alpha"] = log_alpha.detach().clone()
+        if moments:
+            n = tag[5:]
+            for name, opt, named in (
+                ("actor", a_opt, list(actor.named_parameters())),
+                ("critic", q_opt, [(f"qf1.{k}", p) for k, p in qf1.named_parameters()]
+                 + [(f"qf2.{k}", p) for k, p in qf2.named_parameters()]),
+                ("alpha", alpha_opt, [("log_alpha", log_alpha)]),
+            ):
+                for k, p in named:
+                    st = opt.state[p]
+                    data[f"adam{n}.{name}.{k}.exp_avg"] = st["exp_avg"].detach().clone()
+                    data[f"adam{n}.{name}.{k}.exp_avg_sq"] = st["exp_avg_sq"].detach().clone()
+
+    data = {}
+    record("init", False)
+    for it in (1, 2):
+        b = update_batch(g)
+        b["eps_next"] = torch.randn(100, 4, generator=g)
+        b["eps"] = torch.randn(100, 4, generator=g)
+        del b["z"]
+        for k, v in b.items():
+            data[f"b{it}.{k}"] = v.clone()
+        alpha = log_alpha.exp().item()
+        with torch.no_grad():
+            next_a, next_lp, _ = actor.get_action(b["next_obs"], b["eps_next"])
+            min_next = torch.min(qf1_t(b["next_obs"], next_a), qf2_t(b["next_obs"], next_a)) - alpha * next_lp
+            target = b["reward"] + (1.0 - b["done"]) * gamma * min_next
+        q1, q2 = qf1(b["obs"], b["action"]), qf2(b["obs"], b["action"])
+        qf_loss = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+        q_opt.zero_grad()
+        qf_loss.backward()
+        q_opt.step()
+        pi, log_pi, _ = actor.get_action(b["obs"], b["eps"])
+        min_pi = torch.min(qf1(b["obs"], pi), qf2(b["obs"], pi))
+        actor_loss = (alpha * log_pi - min_pi).mean()
+        a_opt.zero_grad()
+        actor_loss.backward()
+        a_opt.step()
+        alpha_loss = (-log_alpha.exp() * (log_pi.detach() + target_entropy)).mean()
+        alpha_opt.zero_grad()
+        alpha_loss.backward()
+        alpha_opt.step()
+        with torch.no_grad():
+            soft_update(qf1, qf1_t, tau)
+            soft_update(qf2, qf2_t, tau)
+        data[f"loss{it}.critic"] = qf_loss.detach().reshape(1)
+        data[f"loss{it}.mean_q"] = q1.detach().mean().reshape(1)
+        data[f"loss{it}.actor"] = actor_loss.detach().reshape(1)
+        data[f"loss{it}.alpha"] = torch.tensor([alpha], dtype=torch.float32)
+        data[f"loss{it}.mean_log_prob"] = log_pi.detach().mean().reshape(1)
+        record(f"after{it}", True)
+    save_file({k: v.contiguous() for k, v in data.items()}, os.path.join(OUT, "sac_update.safetensors"),
+              metadata={"gamma": repr(gamma), "tau": repr(tau), "actor_lr": repr(actor_lr),
+                        "critic_lr": repr(critic_lr), "alpha_lr": repr(alpha_lr),
+                        "target_entropy": repr(target_entropy), "initial_log_alpha": "-0.3",
+                        "hidden": "32,24", "torch": torch.__version__})
+    print(f"wrote sac_update.safetensors ({len(data)} tensors)")
+
+
 class Act(nn.Module):
     def __init__(self, f):
         super().__init__()
@@ -371,8 +520,17 @@ def main():
     with torch.no_grad():
         save_file({"obs": probe, "action": ddpg(probe)}, os.path.join(OUT, "ddpg_actor_io.safetensors"))
     print("wrote td3/ddpg actor state dicts and their actions")
+    # A SAC actor as CleanRL's `Actor` saves it (buffers included), and its deterministic
+    # actions (get_action's third output, tanh of the mean).
+    torch.manual_seed(5)
+    sac = SacActor(24, 4)
+    save_file({k: v.contiguous() for k, v in sac.state_dict().items()}, os.path.join(OUT, "sac_actor_state.safetensors"))
+    with torch.no_grad():
+        _, _, mean = sac.get_action(probe, torch.zeros(32, 4))
+        save_file({"obs": probe, "action": mean}, os.path.join(OUT, "sac_actor_io.safetensors"))
     td3_update()
     ddpg_update()
+    sac_update()
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-//! Once warm, a TD3 update and a DDPG update allocate nothing: a counting global allocator
-//! watches this thread while the updates run.
+//! Once warm, TD3's, DDPG's and SAC's updates allocate nothing, nor does acting or exploring
+//! through the algorithm seam: a counting global allocator watches this thread while they run.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -61,6 +61,33 @@ fn the_counter_sees_allocations() {
         std::hint::black_box(v);
     });
     assert_eq!(n, 1);
+}
+
+/// Every algorithm of the table, through the seam the trainer drives: a warm update, a
+/// deterministic action and an exploring one allocate nothing.
+#[test]
+fn every_algorithm_acts_explores_and_updates_without_allocating_once_warm() {
+    for algo in Algo::ALL {
+        let mut rng = Pcg64::for_purpose(3, 5);
+        let config = AgentConfig::preset(algo.info().default_preset, algo);
+        let batch = random_batch(config.batch_size, &mut rng);
+        let mut learner = Learner::new(algo, &config, &mut rng);
+        let obs = [0.1f32; 24];
+        for _ in 0..4 {
+            learner.update(&batch, &mut rng);
+            learner.act(&obs);
+            learner.explore(&obs, &mut rng);
+        }
+        let n = allocations_during(|| {
+            for _ in 0..3 {
+                std::hint::black_box(learner.update(&batch, &mut rng));
+                std::hint::black_box(learner.act(&obs));
+                std::hint::black_box(learner.explore(&obs, &mut rng));
+                learner.on_episode_start();
+            }
+        });
+        assert_eq!(n, 0, "{algo} allocated {n} times once warm");
+    }
 }
 
 #[test]

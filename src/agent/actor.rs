@@ -1,24 +1,20 @@
 //! A trained policy alone: an actor read from a checkpoint, or from a PyTorch state_dict
-//! of the study's actor classes (network widths taken from the file).
+//! of the study's actor classes or CleanRL's SAC `Actor` (network widths taken from the
+//! file).
 
 use std::path::Path;
-
-use ndarray::Array2;
 
 use super::checkpoint::{self, CheckpointError};
 use super::config::{Algo, RunConfig};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{Action, Observation};
-use crate::learn::{ActorNet, Network, SequentialActor};
+use crate::learn::DeterministicActor;
 use crate::nn::serialize::{Loaded, SerializeError};
-use crate::nn::state_dict::Match;
 use crate::policy::Policy;
-use crate::rng::Pcg64;
 
 pub struct TrainedActor {
     pub algo: Algo,
-    net: SequentialActor<f32>,
-    input: Array2<f32>,
+    net: Box<dyn DeterministicActor>,
 }
 
 /// The output width of a Linear weight `[out, in]`.
@@ -36,20 +32,14 @@ const PUBLISHED_ACTOR: &str = "actor.safetensors";
 
 impl TrainedActor {
     /// An actor from a safetensors state_dict (`fc1`, `fc2`, `mu` for TD3; `fc1`..`fc3`,
-    /// `bn1`, `bn2` for DDPG); `num_batches_tracked` may be absent.
+    /// `bn1`, `bn2` for DDPG, `num_batches_tracked` may be absent; CleanRL's `fc1`, `fc2`,
+    /// `fc_mean`, `fc_logstd`, `action_scale`, `action_bias` for SAC).
     pub fn from_file(algo: Algo, path: &Path) -> Result<TrainedActor, SerializeError> {
         let file = Loaded::read(path)?;
         let hidden = [width(&file, "fc1.weight")?, width(&file, "fc2.weight")?];
-        let mut rng = Pcg64::new(0, 0);
-        let mut net = match algo {
-            Algo::Td3 => SequentialActor::td3(OBS_DIM, ACT_DIM, hidden, &mut rng),
-            Algo::Ddpg => SequentialActor::ddpg(OBS_DIM, ACT_DIM, hidden, &mut rng),
-        };
-        net.load_state_dict(&file, "", Match::Strict)?;
         Ok(TrainedActor {
             algo,
-            net,
-            input: Array2::zeros((1, OBS_DIM)),
+            net: (algo.info().load_actor)(&file, hidden)?,
         })
     }
 
@@ -95,9 +85,7 @@ impl TrainedActor {
     }
 
     pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        let mut action = [0.0; ACT_DIM];
-        self.net.act_one(&mut self.input, obs, &mut action);
-        action
+        self.net.act(obs)
     }
 }
 

@@ -5,7 +5,6 @@ use std::time::Instant;
 
 use super::config::{AgentConfig, Algo};
 use super::learner::Learner;
-use super::noise::Noise;
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
@@ -34,7 +33,6 @@ pub fn training_steps_per_s(
     let mut rng = Pcg64::for_purpose(0, 0xBE4D);
     let mut learner = Learner::new(algo, config, &mut rng);
     learner.set_threads(threads)?;
-    let mut noise = Noise::new(config);
     let mut replay = Replay::new(config.buffer_size.min(warmup + steps))?;
     let mut batch = Batch::zeros(config.batch_size, OBS_DIM, ACT_DIM);
     let mut env = BipedalWalker::new(false)?;
@@ -45,10 +43,7 @@ pub fn training_steps_per_s(
         if step == warmup {
             start = Instant::now();
         }
-        let deterministic = learner.act(&obs);
-        let noise = noise.sample(&mut rng);
-        let action: [f64; ACT_DIM] =
-            std::array::from_fn(|k| (deterministic[k] as f64 + noise[k]).clamp(-1.0, 1.0));
+        let action = learner.explore(&obs, &mut rng);
         let s = env.step(&action)?;
         replay.push(
             &obs,
@@ -61,7 +56,12 @@ pub fn training_steps_per_s(
             replay.sample_into(&mut batch, &mut rng);
             learner.update(&batch, &mut rng);
         }
-        obs = if s.done() { env.reset(None)?.0 } else { s.obs };
+        obs = if s.done() {
+            learner.on_episode_start();
+            env.reset(None)?.0
+        } else {
+            s.obs
+        };
     }
     Ok(steps as f64 / start.elapsed().as_secs_f64())
 }

@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::learner::{Learner, Role};
+use super::learner::{Learner, ACTOR};
 use crate::nn::serialize::{self, Loaded, SerializeError};
 
 pub const BEST_ACTOR_FILE: &str = "best-actor.safetensors";
@@ -46,7 +46,7 @@ pub fn save(run: &Path, learner: &Learner, eval: &BestEval) -> Result<(), Serial
     // serde_json writes an f64 as the shortest text that reads back to the same bits.
     let json = serde_json::to_string(eval).expect("an evaluation serialises");
     let meta = HashMap::from([(METADATA_KEY.to_string(), json)]);
-    serialize::save(&path(run), &learner.state_dict(Role::Actor), &meta)
+    serialize::save(&path(run), &learner.state_dict(ACTOR), &meta)
 }
 
 /// The evaluation recorded in a best-actor file.

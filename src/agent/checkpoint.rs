@@ -1,8 +1,9 @@
 //! Checkpoints: everything a run needs to continue exactly, written atomically.
 //!
-//! `DIR/checkpoint/` holds the four networks (`actor.safetensors` with the study's PyTorch
-//! module names, so the study's classes load it), both optimizers' moments, the replay
-//! buffer and `state.json` (counters, every generator's state, the noise state). It is
+//! `DIR/checkpoint/` holds the algorithm's networks, each `NAME.safetensors` (TD3's and
+//! DDPG's four with the study's PyTorch module names, so the study's classes load them;
+//! SAC's with CleanRL's), every optimizer's moments, the replay buffer and `state.json`
+//! (counters, every generator's state, the exploration noise's state). It is
 //! written as `checkpoint.tmp/`, then swapped in with renames, so a kill at any moment
 //! leaves the previous checkpoint or the new one whole, never a mix.
 
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::config::{AgentConfig, Algo, ConfigError};
-use super::learner::{Learner, Role};
+use super::learner::{self, Learner};
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::nn::serialize::{self, Loaded, SerializeError, TensorData};
@@ -38,7 +39,9 @@ pub struct TrainState {
     pub episode: u64,
     pub env_steps: u64,
     pub updates: u64,
-    pub optimizer_steps: [u64; 2],
+    /// Each optimizer's steps, in the algorithm's order (TD3, DDPG: actor, critic; SAC:
+    /// actor, critic, alpha).
+    pub optimizer_steps: Vec<u64>,
     pub returns: Vec<f64>,
     pub stopped: bool,
     pub rng: RngStates,
@@ -158,10 +161,10 @@ fn write_aside(
     }
     fs::create_dir_all(tmp).map_err(io(tmp))?;
     let meta = HashMap::from([("format".to_string(), "pt".to_string())]);
-    for role in Role::ALL {
+    for &network in learner.network_names() {
         serialize::save(
-            &tmp.join(role.file_name()),
-            &learner.state_dict(role),
+            &tmp.join(learner::file_name(network)),
+            &learner.state_dict(network),
             &meta,
         )?;
     }
@@ -212,12 +215,13 @@ pub fn load(
     config: &AgentConfig,
 ) -> Result<(Learner, Replay), CheckpointError> {
     let mut learner = Learner::new(state.algo, config, &mut Pcg64::new(0, 0));
-    for role in Role::ALL {
-        let file = Loaded::read(&dir.join(role.file_name()))?;
-        learner.load_network(role, &file)?;
+    for &network in learner.network_names() {
+        let file = Loaded::read(&dir.join(learner::file_name(network)))?;
+        learner.load_network(network, &file)?;
     }
     let optimizer = Loaded::read(&dir.join("optimizer.safetensors"))?;
-    learner.load_optimizer_state(&optimizer, state.optimizer_steps, state.updates)?;
+    learner.load_optimizer_state(&optimizer, &state.optimizer_steps, state.updates)?;
+    learner.set_exploration_state(state.noise_state);
     let replay_file = Loaded::read(&dir.join("replay.safetensors"))?;
     let len = replay_len(&replay_file)?;
     let parts = [

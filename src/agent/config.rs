@@ -6,26 +6,36 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::learn::study::LearnerConfig;
+use crate::env::constants::ACT_DIM;
+use crate::learn::noise::NoiseConfig;
+use crate::learn::noisy_actor::ExploreConfig;
+use crate::learn::sac::SacConfig;
+use crate::learn::study::{LearnerConfig, SacLearnerConfig};
 use crate::learn::{TargetNoise, UpdateConfig};
 use crate::nn::AdamConfig;
 
 pub const THESIS_TOML: &str = include_str!("presets/thesis.toml");
 pub const CORRECTED_TOML: &str = include_str!("presets/corrected.toml");
 pub const TUNED_TOML: &str = include_str!("presets/tuned.toml");
+pub const PAPER_TOML: &str = include_str!("presets/paper.toml");
 
+/// An algorithm's name; what each is and does is its row in `agent::algorithms`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
 pub enum Algo {
     Td3,
     Ddpg,
+    Sac,
 }
 
 impl Algo {
+    pub const ALL: [Algo; 3] = [Algo::Td3, Algo::Ddpg, Algo::Sac];
+
     pub fn name(self) -> &'static str {
         match self {
             Algo::Td3 => "td3",
             Algo::Ddpg => "ddpg",
+            Algo::Sac => "sac",
         }
     }
 }
@@ -39,13 +49,17 @@ impl fmt::Display for Algo {
 impl FromStr for Algo {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Algo, ConfigError> {
-        match s.to_ascii_lowercase().as_str() {
-            "td3" => Ok(Algo::Td3),
-            "ddpg" => Ok(Algo::Ddpg),
-            other => Err(ConfigError(format!(
-                "unknown algorithm '{other}' (known: td3, ddpg)"
-            ))),
-        }
+        let lower = s.to_ascii_lowercase();
+        Algo::ALL
+            .into_iter()
+            .find(|a| a.name() == lower)
+            .ok_or_else(|| {
+                let known: Vec<&str> = Algo::ALL.into_iter().map(Algo::name).collect();
+                ConfigError(format!(
+                    "unknown algorithm '{lower}' (known: {})",
+                    known.join(", ")
+                ))
+            })
     }
 }
 
@@ -56,6 +70,8 @@ pub enum Preset {
     Corrected,
     /// Beyond the study: corrected, with the departures a screening chose.
     Tuned,
+    /// SAC as its paper (and CleanRL) runs it.
+    Paper,
 }
 
 impl Preset {
@@ -64,6 +80,7 @@ impl Preset {
             Preset::Thesis => "thesis",
             Preset::Corrected => "corrected",
             Preset::Tuned => "tuned",
+            Preset::Paper => "paper",
         }
     }
 
@@ -72,6 +89,7 @@ impl Preset {
             Preset::Thesis => THESIS_TOML,
             Preset::Corrected => CORRECTED_TOML,
             Preset::Tuned => TUNED_TOML,
+            Preset::Paper => PAPER_TOML,
         }
     }
 }
@@ -83,30 +101,15 @@ impl FromStr for Preset {
             "thesis" => Ok(Preset::Thesis),
             "corrected" => Ok(Preset::Corrected),
             "tuned" => Ok(Preset::Tuned),
+            "paper" => Ok(Preset::Paper),
             other => Err(ConfigError(format!(
-                "unknown preset '{other}' (known: thesis, corrected, tuned)"
+                "unknown preset '{other}' (known: thesis, corrected, tuned, paper)"
             ))),
         }
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Exploration {
-    /// `action + N(0, sigma)`, TD3's exploration.
-    Gaussian,
-    /// Ornstein-Uhlenbeck noise, DDPG's.
-    Ou,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Increments {
-    /// `random.random()`: uniform on [0, 1), the study's listing (a bug: a positive drift).
-    Uniform,
-    /// Standard normal, as Ornstein-Uhlenbeck noise is defined.
-    Normal,
-}
+pub use crate::learn::noise::{Exploration, Increments};
 
 /// Everything that decides how one agent learns.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,7 +162,23 @@ pub struct AgentConfig {
     /// inf: never (left out of config.toml); 300 stops a run at its first solved actor.
     #[serde(default = "never", skip_serializing_if = "is_never")]
     pub stop_test_mean: f64,
+    /// SAC's temperature: its Adam learning rate (absent: `critic_lr`, as CleanRL's `q_lr`),
+    /// the entropy it steers towards (absent: -4, minus the action dimensions), its start
+    /// (absent: 1, `log_alpha = 0`) and whether it is learned (absent: yes). Only SAC reads
+    /// them, and only a SAC run may set them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_lr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_entropy: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub autotune: Option<bool>,
 }
+
+/// The fields of an entropy temperature (SAC's), absent from every other run's config.
+pub const TEMPERATURE_FIELDS: [&str; 4] =
+    ["alpha_lr", "target_entropy", "initial_alpha", "autotune"];
 
 fn never() -> f64 {
     f64::INFINITY
@@ -217,21 +236,61 @@ impl AgentConfig {
 
     /// The names of every field, as config files and `--set` spell them.
     pub fn field_names() -> Vec<String> {
-        AgentConfig::preset(Preset::Corrected, Algo::Td3)
+        let mut names: Vec<String> = AgentConfig::preset(Preset::Corrected, Algo::Td3)
             .table()
             .keys()
             .cloned()
-            .collect()
+            .collect();
+        names.extend(TEMPERATURE_FIELDS.iter().map(|f| f.to_string()));
+        names.sort();
+        names
     }
 
-    /// The preset's section for `algo`.
-    pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
+    /// The names of the fields this configuration sets (SAC's only where given).
+    fn is_field(key: &str) -> bool {
+        TEMPERATURE_FIELDS.contains(&key)
+            || AgentConfig::preset(Preset::Corrected, Algo::Td3)
+                .table()
+                .contains_key(key)
+    }
+
+    /// The preset's section for `algo`; a preset without one is refused (`paper` is SAC's
+    /// alone, the study's presets are TD3's and DDPG's).
+    pub fn try_preset(preset: Preset, algo: Algo) -> Result<AgentConfig, ConfigError> {
         let table: toml::Table = preset.toml().parse().expect("shipped presets parse");
-        let section = table
-            .get(algo.name())
-            .cloned()
-            .expect("shipped presets have both sections");
-        section.try_into().expect("shipped presets are complete")
+        let Some(section) = table.get(algo.name()).cloned() else {
+            let has: Vec<&str> = Algo::ALL
+                .into_iter()
+                .filter(|a| table.contains_key(a.name()))
+                .map(Algo::name)
+                .collect();
+            return Err(ConfigError(format!(
+                "preset '{}' has no settings for {algo} (it has: {})",
+                preset.name(),
+                has.join(", ")
+            )));
+        };
+        Ok(section.try_into().expect("shipped presets are complete"))
+    }
+
+    /// The preset's section for `algo`, which it is known to have.
+    pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
+        AgentConfig::try_preset(preset, algo).expect("a shipped preset of this algorithm")
+    }
+
+    /// The temperature fields this configuration sets, by name.
+    pub fn temperature_fields_set(&self) -> Vec<&'static str> {
+        let set = [
+            self.alpha_lr.is_some(),
+            self.target_entropy.is_some(),
+            self.initial_alpha.is_some(),
+            self.autotune.is_some(),
+        ];
+        TEMPERATURE_FIELDS
+            .into_iter()
+            .zip(set)
+            .filter_map(|(name, is_set)| is_set.then_some(name))
+            .collect()
     }
 
     /// Applies a TOML file on top: its bare fields (for every algorithm), then its `[td3]` /
@@ -248,9 +307,8 @@ impl AgentConfig {
             .parse()
             .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
         let mut merged = self.table();
-        let names: std::collections::BTreeSet<String> = merged.keys().cloned().collect();
         let known = |key: &str, place: &str| {
-            if names.contains(key) {
+            if AgentConfig::is_field(key) {
                 Ok(())
             } else {
                 Err(ConfigError(format!(
@@ -275,9 +333,7 @@ impl AgentConfig {
         } else {
             let mut own = Vec::new();
             for (key, value) in &table {
-                let section = [Algo::Td3, Algo::Ddpg]
-                    .into_iter()
-                    .find(|a| a.name() == key);
+                let section = Algo::ALL.into_iter().find(|a| a.name() == key);
                 match section {
                     Some(section) => {
                         let toml::Value::Table(t) = value else {
@@ -320,7 +376,7 @@ impl AgentConfig {
                 .ok_or_else(|| ConfigError(format!("'{item}': expected FIELD=VALUE")))?;
             let key = key.trim();
             let mut table = config.table();
-            if !table.contains_key(key) {
+            if !AgentConfig::is_field(key) {
                 return Err(ConfigError(format!(
                     "'{item}': unknown config field '{key}'"
                 )));
@@ -460,6 +516,17 @@ impl AgentConfig {
                 "must be a number (inf: never)",
             ));
         }
+        if let Some(lr) = self.alpha_lr {
+            positive("alpha_lr", lr)?;
+        }
+        if let Some(alpha) = self.initial_alpha {
+            positive("initial_alpha", alpha)?;
+        }
+        if let Some(h) = self.target_entropy {
+            if !h.is_finite() {
+                return Err(bad("target_entropy", h, "must be finite"));
+            }
+        }
         if !self.fall_reward.is_finite() {
             return Err(bad("fall_reward", self.fall_reward, "must be finite"));
         }
@@ -471,6 +538,45 @@ impl AgentConfig {
             ));
         }
         Ok(())
+    }
+
+    /// The exploration noise of a deterministic actor (TD3's, DDPG's).
+    pub fn noise(&self) -> NoiseConfig {
+        NoiseConfig {
+            kind: self.exploration,
+            sigma: self.exploration_sigma,
+            theta: self.ou_theta,
+            increments: self.ou_increments,
+        }
+    }
+
+    /// How a deterministic actor explores.
+    pub fn explore(&self) -> ExploreConfig {
+        ExploreConfig {
+            noise: self.noise(),
+            reset_noise_each_episode: self.ou_reset_each_episode,
+            clip_actions: self.clip_actions,
+        }
+    }
+
+    /// SAC's part of the configuration (its temperature's defaults where absent).
+    pub fn sac(&self) -> SacLearnerConfig {
+        let adam = |lr: f64| AdamConfig::new(lr).with_flush_subnormals(self.flush_subnormals);
+        SacLearnerConfig {
+            actor_hidden: self.actor_hidden,
+            critic_hidden: self.critic_hidden,
+            update: SacConfig {
+                gamma: self.gamma,
+                tau: self.tau,
+                target_entropy: self.target_entropy.unwrap_or(-(ACT_DIM as f64)),
+                autotune: self.autotune.unwrap_or(true),
+                initial_log_alpha: self.initial_alpha.unwrap_or(1.0).ln(),
+                flush_subnormals: self.flush_subnormals,
+                actor_optimizer: adam(self.actor_lr),
+                critic_optimizer: adam(self.critic_lr).with_weight_decay(self.critic_weight_decay),
+                alpha_optimizer: adam(self.alpha_lr.unwrap_or(self.critic_lr)),
+            },
+        }
     }
 
     /// The learning core's part of the configuration.

@@ -1,83 +1,35 @@
-//! One learner of either algorithm behind one interface: act, update, and its state.
-
-use ndarray::Array2;
+//! One learner of any algorithm behind one interface: act, explore, update, and its state
+//! by name, on the threads it was given.
 
 use super::config::{AgentConfig, Algo};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
-use crate::learn::study::{ddpg, td3, Ddpg, Td3};
-use crate::learn::{ActorNet, Batch, Network, UpdateStats};
+use crate::learn::{Algorithm, Batch, UpdateStats};
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
-use crate::nn::state_dict::Match;
 use crate::nn::AdamState;
 use crate::rng::Pcg64;
 
-pub enum Core {
-    Td3(Box<Td3<f32>>),
-    Ddpg(Box<Ddpg<f32>>),
-}
+/// The actor's network name in every algorithm (its file `actor.safetensors`).
+pub const ACTOR: &str = "actor";
 
-/// Runs `$body` with `$l` bound to whichever actor-critic the learner holds.
-macro_rules! with_core {
-    ($core:expr, $l:ident => $body:expr) => {
-        match $core {
-            Core::Td3($l) => $body,
-            Core::Ddpg($l) => $body,
-        }
-    };
+/// A network's file in a checkpoint folder.
+pub fn file_name(network: &str) -> String {
+    format!("{network}.safetensors")
 }
 
 pub struct Learner {
     pub algo: Algo,
-    pub core: Core,
-    act_input: Array2<f32>,
+    core: Box<dyn Algorithm>,
     /// Threads the updates' products are split over (None: this thread alone).
     pool: Option<rayon_core::ThreadPool>,
 }
 
-/// The four networks of a learner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    Actor,
-    ActorTarget,
-    Critic,
-    CriticTarget,
-}
-
-impl Role {
-    pub const ALL: [Role; 4] = [
-        Role::Actor,
-        Role::ActorTarget,
-        Role::Critic,
-        Role::CriticTarget,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Actor => "actor",
-            Role::ActorTarget => "actor_target",
-            Role::Critic => "critic",
-            Role::CriticTarget => "critic_target",
-        }
-    }
-
-    /// Its file in a checkpoint folder.
-    pub fn file_name(self) -> String {
-        format!("{}.safetensors", self.name())
-    }
-}
-
 impl Learner {
-    /// Networks initialised from `rng` (actor first, then critic), targets as copies.
+    /// Networks initialised from `rng` in the algorithm's order (actor first), targets as
+    /// copies.
     pub fn new(algo: Algo, config: &AgentConfig, rng: &mut Pcg64) -> Learner {
-        let learner = config.learner();
-        let core = match algo {
-            Algo::Td3 => Core::Td3(Box::new(td3(&learner, rng))),
-            Algo::Ddpg => Core::Ddpg(Box::new(ddpg(&learner, rng))),
-        };
         Learner {
             algo,
-            core,
-            act_input: Array2::zeros((1, OBS_DIM)),
+            core: (algo.info().build)(config, rng),
             pool: None,
         }
     }
@@ -98,98 +50,131 @@ impl Learner {
         self.pool.as_ref().map_or(1, |p| p.current_num_threads())
     }
 
-    /// The deterministic action for one observation (actor in eval mode, as `act` does).
+    /// The deterministic action for one observation.
     pub fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        let input = &mut self.act_input;
-        let mut action = [0.0; ACT_DIM];
-        with_core!(&mut self.core, l => l.actor.act_one(input, obs, &mut action));
-        action
+        self.core.act(obs)
+    }
+
+    /// The exploring action while training, its noise or sample from `rng`.
+    pub fn explore(&mut self, obs: &[f32; OBS_DIM], rng: &mut Pcg64) -> [f64; ACT_DIM] {
+        self.core.explore(obs, rng)
+    }
+
+    pub fn on_episode_start(&mut self) {
+        self.core.on_episode_start();
     }
 
     pub fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
         let core = &mut self.core;
         match &self.pool {
-            None => with_core!(core, l => l.update(batch, rng)),
-            Some(_) => crate::nn::threads::with_helpers_awake(
-                || with_core!(core, l => l.update(batch, rng)),
-            ),
+            None => core.update(batch, rng),
+            Some(_) => crate::nn::threads::with_helpers_awake(|| core.update(batch, rng)),
         }
     }
 
     pub fn updates(&self) -> u64 {
-        with_core!(&self.core, l => l.updates)
+        self.core.updates()
     }
 
-    pub fn state_dict(&self, role: Role) -> Vec<TensorData> {
-        with_core!(&self.core, l => match role {
-            Role::Actor => l.actor.state_dict(),
-            Role::ActorTarget => l.actor_target.state_dict(),
-            Role::Critic => l.critic.state_dict(),
-            Role::CriticTarget => l.critic_target.state_dict(),
-        })
+    /// Its networks' names, the actor first.
+    pub fn network_names(&self) -> &'static [&'static str] {
+        self.core.network_names()
     }
 
-    pub fn load_network(&mut self, role: Role, file: &Loaded) -> Result<(), SerializeError> {
-        with_core!(&mut self.core, l => match role {
-            Role::Actor => l.actor.load_state_dict(file, "", Match::Strict),
-            Role::ActorTarget => l.actor_target.load_state_dict(file, "", Match::Strict),
-            Role::Critic => l.critic.load_state_dict(file, "", Match::Strict),
-            Role::CriticTarget => l.critic_target.load_state_dict(file, "", Match::Strict),
-        })
+    pub fn state_dict(&self, network: &str) -> Vec<TensorData> {
+        self.core.state_dict(network)
     }
 
-    /// Both optimizers' step counts, [actor, critic].
-    pub fn optimizer_steps(&self) -> [u64; 2] {
-        with_core!(&self.core, l => [l.actor_optimizer.state.step, l.critic_optimizer.state.step])
+    pub fn load_network(&mut self, network: &str, file: &Loaded) -> Result<(), SerializeError> {
+        self.core.load_network(network, file)
     }
 
-    /// Adam moments of both optimizers as tensors named
-    /// `{actor|critic}.{param}.{exp_avg|exp_avg_sq}` (their step counts:
+    /// Every optimizer's step count, in the algorithm's order (TD3, DDPG: actor, critic).
+    pub fn optimizer_steps(&self) -> Vec<u64> {
+        self.core
+            .optimizers()
+            .iter()
+            .map(|o| o.state.step)
+            .collect()
+    }
+
+    /// Adam moments of every optimizer as tensors named
+    /// `{optimizer}.{param}.{exp_avg|exp_avg_sq}` (their step counts:
     /// [`Learner::optimizer_steps`]).
     pub fn optimizer_moments(&self) -> Vec<TensorData> {
-        with_core!(&self.core, l => {
-            let mut out = Vec::new();
-            for (role, params, state) in [
-                ("actor", l.actor.params(), &l.actor_optimizer.state),
-                ("critic", l.critic.params(), &l.critic_optimizer.state),
-            ] {
-                for spec in params.specs() {
-                    out.push(TensorData::new(format!("{role}.{}.exp_avg", spec.name), &spec.shape, &spec.logical(&state.exp_avg)));
-                    out.push(TensorData::new(format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape, &spec.logical(&state.exp_avg_sq)));
-                }
+        let mut out = Vec::new();
+        for o in self.core.optimizers() {
+            for spec in o.params.specs() {
+                let name = |moment: &str| format!("{}.{}.{moment}", o.name, spec.name);
+                out.push(TensorData::new(
+                    name("exp_avg"),
+                    &spec.shape,
+                    &spec.logical(&o.state.exp_avg),
+                ));
+                out.push(TensorData::new(
+                    name("exp_avg_sq"),
+                    &spec.shape,
+                    &spec.logical(&o.state.exp_avg_sq),
+                ));
             }
-            out
-        })
+        }
+        out
     }
 
-    /// Reads both optimizers' moments; nothing changes unless all are valid.
+    /// Reads every optimizer's moments, with `steps` their step counts; nothing changes
+    /// unless all are valid.
     pub fn load_optimizer_state(
         &mut self,
         file: &Loaded,
-        steps: [u64; 2],
+        steps: &[u64],
         updates: u64,
     ) -> Result<(), SerializeError> {
-        with_core!(&mut self.core, l => {
-            let mut staged: Vec<AdamState<f32>> = Vec::new();
-            for (role, params, step) in [("actor", l.actor.params(), steps[0]), ("critic", l.critic.params(), steps[1])] {
-                let mut state = AdamState { step, exp_avg: vec![0.0; params.len()], exp_avg_sq: vec![0.0; params.len()] };
-                for spec in params.specs() {
-                    let m = file.tensor::<f32>(&format!("{role}.{}.exp_avg", spec.name), &spec.shape)?;
-                    let v = file.tensor::<f32>(&format!("{role}.{}.exp_avg_sq", spec.name), &spec.shape)?;
-                    if v.iter().any(|x| x.is_nan() || *x < 0.0 || !x.is_finite()) || m.iter().any(|x| !x.is_finite()) {
-                        return Err(file.invalid(format!("tensor '{role}.{}' holds invalid optimizer moments", spec.name)));
-                    }
-                    spec.store(&mut state.exp_avg, &m);
-                    spec.store(&mut state.exp_avg_sq, &v);
+        let mut slots = self.core.optimizers_mut();
+        if steps.len() != slots.len() {
+            return Err(file.invalid(format!(
+                "{} optimizer step counts for {} optimizers",
+                steps.len(),
+                slots.len()
+            )));
+        }
+        let mut staged: Vec<AdamState<f32>> = Vec::with_capacity(slots.len());
+        for (slot, &step) in slots.iter().zip(steps) {
+            let params = slot.params;
+            let mut state = AdamState {
+                step,
+                exp_avg: vec![0.0; params.len()],
+                exp_avg_sq: vec![0.0; params.len()],
+            };
+            for spec in params.specs() {
+                let name = format!("{}.{}", slot.name, spec.name);
+                let m = file.tensor::<f32>(&format!("{name}.exp_avg"), &spec.shape)?;
+                let v = file.tensor::<f32>(&format!("{name}.exp_avg_sq"), &spec.shape)?;
+                if v.iter().any(|x| x.is_nan() || *x < 0.0 || !x.is_finite())
+                    || m.iter().any(|x| !x.is_finite())
+                {
+                    return Err(
+                        file.invalid(format!("tensor '{name}' holds invalid optimizer moments"))
+                    );
                 }
-                staged.push(state);
+                spec.store(&mut state.exp_avg, &m);
+                spec.store(&mut state.exp_avg_sq, &v);
             }
-            let critic = staged.pop().expect("two states");
-            let actor = staged.pop().expect("two states");
-            l.actor_optimizer.state = actor;
-            l.critic_optimizer.state = critic;
-            l.updates = updates;
-            Ok(())
-        })
+            staged.push(state);
+        }
+        for (slot, state) in slots.iter_mut().zip(staged) {
+            *slot.state = state;
+        }
+        drop(slots);
+        self.core.set_updates(updates);
+        Ok(())
+    }
+
+    /// The exploration process's state between episodes (zeros where it keeps none).
+    pub fn exploration_state(&self) -> [f64; ACT_DIM] {
+        self.core.exploration_state()
+    }
+
+    pub fn set_exploration_state(&mut self, state: [f64; ACT_DIM]) {
+        self.core.set_exploration_state(state);
     }
 }

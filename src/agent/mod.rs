@@ -1,7 +1,8 @@
-//! The agents: TD3 and DDPG over one actor-critic core, with replay, exploration noise,
+//! The agents: TD3, DDPG and SAC behind one algorithm table (`algorithms`), with replay, exploration noise,
 //! evaluation, checkpoints and resume; the study's runs in faithful and corrected presets.
 
 pub mod actor;
+pub mod algorithms;
 pub mod bench;
 pub mod best;
 pub mod checkpoint;
@@ -9,7 +10,6 @@ pub mod config;
 pub mod evaluate;
 pub mod learner;
 pub mod lock;
-pub mod noise;
 pub mod replay;
 pub mod run;
 pub mod verify;

@@ -14,9 +14,8 @@ use super::best::{self, BestEval};
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
 use super::config::{AgentConfig, Algo, ConfigError, InitFrom, RunConfig};
 use super::evaluate;
-use super::learner::{Learner, Role};
+use super::learner::Learner;
 use super::lock::{FolderLock, LockError, LOCK_FILE};
-use super::noise::Noise;
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
@@ -193,7 +192,6 @@ pub struct Trainer {
     env: BipedalWalker,
     learner: Learner,
     replay: Replay,
-    noise: Noise,
     exploration_rng: Pcg64,
     replay_rng: Pcg64,
     update_rng: Pcg64,
@@ -291,7 +289,7 @@ impl Trainer {
                 replay: self.replay_rng.save(),
                 update: self.update_rng.save(),
             },
-            noise_state: self.noise.state,
+            noise_state: self.learner.exploration_state(),
             replay_capacity: self.replay.capacity(),
             replay_cursor: self.replay.cursor(),
         }
@@ -335,29 +333,22 @@ impl Trainer {
             let updates_before = self.learner.updates();
             let seed = (self.episode == 0).then_some(self.config.seed);
             let (mut obs, _) = self.env.reset(seed)?;
-            if agent.ou_reset_each_episode {
-                self.noise.reset();
-            }
+            self.learner.on_episode_start();
             let (mut ret, mut length) = (0.0f64, 0u64);
             let (mut critic_loss, mut mean_q, mut actor_loss) = (0.0f64, 0.0f64, 0.0f64);
             let (mut n_updates, mut n_actor) = (0u64, 0u64);
             loop {
-                let mut action = [0.0f64; ACT_DIM];
-                if self.env_steps < agent.random_steps {
-                    // Uniform on the action box; no noise drawn, the policy not asked.
+                let action = if self.env_steps < agent.random_steps {
+                    // Uniform on the action box; nothing drawn for exploration, the policy
+                    // not asked.
+                    let mut action = [0.0f64; ACT_DIM];
                     for a in action.iter_mut() {
                         *a = self.exploration_rng.uniform(-1.0, 1.0);
                     }
+                    action
                 } else {
-                    let deterministic = self.learner.act(&obs);
-                    let noise = self.noise.sample(&mut self.exploration_rng);
-                    for (k, a) in action.iter_mut().enumerate() {
-                        *a = deterministic[k] as f64 + noise[k];
-                        if agent.clip_actions {
-                            *a = a.clamp(-1.0, 1.0);
-                        }
-                    }
-                }
+                    self.learner.explore(&obs, &mut self.exploration_rng)
+                };
                 let step = self.env.step(&action)?;
                 let stop_bootstrap =
                     step.terminated || (agent.time_limit_is_terminal && step.truncated);

@@ -111,7 +111,7 @@ fn ddpg_noise_carries_over_under_thesis_and_resets_under_corrected() {
         // The noise the loop should have drawn, from a replica of its generator, with the
         // Ornstein-Uhlenbeck process reset at episode starts only under `corrected`.
         let mut rng = Pcg64::for_purpose(c.seed, EXPLORATION_STREAM);
-        let mut replica = Noise::new(&c.agent);
+        let mut replica = crate::learn::noise::Noise::new(c.agent.noise());
         let mut expected = Vec::new();
         for &len in &lengths {
             if c.agent.ou_reset_each_episode {
@@ -155,12 +155,9 @@ fn ddpg_thesis_noise_at_an_episode_start_continues_the_last_state() {
     // thesis, and mu under corrected. The replica test above covers the values; this one
     // makes sure the carried-over state is not near mu by accident.
     let (t, _dir, _) = ddpg_noise_run(Preset::Thesis);
-    let drift: f64 = t.noise.state.iter().map(|x| x.abs()).sum::<f64>() / ACT_DIM as f64;
-    assert!(
-        drift > 1.0,
-        "thesis OU state after 3 episodes {:?}",
-        t.noise.state
-    );
+    let state = t.learner.exploration_state();
+    let drift: f64 = state.iter().map(|x| x.abs()).sum::<f64>() / ACT_DIM as f64;
+    assert!(drift > 1.0, "thesis OU state after 3 episodes {state:?}");
 }
 
 /// A small TD3 run evaluated after every episode (the real time limit: a resumed run gets

@@ -19,7 +19,7 @@ use super::best::{self, BestEval};
 use super::checkpoint::{self, TrainState};
 use super::config::{AgentConfig, Algo, RunConfig, RunSettings};
 use super::evaluate::{self, SolvedFile};
-use super::learner::Role;
+use super::learner;
 use super::run::{mean_last, EVAL_HEADER, METRICS_HEADER, TIMING_HEADER};
 use super::TrainedActor;
 use crate::nn::serialize::Loaded;
@@ -560,18 +560,6 @@ pub fn checkpoint_state(
             "updates its env steps imply",
         ),
         (
-            state.optimizer_steps[1],
-            state.updates,
-            "critic optimizer steps",
-            "updates",
-        ),
-        (
-            state.optimizer_steps[0],
-            state.updates / agent.policy_delay,
-            "actor optimizer steps",
-            "delayed updates",
-        ),
-        (
             capacity,
             agent.buffer_size as u64,
             "replay capacity",
@@ -595,6 +583,18 @@ pub fn checkpoint_state(
                 format!("{found} {what} for {expected} {against}; the run's files disagree"),
             ));
         }
+    }
+    // TD3's actor steps once per `policy_delay` updates, its critic every update; SAC's
+    // actor, critics and temperature each update: the algorithm's row says.
+    let steps = (config.algo.info().optimizer_steps)(agent, state.updates);
+    if state.optimizer_steps != steps {
+        return Err(bad(
+            &path,
+            format!(
+                "optimizer steps {:?} for {} updates, where a {} run has {steps:?}; the run's files disagree",
+                state.optimizer_steps, state.updates, config.algo
+            ),
+        ));
     }
     if state.episode > config.episodes {
         return Err(bad(
@@ -914,8 +914,8 @@ fn full_checkpoint(
             ),
         ));
     }
-    for role in Role::ALL {
-        finite_file(&ckpt.join(role.file_name()))?;
+    for &network in state.algo.info().networks {
+        finite_file(&ckpt.join(learner::file_name(network)))?;
     }
     finite_file(&ckpt.join("optimizer.safetensors"))?;
     finite_file(&ckpt.join("replay.safetensors"))
@@ -985,16 +985,15 @@ fn init_sources(
         ));
         return Ok(());
     };
-    for role in Role::ALL {
-        let path = ckpt.join(role.file_name());
+    for &network in config.algo.info().networks {
+        let path = ckpt.join(learner::file_name(network));
         let digest: String = Sha256::digest(read(&path)?)
             .iter()
             .map(|b| format!("{b:02x}"))
             .collect();
-        if init.sha256.get(role.name()) != Some(&digest) {
+        if init.sha256.get(network) != Some(&digest) {
             let what = format!(
-                "its initial {} was {}, whose SHA-256 is no longer the one recorded",
-                role.name(),
+                "its initial {network} was {}, whose SHA-256 is no longer the one recorded",
                 path.display()
             );
             // A run that still has to start from it cannot; one that has its own checkpoint

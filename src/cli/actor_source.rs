@@ -15,11 +15,11 @@ pub struct ActorSource {
     /// A run folder or its checkpoint folder (its final actor).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["algo", "actor"])]
     pub checkpoint: Option<PathBuf>,
-    /// The actor's algorithm (td3, ddpg), with --actor.
+    /// The actor's algorithm (td3, ddpg, sac), with --actor.
     #[arg(long, value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), requires = "actor")]
     pub algo: Option<Algo>,
-    /// A safetensors state_dict of the study's actor class, with --algo (PyTorch's files
-    /// work as they are, and so do a checkpoint's actor.safetensors and the actors under
+    /// A safetensors state_dict of the study's actor class or of CleanRL's SAC `Actor`, with
+    /// --algo (PyTorch's files work as they are, and so do a checkpoint's actor.safetensors and the actors under
     /// scripts/results/).
     #[arg(long, value_name = "FILE.safetensors", requires = "algo")]
     pub actor: Option<PathBuf>,

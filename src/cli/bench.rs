@@ -8,7 +8,7 @@ use serde_json::json;
 
 use super::output::Out;
 use crate::agent::bench::training_steps_per_s;
-use crate::agent::{AgentConfig, Algo, Preset};
+use crate::agent::{AgentConfig, Algo};
 use crate::env::BipedalWalker;
 use crate::policy::{Policy, RandomPolicy};
 use crate::rng::Pcg64;
@@ -127,14 +127,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
-    let preset = |algo| AgentConfig::preset(Preset::Thesis, algo);
-    let (td3, ddpg) = (preset(Algo::Td3), preset(Algo::Ddpg));
+    let preset = |algo: Algo| AgentConfig::preset(algo.info().default_preset, algo);
+    let (td3, ddpg, sac) = (preset(Algo::Td3), preset(Algo::Ddpg), preset(Algo::Sac));
+    let configs = crate::learn::bench::BenchConfigs {
+        td3: td3.learner(),
+        ddpg: ddpg.learner(),
+        sac: sac.sac(),
+        sac_batch: sac.batch_size,
+    };
     let learner = updates
-        .map(|n| {
-            on_own_thread(|| {
-                crate::learn::bench::bench_learners(n, &td3.learner(), &ddpg.learner(), threads)
-            })
-        })
+        .map(|n| on_own_thread(|| crate::learn::bench::bench_learners(n, &configs, threads)))
         .transpose()?;
     // Whole steps: as many as the updates timed above, after a warm-up that fills the
     // buffer past a batch.
@@ -143,6 +145,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             on_own_thread(|| training_steps_per_s(Algo::Td3, &td3, 1_000, n, threads))?,
             on_own_thread(|| {
                 training_steps_per_s(Algo::Ddpg, &ddpg, 1_000, (n / 2).max(1), threads)
+            })?,
+            on_own_thread(|| {
+                training_steps_per_s(Algo::Sac, &sac, 1_000, (n / 2).max(1), threads)
             })?,
         )),
         None => None,
@@ -165,12 +170,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         if let Some(l) = &learner {
             record.insert("td3_ms_per_update".into(), json!(l.td3_ms_per_update));
             record.insert("ddpg_ms_per_update".into(), json!(l.ddpg_ms_per_update));
+            record.insert("sac_ms_per_update".into(), json!(l.sac_ms_per_update));
             record.insert("sgemm_gflops".into(), json!(l.sgemm_gflops));
             record.insert("walker_sgemm_gflops".into(), json!(l.walker_sgemm_gflops));
         }
-        if let Some((td3, ddpg)) = steps {
+        if let Some((td3, ddpg, sac)) = steps {
             record.insert("td3_updates_per_s".into(), json!(td3));
             record.insert("ddpg_updates_per_s".into(), json!(ddpg));
+            record.insert("sac_updates_per_s".into(), json!(sac));
         }
         out.line(&serde_json::Value::Object(record))?;
     } else {
@@ -186,9 +193,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         if let Some(l) = &learner {
             out.text(&format!(
-                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100, {threads} thread{})",
+                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100), SAC {:.2} ms/update (batch {}), {threads} thread{}",
                 l.td3_ms_per_update,
                 l.ddpg_ms_per_update,
+                l.sac_ms_per_update,
+                configs.sac_batch,
                 if threads == 1 { "" } else { "s" }
             ))?;
             out.text(&format!(
@@ -196,9 +205,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 l.sgemm_gflops, l.walker_sgemm_gflops
             ))?;
         }
-        if let Some((td3, ddpg)) = steps {
+        if let Some((td3, ddpg, sac)) = steps {
             out.text(&format!(
-                "training steps (act, env step, store, update): TD3 {td3:.0}/s, DDPG {ddpg:.0}/s"
+                "training steps (act, env step, store, update): TD3 {td3:.0}/s, DDPG {ddpg:.0}/s, SAC {sac:.0}/s"
             ))?;
         }
         out.text(&format!("cpu: {cpu}, kernel {kernel}"))?;

@@ -20,10 +20,10 @@ use crate::report;
 #[derive(Debug, Args)]
 #[command(
     about = "Train every algorithm for every seed (each run its own process), then write report.md, curves, GIFs and summary.json",
-    after_help = "Example: walker compare ddpg td3 --episodes 500"
+    after_help = "Example: walker compare ddpg td3 --episodes 500\n         walker compare td3 sac --preset corrected --preset sac=paper --episodes 500"
 )]
 pub struct CompareArgs {
-    /// Algorithms to compare (td3, ddpg).
+    /// Algorithms to compare (td3, ddpg, sac).
     #[arg(value_parser = |s: &str| s.parse::<Algo>().map_err(|e| e.to_string()), required_unless_present_any = ["resume", "status"], conflicts_with = "resume")]
     algos: Vec<Algo>,
     #[command(flatten)]
@@ -34,7 +34,7 @@ pub struct CompareArgs {
     /// Runs trained at once (default: the number of cores).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     jobs: Option<u64>,
-    /// The comparison's folder (default runs/compare-PRESET); never overwritten unless --force.
+    /// The comparison's folder (default runs/compare-PRESET, each preset once); never overwritten unless --force.
     #[arg(long, value_name = "DIR", conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Continue an interrupted comparison; finished runs are not redone.
@@ -291,6 +291,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 }
             }
             // Every run's configuration is valid before anything on disk is touched.
+            args.run.check_presets(&algos)?;
             let mut settings = std::collections::BTreeMap::new();
             for &algo in &algos {
                 let config = args.run.run_config(algo, 0, episodes)?;
@@ -299,7 +300,15 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 settings.insert(algo.name().to_string(), config.settings());
             }
             let dir = args.out.clone().unwrap_or_else(|| {
-                PathBuf::from(format!("runs/compare-{}", args.run.preset.name()))
+                // Named by the presets, each once in the algorithms' order.
+                let mut names: Vec<&str> = Vec::new();
+                for &algo in &algos {
+                    let name = args.run.preset_for(algo).name();
+                    if !names.contains(&name) {
+                        names.push(name);
+                    }
+                }
+                PathBuf::from(format!("runs/compare-{}", names.join("-")))
             });
             let plan = ComparePlan {
                 algos,

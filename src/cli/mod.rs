@@ -25,7 +25,7 @@ pub use crate::LONG_VERSION;
 #[command(
     name = "walker",
     version = LONG_VERSION,
-    about = "DDPG and TD3 on BipedalWalker-v3: the MSc study's comparison, reproduced in Rust",
+    about = "DDPG and TD3 on BipedalWalker-v3: the MSc study's comparison, reproduced in Rust (and SAC beside them)",
     after_help = "Example: walker rollout --seed 3 --policy heuristic --json"
 )]
 struct Cli {

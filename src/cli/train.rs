@@ -1,4 +1,4 @@
-//! `walker train`: one run of TD3 or DDPG.
+//! `walker train`: one run of TD3, DDPG or SAC.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -17,11 +17,14 @@ pub struct RunOptions {
     /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
     /// limit, a fixed Ornstein-Uhlenbeck noise and subnormals flushed to zero, everything
     /// else the same; tuned: corrected with the departures a screening chose (a fall stored
-    /// as -10, random actions first, ...: src/agent/presets/tuned.toml names each).
-    #[arg(long, default_value = "thesis", value_parser = parse_preset, conflicts_with = "resume")]
-    pub preset: Preset,
+    /// as -10, random actions first, ...: src/agent/presets/tuned.toml names each); paper:
+    /// SAC as its paper and CleanRL run it. ALGO=PRESET gives one algorithm its own
+    /// (repeatable: --preset corrected --preset sac=paper). Default: thesis for TD3 and DDPG,
+    /// paper for SAC.
+    #[arg(long = "preset", value_name = "[ALGO=]PRESET", value_parser = parse_preset_choice, conflicts_with = "resume")]
+    pub presets: Vec<PresetChoice>,
     /// A TOML file whose fields override the preset's: bare fields for every algorithm, a
-    /// [td3] / [ddpg] table's on top for that one; an unknown field is refused.
+    /// [td3] / [ddpg] / [sac] table's on top for that one; an unknown field is refused.
     #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     pub config: Option<PathBuf>,
     /// Override one config field, e.g. --set tau=0.01 (repeatable; after --config).
@@ -60,9 +63,25 @@ pub struct RunOptions {
     pub quiet: bool,
 }
 
-fn parse_preset(s: &str) -> Result<Preset, String> {
-    s.parse()
-        .map_err(|e: crate::agent::config::ConfigError| e.to_string())
+/// One `--preset`: for every algorithm, or for one (`sac=paper`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PresetChoice {
+    pub algo: Option<Algo>,
+    pub preset: Preset,
+}
+
+fn parse_preset_choice(s: &str) -> Result<PresetChoice, String> {
+    let text = |e: crate::agent::config::ConfigError| e.to_string();
+    match s.split_once('=') {
+        Some((algo, preset)) => Ok(PresetChoice {
+            algo: Some(algo.trim().parse().map_err(text)?),
+            preset: preset.trim().parse().map_err(text)?,
+        }),
+        None => Ok(PresetChoice {
+            algo: None,
+            preset: s.trim().parse().map_err(text)?,
+        }),
+    }
 }
 
 fn parse_algo(s: &str) -> Result<Algo, String> {
@@ -71,9 +90,33 @@ fn parse_algo(s: &str) -> Result<Algo, String> {
 }
 
 impl RunOptions {
+    /// The preset `algo` runs with: its own `--preset ALGO=NAME`, else a bare `--preset
+    /// NAME`, else its default (the last of each kind counts).
+    pub fn preset_for(&self, algo: Algo) -> Preset {
+        let own = self.presets.iter().rev().find(|c| c.algo == Some(algo));
+        let bare = self.presets.iter().rev().find(|c| c.algo.is_none());
+        own.or(bare)
+            .map_or(algo.info().default_preset, |c| c.preset)
+    }
+
+    /// Refuses a `--preset ALGO=NAME` for an algorithm that is not among `algos`.
+    pub fn check_presets(&self, algos: &[Algo]) -> Result<()> {
+        for choice in &self.presets {
+            if let Some(algo) = choice.algo.filter(|a| !algos.contains(a)) {
+                return Err(bad_input!(
+                    "--preset {algo}={}: {algo} is not trained here",
+                    choice.preset.name()
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The effective configuration of one algorithm's run.
     pub fn run_config(&self, algo: Algo, seed: u64, episodes: u64) -> Result<RunConfig> {
-        let mut agent = AgentConfig::preset(self.preset, algo);
+        let preset = self.preset_for(algo);
+        let mut agent =
+            AgentConfig::try_preset(preset, algo).map_err(|e| bad_input!("--preset: {e}"))?;
         if let Some(path) = &self.config {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| bad_input!("--config {}: cannot read it: {e}", path.display()))?;
@@ -84,8 +127,10 @@ impl RunOptions {
         let agent = agent
             .with_overrides(&self.set)
             .map_err(|e| bad_input!("--set {e}"))?;
+        crate::agent::algorithms::check_fields(algo, &agent)
+            .map_err(|e| bad_input!("--config/--set: {e}"))?;
         let settings = RunSettings {
-            preset: self.preset,
+            preset,
             hardcore: self.hardcore,
             eval_every: self.eval_every,
             eval_every_steps: self.eval_every_steps,
@@ -100,11 +145,11 @@ impl RunOptions {
 
 #[derive(Debug, Args)]
 #[command(
-    about = "Train TD3 or DDPG on BipedalWalker-v3",
+    about = "Train TD3, DDPG or SAC on BipedalWalker-v3",
     after_help = "Example: walker train td3 --episodes 500 --seed 0 --out runs/td3"
 )]
 pub struct TrainArgs {
-    /// td3 or ddpg (may be left out with --resume).
+    /// td3, ddpg or sac (may be left out with --resume).
     #[arg(value_parser = parse_algo, required_unless_present = "resume")]
     algo: Option<Algo>,
     #[command(flatten)]
@@ -121,7 +166,7 @@ pub struct TrainArgs {
     /// Start over in an existing --out folder.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// Start the four networks (and their targets) from another run's final checkpoint;
+    /// Start the networks (and their targets) from another run's final checkpoint;
     /// the replay buffer, the noise and the optimizers start afresh, as the study's
     /// `pretrained=True` does. Recorded in config.toml with each file's SHA-256.
     #[arg(long, value_name = "RUN_DIR", conflicts_with = "resume")]
@@ -213,7 +258,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             let out = args
                 .out
                 .clone()
-                .unwrap_or_else(|| default_out(algo, args.run.preset, args.seed));
+                .unwrap_or_else(|| default_out(algo, args.run.preset_for(algo), args.seed));
             Trainer::create(&out, config, args.force, args.init_from.as_deref())
                 .map_err(classify)?
         }

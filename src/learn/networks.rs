@@ -203,7 +203,54 @@ pub struct Td3Critic<T> {
 }
 
 impl<T: Real> Td3Critic<T> {
+    /// The study's TD3 critic: heads `l1`-`l3` and `l4`-`l6`, Xavier-normal weights and
+    /// biases of 0.01 (listing 8.11).
     pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Critic<T> {
+        let mut critic =
+            Td3Critic::with_names(obs, act, hidden, [["l1", "l2", "l3"], ["l4", "l5", "l6"]]);
+        for (w, b) in critic
+            .q1
+            .layers
+            .iter()
+            .chain(critic.q2.layers.iter())
+            .filter_map(linear)
+        {
+            xavier_normal(&mut critic.params, w, rng);
+            slot1_constant(&mut critic.params, b, 0.01);
+        }
+        critic
+    }
+
+    /// CleanRL's twin soft Q-networks (`SoftQNetwork` as `qf1` and `qf2`: `qf1.fc1`-`qf1.fc3`,
+    /// `qf2.fc1`-`qf2.fc3`), each Linear initialised as PyTorch's default, `qf1` first.
+    pub fn soft_q(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Critic<T> {
+        let mut critic = Td3Critic::with_names(
+            obs,
+            act,
+            hidden,
+            [
+                ["qf1.fc1", "qf1.fc2", "qf1.fc3"],
+                ["qf2.fc1", "qf2.fc2", "qf2.fc3"],
+            ],
+        );
+        for (w, b) in critic
+            .q1
+            .layers
+            .iter()
+            .chain(critic.q2.layers.iter())
+            .filter_map(linear)
+        {
+            torch_linear_default(&mut critic.params, w, b, rng);
+        }
+        critic
+    }
+
+    fn with_names(
+        obs: usize,
+        act: usize,
+        hidden: [usize; 2],
+        names: [[&str; 3]; 2],
+    ) -> Td3Critic<T> {
         let mut params = Params::new();
         let head = |names: [&str; 3], params: &mut Params<T>| {
             Sequential::new(vec![
@@ -214,12 +261,8 @@ impl<T: Real> Td3Critic<T> {
                 Layer::linear(params, names[2], hidden[1], 1),
             ])
         };
-        let q1 = head(["l1", "l2", "l3"], &mut params);
-        let q2 = head(["l4", "l5", "l6"], &mut params);
-        for (w, b) in q1.layers.iter().chain(q2.layers.iter()).filter_map(linear) {
-            xavier_normal(&mut params, w, rng);
-            slot1_constant(&mut params, b, 0.01);
-        }
+        let q1 = head(names[0], &mut params);
+        let q2 = head(names[1], &mut params);
         Td3Critic {
             params,
             q1,

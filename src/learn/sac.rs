@@ -12,15 +12,25 @@
 //!   Stable-Baselines3 uses);
 //! - the critics' target moves by `tau`.
 //!
-//! Not yet wired into an agent or the CLI: nothing trains it yet.
+//! As an [`Algorithm`] ([`SacAgent`]) it explores by sampling its own policy, acts with the
+//! squashed mean, and saves four "networks": `actor` (CleanRL's `Actor`), `critic` and
+//! `critic_target` (CleanRL's `qf1`/`qf2` and their targets, one file each pair), and
+//! `log_alpha`; its optimizers are `actor`, `critic` and `alpha`.
 
 use ndarray::{Array1, Array2, ArrayView2, Zip};
 use rand_distr::{Distribution, StandardNormal};
 
+use super::algorithm::{
+    unknown_network, Algorithm, DeterministicActor, OptimizerSlot, OptimizerView,
+};
 use super::batch::Batch;
 use super::networks::{CriticNet, Network, Td3Critic};
 use super::squashed_gaussian::SquashedGaussianActor;
+use super::update::UpdateStats;
+use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::nn::loss::mse_with_grad;
+use crate::nn::serialize::{Loaded, SerializeError, TensorData};
+use crate::nn::state_dict::{load_state_dict, state_dict, Match};
 use crate::nn::{Adam, AdamConfig, Mode, Params, Real};
 use crate::rng::Pcg64;
 
@@ -234,6 +244,172 @@ impl<T: Real> Sac<T> {
         self.actor
             .backward(obs, self.d_action.view(), self.d_log_prob.view());
         loss / n as f64
+    }
+}
+
+/// SAC's saved networks, the actor first.
+pub const NETWORKS: [&str; 4] = ["actor", "critic", "critic_target", "log_alpha"];
+
+/// SAC on BipedalWalker, in f32, behind the [`Algorithm`] seam.
+pub struct SacAgent {
+    pub core: Sac<f32>,
+    input: Array2<f32>,
+    /// One row of exploration noise.
+    eps: Array2<f32>,
+}
+
+impl SacAgent {
+    pub fn new(core: Sac<f32>) -> SacAgent {
+        SacAgent {
+            core,
+            input: Array2::zeros((1, OBS_DIM)),
+            eps: Array2::zeros((1, ACT_DIM)),
+        }
+    }
+
+    fn load_input(&mut self, obs: &[f32; OBS_DIM]) {
+        self.input
+            .row_mut(0)
+            .as_slice_mut()
+            .expect("row-major")
+            .copy_from_slice(obs);
+    }
+}
+
+impl Algorithm for SacAgent {
+    fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        self.load_input(obs);
+        let out = self.core.actor.deterministic(self.input.view());
+        std::array::from_fn(|k| out[[0, k]])
+    }
+
+    /// A sample of the policy: `tanh(mu + sigma eps)`, `eps` standard normal, one draw per
+    /// action component from `rng`.
+    fn explore(&mut self, obs: &[f32; OBS_DIM], rng: &mut Pcg64) -> [f64; ACT_DIM] {
+        self.load_input(obs);
+        for e in self.eps.iter_mut() {
+            let draw: f64 = StandardNormal.sample(rng);
+            *e = draw as f32;
+        }
+        let (action, _) = self.core.actor.sample(self.input.view(), self.eps.view());
+        std::array::from_fn(|k| action[[0, k]] as f64)
+    }
+
+    fn update(&mut self, batch: &Batch<f32>, rng: &mut Pcg64) -> UpdateStats {
+        let stats = self.core.update(batch, rng);
+        UpdateStats {
+            critic_loss: stats.critic_loss,
+            mean_q: stats.mean_q,
+            actor_loss: Some(stats.actor_loss),
+        }
+    }
+
+    fn updates(&self) -> u64 {
+        self.core.updates
+    }
+
+    fn set_updates(&mut self, updates: u64) {
+        self.core.updates = updates;
+    }
+
+    fn network_names(&self) -> &'static [&'static str] {
+        &NETWORKS
+    }
+
+    fn state_dict(&self, name: &str) -> Vec<TensorData> {
+        let c = &self.core;
+        match name {
+            "actor" => c.actor.state_dict(),
+            "critic" => c.critic.state_dict(),
+            "critic_target" => c.critic_target.state_dict(),
+            "log_alpha" => state_dict(&c.log_alpha, &[]),
+            other => unknown_network(other, &NETWORKS),
+        }
+    }
+
+    fn load_network(&mut self, name: &str, file: &Loaded) -> Result<(), SerializeError> {
+        let c = &mut self.core;
+        match name {
+            "actor" => c.actor.load_state_dict(file, "", Match::Strict),
+            "critic" => c.critic.load_state_dict(file, "", Match::Strict),
+            "critic_target" => c.critic_target.load_state_dict(file, "", Match::Strict),
+            "log_alpha" => {
+                let mut params = c.log_alpha.clone();
+                load_state_dict(&mut params, &mut [], file, "", Match::Strict)?;
+                c.log_alpha = params;
+                Ok(())
+            }
+            other => unknown_network(other, &NETWORKS),
+        }
+    }
+
+    fn optimizers(&self) -> Vec<OptimizerView<'_>> {
+        let c = &self.core;
+        vec![
+            OptimizerView {
+                name: "actor",
+                params: c.actor.params(),
+                state: &c.actor_optimizer.state,
+            },
+            OptimizerView {
+                name: "critic",
+                params: c.critic.params(),
+                state: &c.critic_optimizer.state,
+            },
+            OptimizerView {
+                name: "alpha",
+                params: &c.log_alpha,
+                state: &c.alpha_optimizer.state,
+            },
+        ]
+    }
+
+    fn optimizers_mut(&mut self) -> Vec<OptimizerSlot<'_>> {
+        let c = &mut self.core;
+        vec![
+            OptimizerSlot {
+                name: "actor",
+                params: c.actor.params(),
+                state: &mut c.actor_optimizer.state,
+            },
+            OptimizerSlot {
+                name: "critic",
+                params: c.critic.params(),
+                state: &mut c.critic_optimizer.state,
+            },
+            OptimizerSlot {
+                name: "alpha",
+                params: &c.log_alpha,
+                state: &mut c.alpha_optimizer.state,
+            },
+        ]
+    }
+}
+
+/// A SAC actor alone: the squashed mean, `tanh(mu(s))`.
+pub struct SacActorAlone {
+    net: SquashedGaussianActor<f32>,
+    input: Array2<f32>,
+}
+
+impl SacActorAlone {
+    pub fn new(net: SquashedGaussianActor<f32>) -> SacActorAlone {
+        SacActorAlone {
+            net,
+            input: Array2::zeros((1, OBS_DIM)),
+        }
+    }
+}
+
+impl DeterministicActor for SacActorAlone {
+    fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        self.input
+            .row_mut(0)
+            .as_slice_mut()
+            .expect("row-major")
+            .copy_from_slice(obs);
+        let out = self.net.deterministic(self.input.view());
+        std::array::from_fn(|k| out[[0, k]])
     }
 }
 

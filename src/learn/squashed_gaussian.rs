@@ -11,12 +11,18 @@
 //!
 //! The backward pass takes dL/da and dL/dlog-pi per row and writes every parameter's
 //! gradient, through both heads and the trunk; forward beside backward, as every layer here.
-//! (Not yet wired into an agent: only the SAC update in `sac.rs` uses it.)
+//!
+//! Its state dict is CleanRL's `Actor`'s: the four layers and the buffers `action_scale`
+//! and `action_bias`, which map tanh's (-1, 1) onto the action box. BipedalWalker's box is
+//! [-1, 1], so they are 1 and 0; a file with others is refused rather than rescaled.
 
 use ndarray::{Array2, ArrayView1, ArrayView2, Axis};
 
+use super::networks::Network;
 use crate::nn::init::torch_linear_default;
-use crate::nn::{Linear, Params, Real, RowBuf};
+use crate::nn::serialize::{Loaded, SerializeError, TensorData};
+use crate::nn::state_dict::{load_state_dict, state_dict, Match};
+use crate::nn::{BatchNorm1d, Linear, Params, Real, RowBuf};
 use crate::rng::Pcg64;
 
 pub const LOG_STD_MIN: f64 = -5.0;
@@ -88,12 +94,9 @@ impl<T: Real> SquashedGaussianActor<T> {
         }
     }
 
-    pub fn params(&self) -> &Params<T> {
-        &self.params
-    }
-
-    pub fn params_mut(&mut self) -> &mut Params<T> {
-        &mut self.params
+    /// Actions per row.
+    pub fn actions(&self) -> usize {
+        self.mean.outputs()
     }
 
     /// The heads' outputs for `obs`: the mean, and the log-std squashed into its range
@@ -227,6 +230,86 @@ impl<T: Real> SquashedGaussianActor<T> {
     }
 }
 
+/// CleanRL's buffers and the value each must hold for BipedalWalker's [-1, 1] box.
+const ACTION_BUFFERS: [(&str, f64); 2] = [("action_scale", 1.0), ("action_bias", 0.0)];
+
+impl<T: Real> Network<T> for SquashedGaussianActor<T> {
+    fn params(&self) -> &Params<T> {
+        &self.params
+    }
+
+    fn params_mut(&mut self) -> &mut Params<T> {
+        &mut self.params
+    }
+
+    fn batch_norms(&self) -> Vec<&BatchNorm1d<T>> {
+        Vec::new()
+    }
+
+    fn batch_norms_mut(&mut self) -> Vec<&mut BatchNorm1d<T>> {
+        Vec::new()
+    }
+
+    fn state_dict(&self) -> Vec<TensorData> {
+        let mut out = state_dict(&self.params, &[]);
+        let act = self.actions();
+        for (name, value) in ACTION_BUFFERS {
+            out.push(TensorData::new(
+                name,
+                &[act],
+                &vec![constant::<T>(value); act],
+            ));
+        }
+        out
+    }
+
+    /// The buffers may be absent; where present they must be 1 and 0.
+    fn load_state_dict(
+        &mut self,
+        file: &Loaded,
+        prefix: &str,
+        matching: Match,
+    ) -> Result<(), SerializeError> {
+        let act = self.actions();
+        let mut buffers = Vec::new();
+        for (name, value) in ACTION_BUFFERS {
+            let full = format!("{prefix}{name}");
+            buffers.push(full.clone());
+            if !file.contains(&full) {
+                continue;
+            }
+            let data = file.tensor::<T>(&full, &[act])?;
+            if data.iter().any(|v| v.as_f64() != value) {
+                return Err(file.invalid(format!(
+                    "tensor '{full}' is not {value} everywhere: an actor for another action box than BipedalWalker's [-1, 1]"
+                )));
+            }
+        }
+        // A missing tensor is named first (a file of another network lacks ours).
+        let mut params = self.params.clone();
+        load_state_dict(&mut params, &mut [], file, prefix, Match::Subset)?;
+        if matching == Match::Strict {
+            let own: Vec<String> = self
+                .params
+                .specs()
+                .iter()
+                .map(|s| format!("{prefix}{}", s.name))
+                .collect();
+            if let Some(extra) = file
+                .names()
+                .into_iter()
+                .find(|n| n.starts_with(prefix) && !own.contains(n) && !buffers.contains(n))
+            {
+                return Err(
+                    file.invalid(format!("tensor '{extra}' does not belong to this network"))
+                );
+            }
+        }
+        self.params = params;
+        Ok(())
+    }
+}
+
 /// The log-probability CleanRL computes (`Normal.log_prob(u) - log(1 - a^2 + 1e-6)`), for
 /// checking the stable form against where both are accurate.
 pub fn log_prob_cleanrl(mu: f64, log_std: f64, eps: f64) -> f64 {
@@ -294,6 +377,50 @@ mod tests {
         let zero = Array2::zeros((6, 3));
         let (sampled, _) = a.sample(obs.view(), zero.view());
         assert_eq!(sampled.to_owned(), det);
+    }
+
+    #[test]
+    fn the_state_dict_is_cleanrls_and_another_action_box_is_refused() {
+        use crate::nn::serialize::to_bytes;
+        use std::collections::HashMap;
+        let a = actor();
+        let dict = a.state_dict();
+        let names: Vec<&str> = dict.iter().map(|t| t.name.as_str()).collect();
+        for name in [
+            "fc1.weight",
+            "fc_mean.bias",
+            "fc_logstd.weight",
+            "action_scale",
+            "action_bias",
+        ] {
+            assert!(names.contains(&name), "{name} missing from {names:?}");
+        }
+        let file = |dict: &[TensorData]| {
+            Loaded::from_bytes(
+                "actor.safetensors".into(),
+                to_bytes(dict, &HashMap::new()).unwrap(),
+            )
+            .unwrap()
+        };
+        let mut b = SquashedGaussianActor::<f64>::new(5, 3, [8, 6], &mut Pcg64::new(8, 0));
+        assert_ne!(a.params.values(), b.params.values());
+        b.load_state_dict(&file(&dict), "", Match::Strict).unwrap();
+        assert_eq!(a.params.values(), b.params.values());
+        let mut scaled = dict.clone();
+        scaled.retain(|t| t.name != "action_scale");
+        scaled.push(TensorData::new("action_scale", &[3], &[2.0f64, 2.0, 2.0]));
+        let e = b
+            .load_state_dict(&file(&scaled), "", Match::Strict)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("action_scale") && e.contains("[-1, 1]"), "{e}");
+        let mut extra = dict;
+        extra.push(TensorData::new("fc3.bias", &[3], &[0.0f64; 3]));
+        let e = b
+            .load_state_dict(&file(&extra), "", Match::Strict)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fc3.bias"), "{e}");
     }
 
     /// L = sum(w_a * a) + sum(w_l * log-pi): both paths of the backward, every parameter,

@@ -25,10 +25,8 @@ const WIDTH: u32 = 1400;
 const HEIGHT: u32 = 520;
 
 fn color(algo: Algo) -> RGBColor {
-    match algo {
-        Algo::Td3 => RGBColor(31, 119, 180),
-        Algo::Ddpg => RGBColor(214, 39, 40),
-    }
+    let (r, g, b) = algo.info().colour;
+    RGBColor(r, g, b)
 }
 
 /// Per group: x values and (mean, low, high) of the rolling-10 return over seeds.
@@ -94,10 +92,7 @@ fn band(values: &[f64], rng: &mut Pcg64) -> (f64, f64, f64) {
 
 /// Each curve's own bootstrap stream.
 fn band_rng(algo: Algo, panel: u64, greyed: bool) -> Pcg64 {
-    let algo = match algo {
-        Algo::Ddpg => 1,
-        Algo::Td3 => 2,
-    };
+    let algo = algo.info().stream;
     statistics::generator(0xC0_0000 + algo * 16 + panel * 2 + u64::from(greyed))
 }
 

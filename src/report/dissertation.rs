@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::data::RunData;
+use crate::agent::algorithms::{AfterPretraining, StudyClaims};
 use crate::agent::Algo;
 use crate::stats::mean_std;
 
@@ -108,14 +109,14 @@ fn early_score(algo: Algo, episode: u64, runs: &[&RunData]) -> Figure {
     }
 }
 
-fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
-    let (dissertation, protocol) = match algo {
-        Algo::Ddpg => (
+fn after_pretraining(algo: Algo, claim: AfterPretraining, runs: &[&RunData]) -> Figure {
+    let (dissertation, protocol) = match claim {
+        AfterPretraining::BestMean100 => (
             format!("about 250 within 500 episodes after {PRETRAIN_EPISODES} of pretraining"),
             "best rolling-100 mean within the first 500 episodes of a run started from a \
              pretrained run's networks (walker train --init-from)",
         ),
-        Algo::Td3 => (
+        AfterPretraining::FirstScoreOf300 => (
             format!("300 within 400 episodes after {PRETRAIN_EPISODES} of pretraining"),
             "first episode whose score (the mean of the last 10 returns, fewer before episode \
              10: what the study's listing prints and stops on) reaches 300, within 400 \
@@ -129,8 +130,8 @@ fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
                 .into(),
         }
     } else {
-        match algo {
-            Algo::Ddpg => {
+        match claim {
+            AfterPretraining::BestMean100 => {
                 let best: Vec<f64> = runs
                     .iter()
                     .filter_map(|r| {
@@ -143,7 +144,7 @@ fn after_pretraining(algo: Algo, runs: &[&RunData]) -> Figure {
                     .collect();
                 value(&best, runs.len(), "")
             }
-            Algo::Td3 => {
+            AfterPretraining::FirstScoreOf300 => {
                 let first: Vec<f64> = runs
                     .iter()
                     .filter_map(|r| {
@@ -226,25 +227,29 @@ fn training_time(runs: &[RunData]) -> Figure {
     }
 }
 
-/// Every figure of the dissertation that concerns the algorithms in `runs`.
+/// Every figure of the dissertation that concerns the algorithms in `runs` (those it
+/// studied: an algorithm's row says what the study claims of it).
 /// `pretraining`: the runs of the protocol's first phase (`compare --pretrain-episodes`),
 /// empty for a comparison from scratch. They trained from scratch: the early scores are
 /// theirs, and their time counts in the total.
 pub fn figures(algos: &[Algo], runs: &[RunData], pretraining: &[RunData]) -> Vec<Figure> {
     let mut out = Vec::new();
     for &algo in algos {
+        let Some(StudyClaims {
+            early_score_episode,
+            after_pretraining: claim,
+        }) = algo.info().study
+        else {
+            continue;
+        };
         let of: Vec<&RunData> = runs.iter().filter(|r| r.algo == algo).collect();
         let first: Vec<&RunData> = pretraining.iter().filter(|r| r.algo == algo).collect();
-        let episode = match algo {
-            Algo::Ddpg => 200,
-            Algo::Td3 => 100,
-        };
         out.push(early_score(
             algo,
-            episode,
+            early_score_episode,
             if first.is_empty() { &of } else { &first },
         ));
-        out.push(after_pretraining(algo, &of));
+        out.push(after_pretraining(algo, claim, &of));
     }
     let all: Vec<RunData> = pretraining.iter().chain(runs).cloned().collect();
     out.push(training_time(&all));

@@ -192,9 +192,28 @@ fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retr
 #[test]
 fn compare_refuses_bad_flags_and_unknown_algorithms() {
     walker()
-        .args(["compare", "td3", "sac", "--episodes", "2"])
+        .args(["compare", "td3", "ppo", "--episodes", "2"])
         .assert()
         .code(2);
+    // A preset for an algorithm not compared, or one an algorithm has no settings in.
+    let out = walker()
+        .args(["compare", "td3", "--episodes", "2", "--preset", "sac=paper"])
+        .output()
+        .unwrap();
+    refused(&out, "--preset sac=paper: sac is not trained here");
+    let out = walker()
+        .args([
+            "compare",
+            "td3",
+            "sac",
+            "--episodes",
+            "2",
+            "--preset",
+            "corrected",
+        ])
+        .output()
+        .unwrap();
+    refused(&out, "preset 'corrected' has no settings for sac");
     walker()
         .args(["compare", "td3", "--episodes", "2", "--seeds", "a,b"])
         .assert()

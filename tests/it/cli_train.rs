@@ -14,7 +14,11 @@ use serde_json::Value;
 #[test]
 fn same_command_twice_gives_byte_identical_metrics_and_checkpoints() {
     let dir = tempfile::tempdir().unwrap();
-    for algo in ["td3", "ddpg"] {
+    for (algo, networks) in [
+        ("td3", ["actor", "actor_target", "critic", "critic_target"]),
+        ("ddpg", ["actor", "actor_target", "critic", "critic_target"]),
+        ("sac", ["actor", "critic", "critic_target", "log_alpha"]),
+    ] {
         let (a, b) = (
             dir.path().join(format!("{algo}-a")),
             dir.path().join(format!("{algo}-b")),
@@ -36,14 +40,7 @@ fn same_command_twice_gives_byte_identical_metrics_and_checkpoints() {
         let lines: Vec<&str> = metrics.lines().collect();
         assert_eq!(lines.len(), 4, "{metrics}");
         assert!(lines[0].starts_with("episode,env_steps,return,length,mean_10,mean_100"));
-        for name in [
-            "actor",
-            "actor_target",
-            "critic",
-            "critic_target",
-            "optimizer",
-            "replay",
-        ] {
+        for name in networks.into_iter().chain(["optimizer", "replay"]) {
             assert!(a
                 .join("checkpoint")
                 .join(format!("{name}.safetensors"))
@@ -75,7 +72,7 @@ fn same_command_twice_gives_byte_identical_metrics_and_checkpoints() {
 #[test]
 fn resumed_runs_equal_uninterrupted_ones() {
     let dir = tempfile::tempdir().unwrap();
-    for algo in ["td3", "ddpg"] {
+    for algo in ["td3", "ddpg", "sac"] {
         let straight = dir.path().join(format!("{algo}-straight"));
         let split = dir.path().join(format!("{algo}-split"));
         ok(&train(algo, &straight, 4, &[]));
@@ -365,9 +362,25 @@ fn usage_errors_name_the_flag_and_exit_2() {
     let out = train("td3", &dir.path().join("y"), 1, &["--set", "nonsense=1"]);
     refused(&out, "'nonsense'");
     walker()
-        .args(["train", "sac", "--episodes", "1"])
+        .args(["train", "ppo", "--episodes", "1"])
         .assert()
         .code(2);
+    let out = walker()
+        .args(["train", "td3", "--episodes", "1", "--preset", "paper"])
+        .output()
+        .unwrap();
+    refused(&out, "preset 'paper' has no settings for td3 (it has: sac)");
+    // SAC's temperature on TD3 would be ignored: refused instead.
+    let out = train(
+        "td3",
+        &dir.path().join("z"),
+        1,
+        &["--set", "alpha_lr=0.001"],
+    );
+    refused(
+        &out,
+        "'alpha_lr' is an entropy temperature's, which td3 does not have",
+    );
     walker()
         .args(["train", "td3", "--episodes", "1", "--preset", "lazy"])
         .assert()

@@ -5,8 +5,8 @@
 
 use crate::common;
 
-use common::cli::{ok, same, walker, SMALL};
-use walker::agent::learner::{Learner, Role};
+use common::cli::{ok, same, small, walker};
+use walker::agent::learner::Learner;
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
 use walker::learn::study::{ddpg, td3};
@@ -67,29 +67,34 @@ fn one_update_gives_the_same_bits_on_every_kernel() {
     }
 }
 
-/// Parameters of both learners after three updates with products split over `threads`,
-/// each learner on a thread of its own (a thread can lead one learner pool in its life).
+/// Parameters of every algorithm's learner after three updates with products split over
+/// `threads`, each learner on a thread of its own (a thread can lead one learner pool in
+/// its life).
 fn threaded_bits(threads: usize) -> Vec<Vec<u8>> {
-    [Algo::Td3, Algo::Ddpg]
+    Algo::ALL
         .into_iter()
         .flat_map(|algo| {
             std::thread::spawn(move || {
                 let mut rng = Pcg64::for_purpose(5, 6);
                 let batch = random_batch(100, &mut rng);
-                let config = AgentConfig::preset(Preset::Thesis, algo);
+                let config = AgentConfig::preset(algo.info().default_preset, algo);
                 let mut learner = Learner::new(algo, &config, &mut rng);
                 learner.set_threads(threads).unwrap();
                 assert_eq!(learner.threads(), threads);
                 for _ in 0..3 {
                     learner.update(&batch, &mut rng);
                 }
-                Role::ALL.map(|role| {
-                    learner
-                        .state_dict(role)
-                        .into_iter()
-                        .flat_map(|t| t.bytes)
-                        .collect()
-                })
+                learner
+                    .network_names()
+                    .iter()
+                    .map(|&network| {
+                        learner
+                            .state_dict(network)
+                            .into_iter()
+                            .flat_map(|t| t.bytes)
+                            .collect::<Vec<u8>>()
+                    })
+                    .collect::<Vec<_>>()
             })
             .join()
             .unwrap()
@@ -150,7 +155,7 @@ fn training_runs_are_byte_identical_on_any_number_of_threads() {
 fn training_runs_are_byte_identical_on_every_kernel() {
     let root = tempfile::tempdir().unwrap();
     let kernels: Vec<Kernel> = Kernel::supported().collect();
-    for algo in ["td3", "ddpg"] {
+    for algo in ["td3", "ddpg", "sac"] {
         for &kernel in &kernels {
             let dir = root.path().join(format!("{algo}-{kernel}"));
             let out = walker()
@@ -158,7 +163,7 @@ fn training_runs_are_byte_identical_on_every_kernel() {
                 .args(["train", algo, "--quiet", "--episodes", "3", "--seed", "4"])
                 .args(["--checkpoint-every", "1", "--out"])
                 .arg(&dir)
-                .args(SMALL)
+                .args(small(algo))
                 .output()
                 .unwrap();
             ok(&out);

@@ -22,4 +22,5 @@ mod learning;
 mod reliability;
 mod slurm;
 mod torch_parity;
+mod torch_sac;
 mod torch_update;

@@ -119,8 +119,6 @@ impl Trainer {
                     source,
                 })?;
         }
-        let mut noise = Noise::new(&config.agent);
-        noise.state = state.noise_state;
         let mut trainer = Trainer {
             exploration_rng: restore(&state.rng.exploration)?,
             replay_rng: restore(&state.rng.replay)?,
@@ -136,7 +134,6 @@ impl Trainer {
             env,
             learner,
             replay,
-            noise,
             config,
             _lock: lock,
         };

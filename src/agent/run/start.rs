@@ -215,7 +215,6 @@ impl Trainer {
         }
         let trainer = Trainer {
             replay,
-            noise: Noise::new(&config.agent),
             exploration_rng: Pcg64::for_purpose(seed, EXPLORATION_STREAM),
             replay_rng: Pcg64::for_purpose(seed, REPLAY_STREAM),
             update_rng: Pcg64::for_purpose(seed, UPDATE_STREAM),
@@ -285,8 +284,8 @@ fn load_initial_networks(
         });
     }
     let mut sha256 = std::collections::BTreeMap::new();
-    for role in Role::ALL {
-        let path = ckpt.join(role.file_name());
+    for &network in learner.network_names() {
+        let path = ckpt.join(super::super::learner::file_name(network));
         let bytes = fs::read(&path).map_err(|source| {
             TrainError::Load(CheckpointError::Io {
                 path: path.clone(),
@@ -300,9 +299,9 @@ fn load_initial_networks(
         let file = Loaded::from_bytes(path.display().to_string(), bytes)
             .map_err(|e| TrainError::Load(e.into()))?;
         learner
-            .load_network(role, &file)
+            .load_network(network, &file)
             .map_err(|e| TrainError::Load(e.into()))?;
-        sha256.insert(role.name().to_string(), digest);
+        sha256.insert(network.to_string(), digest);
     }
     Ok(InitFrom {
         checkpoint: ckpt.display().to_string(),

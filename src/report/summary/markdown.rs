@@ -26,7 +26,7 @@ impl Summary {
             .collect::<Vec<_>>()
             .join(" vs ");
         md.push_str(&format!(
-            "# {title} on BipedalWalker{}-v3\n\n{}, seeds {:?}, preset `{}`, physics {}.\n\n",
+            "# {title} on BipedalWalker{}-v3\n\n{}, seeds {:?}, {}, physics {}.\n\n",
             if self.hardcore { "Hardcore" } else { "" },
             if self.pretrain_episodes > 0 {
                 format!(
@@ -44,7 +44,12 @@ impl Summary {
                 format!("{} episodes per run", self.episodes)
             },
             self.seeds,
-            self.preset,
+            if self.preset.contains('=') {
+                let each: Vec<String> = self.preset.split(", ").map(|p| format!("`{p}`")).collect();
+                format!("presets {}", each.join(", "))
+            } else {
+                format!("preset `{}`", self.preset)
+            },
             self.machine.physics
         ));
         md.push_str(&format!("{}\n\n", self.verdict));

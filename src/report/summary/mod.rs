@@ -135,11 +135,28 @@ pub struct PretrainingRun {
 /// Each group's own bootstrap stream: its intervals do not depend on what else ran (the
 /// k-th grid point of an algorithm: stream + 16 k; without a grid, k = 0).
 fn group_stream(algo: Algo, point: usize) -> u64 {
-    let algo = match algo {
-        Algo::Ddpg => 1,
-        Algo::Td3 => 2,
-    };
-    algo + 16 * point as u64
+    algo.info().stream + 16 * point as u64
+}
+
+/// The runs' preset (`corrected`), or each algorithm's where they differ, in the runs'
+/// order (`td3=corrected, sac=paper`, as `--preset` spells it).
+fn presets(runs: &[RunData]) -> String {
+    let mut each: Vec<(Algo, &str)> = Vec::new();
+    for r in runs {
+        let entry = (r.algo, r.config.preset.name());
+        if !each.contains(&entry) {
+            each.push(entry);
+        }
+    }
+    match each.as_slice() {
+        [] => "?".into(),
+        [(_, one), rest @ ..] if rest.iter().all(|(_, p)| p == one) => one.to_string(),
+        _ => each
+            .iter()
+            .map(|(algo, preset)| format!("{algo}={preset}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
 }
 
 fn pair(values: &[f64]) -> (f64, f64) {
@@ -261,7 +278,7 @@ impl Summary {
             seeds: plan.seeds.clone(),
             test_episodes: plan.test_episodes,
             test_seed: plan.test_seed,
-            preset: first.map_or("?".into(), |r| r.config.preset.name().to_string()),
+            preset: presets(runs),
             max_env_steps: first.map_or(0, |r| r.config.max_env_steps),
             hardcore: first.is_some_and(|r| r.hardcore),
             machine: Machine {

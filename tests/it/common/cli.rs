@@ -29,6 +29,26 @@ pub const SMALL: [&str; 6] = [
     "buffer_size=5000",
 ];
 
+/// What SAC's `paper` preset needs beside [`SMALL`] to update within a few short episodes
+/// (it acts at random and waits for 10,000 transitions first).
+pub const SAC_SMALL: [&str; 6] = [
+    "--set",
+    "learning_starts=200",
+    "--set",
+    "random_steps=200",
+    "--set",
+    "batch_size=64",
+];
+
+/// The small settings of `algo`'s runs.
+pub fn small(algo: &str) -> Vec<&'static str> {
+    let mut args = SMALL.to_vec();
+    if algo == "sac" {
+        args.extend(SAC_SMALL);
+    }
+    args
+}
+
 pub fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::process::Output {
     let mut cmd = walker();
     cmd.args([
@@ -40,7 +60,7 @@ pub fn train(algo: &str, out: &Path, episodes: u32, extra: &[&str]) -> std::proc
         "--out",
     ])
     .arg(out)
-    .args(SMALL)
+    .args(small(algo))
     .args(extra);
     if !extra.contains(&"--checkpoint-every") {
         cmd.args(["--checkpoint-every", "1"]);

@@ -1,11 +1,39 @@
-//! Exploration noise: Gaussian for TD3, Ornstein-Uhlenbeck for DDPG (faithful and fixed).
+//! Exploration noise added to a deterministic actor's action: Gaussian for TD3,
+//! Ornstein-Uhlenbeck for DDPG (faithful and fixed).
 
 use rand::Rng;
 use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
-use super::config::{AgentConfig, Exploration, Increments};
 use crate::env::constants::ACT_DIM;
 use crate::rng::Pcg64;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Exploration {
+    /// `action + N(0, sigma)`, TD3's exploration.
+    Gaussian,
+    /// Ornstein-Uhlenbeck noise, DDPG's.
+    Ou,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Increments {
+    /// `random.random()`: uniform on [0, 1), the study's listing (a bug: a positive drift).
+    Uniform,
+    /// Standard normal, as Ornstein-Uhlenbeck noise is defined.
+    Normal,
+}
+
+/// What the noise is: its kind and parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseConfig {
+    pub kind: Exploration,
+    pub sigma: f64,
+    pub theta: f64,
+    pub increments: Increments,
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Noise {
@@ -18,12 +46,12 @@ pub struct Noise {
 }
 
 impl Noise {
-    pub fn new(config: &AgentConfig) -> Noise {
+    pub fn new(config: NoiseConfig) -> Noise {
         Noise {
-            kind: config.exploration,
-            sigma: config.exploration_sigma,
-            theta: config.ou_theta,
-            increments: config.ou_increments,
+            kind: config.kind,
+            sigma: config.sigma,
+            theta: config.theta,
+            increments: config.increments,
             state: [0.0; ACT_DIM],
         }
     }
@@ -57,10 +85,10 @@ impl Noise {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::config::{Algo, Preset};
+    use crate::agent::config::{AgentConfig, Algo, Preset};
 
     fn long_run_mean(preset: Preset) -> f64 {
-        let mut noise = Noise::new(&AgentConfig::preset(preset, Algo::Ddpg));
+        let mut noise = Noise::new(AgentConfig::preset(preset, Algo::Ddpg).noise());
         let mut rng = Pcg64::for_purpose(4, 4);
         let n = 20_000;
         (0..n).map(|_| noise.sample(&mut rng)[0]).sum::<f64>() / n as f64
@@ -77,7 +105,7 @@ mod tests {
 
     #[test]
     fn gaussian_noise_has_the_configured_spread() {
-        let mut noise = Noise::new(&AgentConfig::preset(Preset::Thesis, Algo::Td3));
+        let mut noise = Noise::new(AgentConfig::preset(Preset::Thesis, Algo::Td3).noise());
         let mut rng = Pcg64::for_purpose(5, 5);
         let xs: Vec<f64> = (0..10_000).map(|_| noise.sample(&mut rng)[2]).collect();
         let var = xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64;
