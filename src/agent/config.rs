@@ -897,12 +897,16 @@ random_steps = 500
             expect.fall_reward = -10.0;
             expect.random_steps = 10_000;
             expect.stop_mean_return = 0.0;
+            if algo == Algo::Td3 {
+                expect.buffer_size = 200_000;
+            }
             assert_eq!(AgentConfig::preset(Preset::Tuned, algo), expect, "{algo}");
         }
         for field in [
             "fall_reward = -10",
             "random_steps = 10000",
             "stop_mean_return = 0",
+            "buffer_size = 200000",
         ] {
             assert!(
                 TUNED_TOML.contains(&format!("#   {field}")),
