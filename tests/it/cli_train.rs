@@ -222,24 +222,7 @@ fn eval_and_act_work_on_a_run() {
 #[test]
 fn act_runs_a_pytorch_saved_actor_as_it_is() {
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/torch");
-    let io = walker::nn::serialize::Loaded::read(&data.join("td3_actor_io.safetensors")).unwrap();
-    let obs = io.tensor::<f32>("obs", &[32, 24]).unwrap();
-    let expected = io.tensor::<f32>("action", &[32, 4]).unwrap();
-    let input: String = obs
-        .chunks(24)
-        .map(|row| format!("{}\n", serde_json::to_string(row).unwrap()))
-        .collect();
-    let out = walker()
-        .args(["act", "--algo", "td3", "--actor"])
-        .arg(data.join("td3_actor_state.safetensors"))
-        .write_stdin(input)
-        .output()
-        .unwrap();
-    ok(&out);
-    let got: Vec<f32> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .flat_map(|l| serde_json::from_str::<Vec<f32>>(l).unwrap())
-        .collect();
+    let (got, expected) = crate::common::torch::act_on_fixture("td3", "td3_actor");
     assert_eq!(got.len(), expected.len());
     for (a, b) in got.iter().zip(&expected) {
         assert!((a - b).abs() < 1e-5, "{a} vs {b}");

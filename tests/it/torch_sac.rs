@@ -9,12 +9,10 @@
 //! head, a temperature stepped the wrong way or on the wrong sample, or a missing soft
 //! update changes numbers compared here. And an actor CleanRL saved runs in `walker act`.
 
-use std::path::PathBuf;
-
 use crate::common;
 
-use common::cli::{ok, walker};
-use common::torch::{close, fixture, matrix, scalar, vector};
+use common::cli::walker;
+use common::torch::{act_on_fixture, close, fixture, fixture_path, matrix, scalar, vector};
 use walker::learn::sac::{Sac, SacConfig};
 use walker::learn::squashed_gaussian::SquashedGaussianActor;
 use walker::learn::{Batch, Network, Td3Critic};
@@ -147,30 +145,12 @@ fn two_sac_updates_match_pytorch_on_cleanrls_modules() {
 
 #[test]
 fn act_runs_an_actor_cleanrl_saved_as_it_is() {
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/torch");
-    let io = fixture("sac_actor_io");
-    let obs = io.tensor::<f32>("obs", &[32, 24]).unwrap();
-    let expected = io.tensor::<f32>("action", &[32, 4]).unwrap();
-    let input: String = obs
-        .chunks(24)
-        .map(|row| format!("{}\n", serde_json::to_string(row).unwrap()))
-        .collect();
-    let out = walker()
-        .args(["act", "--algo", "sac", "--actor"])
-        .arg(data.join("sac_actor_state.safetensors"))
-        .write_stdin(input)
-        .output()
-        .unwrap();
-    ok(&out);
-    let got: Vec<f32> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .flat_map(|l| serde_json::from_str::<Vec<f32>>(l).unwrap())
-        .collect();
+    let (got, expected) = act_on_fixture("sac", "sac_actor");
     close("actions", got, &expected);
     // A TD3 actor's file read as SAC is refused, naming the tensor it lacks.
     let out = walker()
         .args(["act", "--algo", "sac", "--actor"])
-        .arg(data.join("td3_actor_state.safetensors"))
+        .arg(fixture_path("td3_actor_state"))
         .write_stdin("")
         .output()
         .unwrap();

@@ -8,11 +8,15 @@ use walker::nn::serialize::Loaded;
 /// Agreement with PyTorch: absolute below 1, relative above.
 pub const TOL: f32 = 1e-5;
 
-pub fn fixture(name: &str) -> Loaded {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+pub fn fixture_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/torch")
-        .join(format!("{name}.safetensors"));
-    Loaded::read(&path).unwrap_or_else(|e| panic!("{e} (run scripts/torch_fixtures.py)"))
+        .join(format!("{name}.safetensors"))
+}
+
+pub fn fixture(name: &str) -> Loaded {
+    Loaded::read(&fixture_path(name))
+        .unwrap_or_else(|e| panic!("{e} (run scripts/torch_fixtures.py)"))
 }
 
 pub fn shape_of(file: &Loaded, name: &str) -> Vec<usize> {
@@ -51,4 +55,28 @@ pub fn within(what: &str, ours: impl IntoIterator<Item = f32>, theirs: &[f32], t
 
 pub fn close(what: &str, ours: impl IntoIterator<Item = f32>, theirs: &[f32]) {
     within(what, ours, theirs, TOL)
+}
+
+/// A PyTorch-saved actor (`tests/data/torch/{name}_state.safetensors`) run by `walker act
+/// --algo ALGO` on the observations of `{name}_io`: walker's actions and PyTorch's.
+pub fn act_on_fixture(algo: &str, name: &str) -> (Vec<f32>, Vec<f32>) {
+    let io = fixture(&format!("{name}_io"));
+    let obs = io.tensor::<f32>("obs", &[32, 24]).unwrap();
+    let expected = io.tensor::<f32>("action", &[32, 4]).unwrap();
+    let input: String = obs
+        .chunks(24)
+        .map(|row| format!("{}\n", serde_json::to_string(row).unwrap()))
+        .collect();
+    let out = super::cli::walker()
+        .args(["act", "--algo", algo, "--actor"])
+        .arg(fixture_path(&format!("{name}_state")))
+        .write_stdin(input)
+        .output()
+        .unwrap();
+    super::cli::ok(&out);
+    let got = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .flat_map(|l| serde_json::from_str::<Vec<f32>>(l).unwrap())
+        .collect();
+    (got, expected)
 }
