@@ -17,7 +17,7 @@
 //! `critic_target` (CleanRL's `qf1`/`qf2` and their targets, one file each pair), and
 //! `log_alpha`; its optimizers are `actor`, `critic` and `alpha`.
 
-use ndarray::{Array1, Array2, ArrayView2, Zip};
+use ndarray::{Array1, Array2, ArrayView2};
 use rand_distr::{Distribution, StandardNormal};
 
 use super::algorithm::{
@@ -26,9 +26,8 @@ use super::algorithm::{
 use super::batch::Batch;
 use super::networks::{CriticNet, Network, Td3Critic};
 use super::squashed_gaussian::SquashedGaussianActor;
-use super::update::UpdateStats;
+use super::update::{backup, critic_step, min_over_heads, UpdateStats};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
-use crate::nn::loss::mse_with_grad;
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::{load_state_dict, state_dict, Match};
 use crate::nn::{Adam, AdamConfig, Mode, Params, Real};
@@ -160,35 +159,20 @@ impl<T: Real> Sac<T> {
             .sample(batch.next_obs.view(), self.eps_next.view());
         self.critic_target
             .forward(batch.next_obs.view(), next_action, Mode::Train);
-        self.target_q.assign(&self.critic_target.q(0));
-        Zip::from(&mut self.target_q)
-            .and(&self.critic_target.q(1))
-            .for_each(|t, &q| *t = t.min(q));
-        let gamma = T::of(c.gamma);
-        for (r, t) in self.target_q.iter_mut().enumerate() {
-            let soft = *t - alpha * next_log_prob[r];
-            *t = batch.rewards[[r, 0]] + (T::one() - batch.dones[[r, 0]]) * gamma * soft;
+        min_over_heads(&self.critic_target, &mut self.target_q);
+        for (t, &lp) in self.target_q.iter_mut().zip(next_log_prob.iter()) {
+            *t = *t - alpha * lp;
         }
+        backup(&mut self.target_q, batch, c.gamma);
 
         // Critics: MSE of each head to the target.
-        self.critic
-            .forward(batch.obs.view(), batch.actions.view(), Mode::Train);
-        let mut critic_loss = 0.0;
-        for h in 0..2 {
-            critic_loss += mse_with_grad(
-                self.critic.q(h),
-                self.target_q.view(),
-                self.d_q[h].view_mut(),
-            )
-            .as_f64();
-        }
-        let mean_q = self.critic.q(0).iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
-        self.critic.backward(
-            batch.obs.view(),
-            batch.actions.view(),
-            &[self.d_q[0].view(), self.d_q[1].view()],
+        let (critic_loss, mean_q) = critic_step(
+            &mut self.critic,
+            &mut self.critic_optimizer,
+            batch,
+            self.target_q.view(),
+            &mut self.d_q,
         );
-        self.critic_optimizer.step(self.critic.params_mut());
 
         // Actor: mean(alpha log pi(a|s) - min_h Q_h(s, a)), through the updated critics.
         let actor_loss = self.actor_loss_and_grads(batch.obs.view(), alpha);

@@ -124,7 +124,6 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
     fn update_drawn(&mut self, batch: &Batch<T>) -> UpdateStats {
         let c = self.config;
         let n = batch.len();
-        let heads = self.critic.heads();
         self.updates += 1;
 
         // Targets: y = r + gamma * (1 - done) * min_h Q'_h(s', pi'(s') + noise).
@@ -144,35 +143,17 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
         }
         self.critic_target
             .forward(batch.next_obs.view(), self.next_action.view(), Mode::Train);
-        self.target_q.assign(&self.critic_target.q(0));
-        for h in 1..heads {
-            Zip::from(&mut self.target_q)
-                .and(&self.critic_target.q(h))
-                .for_each(|t, &q| *t = t.min(q));
-        }
-        let gamma = T::of(c.gamma);
-        Zip::from(&mut self.target_q)
-            .and(&batch.rewards)
-            .and(&batch.dones)
-            .for_each(|t, &r, &d| *t = r + (T::one() - d) * gamma * *t);
+        min_over_heads(&self.critic_target, &mut self.target_q);
+        backup(&mut self.target_q, batch, c.gamma);
 
         // Critic: sum over heads of MSE to the target.
-        self.critic
-            .forward(batch.obs.view(), batch.actions.view(), Mode::Train);
-        let mut critic_loss = 0.0;
-        for h in 0..heads {
-            critic_loss += mse_with_grad(
-                self.critic.q(h),
-                self.target_q.view(),
-                self.d_q[h].view_mut(),
-            )
-            .as_f64();
-        }
-        let mean_q = self.critic.q(0).iter().map(|q| q.as_f64()).sum::<f64>() / n as f64;
-        let d_q: [ArrayView2<T>; 2] = [self.d_q[0].view(), self.d_q[1].view()];
-        self.critic
-            .backward(batch.obs.view(), batch.actions.view(), &d_q[..heads]);
-        self.critic_optimizer.step(self.critic.params_mut());
+        let (critic_loss, mean_q) = critic_step(
+            &mut self.critic,
+            &mut self.critic_optimizer,
+            batch,
+            self.target_q.view(),
+            &mut self.d_q,
+        );
 
         // Delayed policy update: ascend Q1(s, pi(s)), then move both targets by tau.
         let mut actor_loss = None;
@@ -205,4 +186,48 @@ impl<T: Real, A: ActorNet<T>, C: CriticNet<T>> ActorCritic<T, A, C> {
             actor_loss,
         }
     }
+}
+
+/// `out = min_h Q_h` over the critic's heads after its forward (the first head alone for
+/// one).
+pub(crate) fn min_over_heads<T: Real, C: CriticNet<T>>(critic: &C, out: &mut Array2<T>) {
+    out.assign(&critic.q(0));
+    for h in 1..critic.heads() {
+        Zip::from(&mut *out)
+            .and(&critic.q(h))
+            .for_each(|t, &q| *t = t.min(q));
+    }
+}
+
+/// The Bellman backup in place: `y = r + gamma (1 - done) * y`, `y` holding the next
+/// states' value.
+pub(crate) fn backup<T: Real>(target: &mut Array2<T>, batch: &Batch<T>, gamma: f64) {
+    let gamma = T::of(gamma);
+    Zip::from(target)
+        .and(&batch.rewards)
+        .and(&batch.dones)
+        .for_each(|t, &r, &d| *t = r + (T::one() - d) * gamma * *t);
+}
+
+/// The critic half every actor-critic shares: each head regressed on `target_q` by MSE (the
+/// heads' losses summed), dL/dQ in `d_q`, one optimizer step. The summed loss and the first
+/// head's mean Q, before the step.
+pub(crate) fn critic_step<T: Real, C: CriticNet<T>>(
+    critic: &mut C,
+    optimizer: &mut Adam<T>,
+    batch: &Batch<T>,
+    target_q: ArrayView2<T>,
+    d_q: &mut [Array2<T>; 2],
+) -> (f64, f64) {
+    let heads = critic.heads();
+    critic.forward(batch.obs.view(), batch.actions.view(), Mode::Train);
+    let mut critic_loss = 0.0;
+    for h in 0..heads {
+        critic_loss += mse_with_grad(critic.q(h), target_q, d_q[h].view_mut()).as_f64();
+    }
+    let mean_q = critic.q(0).iter().map(|q| q.as_f64()).sum::<f64>() / batch.len() as f64;
+    let views: [ArrayView2<T>; 2] = [d_q[0].view(), d_q[1].view()];
+    critic.backward(batch.obs.view(), batch.actions.view(), &views[..heads]);
+    optimizer.step(critic.params_mut());
+    (critic_loss, mean_q)
 }
