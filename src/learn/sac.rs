@@ -161,7 +161,7 @@ impl<T: Real> Sac<T> {
             .forward(batch.next_obs.view(), next_action, Mode::Train);
         min_over_heads(&self.critic_target, &mut self.target_q);
         for (t, &lp) in self.target_q.iter_mut().zip(next_log_prob.iter()) {
-            *t = *t - alpha * lp;
+            *t -= alpha * lp;
         }
         backup(&mut self.target_q, batch, c.gamma);
 

@@ -222,8 +222,8 @@ pub(crate) fn critic_step<T: Real, C: CriticNet<T>>(
     let heads = critic.heads();
     critic.forward(batch.obs.view(), batch.actions.view(), Mode::Train);
     let mut critic_loss = 0.0;
-    for h in 0..heads {
-        critic_loss += mse_with_grad(critic.q(h), target_q, d_q[h].view_mut()).as_f64();
+    for (h, d) in d_q.iter_mut().enumerate().take(heads) {
+        critic_loss += mse_with_grad(critic.q(h), target_q, d.view_mut()).as_f64();
     }
     let mean_q = critic.q(0).iter().map(|q| q.as_f64()).sum::<f64>() / batch.len() as f64;
     let views: [ArrayView2<T>; 2] = [d_q[0].view(), d_q[1].view()];
