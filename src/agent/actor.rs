@@ -73,15 +73,22 @@ impl TrainedActor {
     /// Whether the run in `dir` keeps its final actor, where [`TrainedActor::final_of_run`]
     /// looks for it (a published copy may leave it out).
     pub fn final_is_kept(dir: &Path) -> bool {
-        checkpoint::locate(dir).is_some() || dir.join(PUBLISHED_ACTOR).is_file()
+        TrainedActor::final_path(dir).is_some()
+    }
+
+    /// The file of the run's final actor: its checkpoint's `actor.safetensors`, or a
+    /// published copy's beside its CSVs.
+    pub fn final_path(dir: &Path) -> Option<std::path::PathBuf> {
+        match checkpoint::locate(dir) {
+            Some(ckpt) => Some(ckpt.join(PUBLISHED_ACTOR)),
+            None => Some(dir.join(PUBLISHED_ACTOR)).filter(|p| p.is_file()),
+        }
     }
 
     pub fn final_of_run(dir: &Path, algo: Algo) -> Result<TrainedActor, CheckpointError> {
-        let published = dir.join(PUBLISHED_ACTOR);
-        if checkpoint::locate(dir).is_none() && published.is_file() {
-            return Ok(TrainedActor::from_file(algo, &published)?);
-        }
-        Ok(TrainedActor::from_checkpoint(dir)?.0)
+        let path = TrainedActor::final_path(dir)
+            .ok_or_else(|| CheckpointError::Missing(dir.to_path_buf()))?;
+        Ok(TrainedActor::from_file(algo, &path)?)
     }
 
     pub fn act_f32(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {

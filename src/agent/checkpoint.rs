@@ -48,6 +48,11 @@ pub struct TrainState {
     pub noise_state: [f64; ACT_DIM],
     pub replay_capacity: usize,
     pub replay_cursor: usize,
+    /// Each network file of this checkpoint (`actor`, ...) -> its SHA-256, hex: what a
+    /// resume and verify hold the files to. Absent in checkpoints written before it was
+    /// recorded.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub networks_sha256: std::collections::BTreeMap<String, String>,
 }
 
 /// Why a checkpoint cannot be written or read. Display names the file once; the
@@ -161,12 +166,13 @@ fn write_aside(
     }
     fs::create_dir_all(tmp).map_err(io(tmp))?;
     let meta = HashMap::from([("format".to_string(), "pt".to_string())]);
+    let mut state = state.clone();
     for &network in learner.network_names() {
-        serialize::save(
-            &tmp.join(learner::file_name(network)),
-            &learner.state_dict(network),
-            &meta,
-        )?;
+        let bytes = serialize::to_bytes(&learner.state_dict(network), &meta)?;
+        serialize::write_atomic(&tmp.join(learner::file_name(network)), &bytes)?;
+        state
+            .networks_sha256
+            .insert(network.to_string(), crate::files::sha256_hex(&bytes));
     }
     let moments = learner.optimizer_moments();
     serialize::save(&tmp.join("optimizer.safetensors"), &moments, &meta)?;
@@ -180,7 +186,7 @@ fn write_aside(
         TensorData::new("dones", &[n], dones),
     ];
     serialize::save(&tmp.join("replay.safetensors"), &tensors, &HashMap::new())?;
-    let text = serde_json::to_string_pretty(state).expect("state serialises") + "\n";
+    let text = serde_json::to_string_pretty(&state).expect("state serialises") + "\n";
     serialize::write_atomic(&tmp.join("state.json"), text.as_bytes())?;
     Ok(())
 }
@@ -216,7 +222,10 @@ pub fn load(
 ) -> Result<(Learner, Replay), CheckpointError> {
     let mut learner = Learner::new(state.algo, config, &mut Pcg64::new(0, 0));
     for &network in learner.network_names() {
-        let file = Loaded::read(&dir.join(learner::file_name(network)))?;
+        let path = dir.join(learner::file_name(network));
+        let bytes = fs::read(&path).map_err(io(&path))?;
+        check_hash(state, network, &path, &bytes)?;
+        let file = Loaded::from_bytes(path.display().to_string(), bytes)?;
         learner.load_network(network, &file)?;
     }
     let optimizer = Loaded::read(&dir.join("optimizer.safetensors"))?;
@@ -239,6 +248,35 @@ pub fn load(
             }
         })?;
     Ok((learner, replay))
+}
+
+/// The network file `path` (`network`'s) against the SHA-256 `state` records for it, where
+/// it records one.
+pub fn check_hash(
+    state: &TrainState,
+    network: &str,
+    path: &Path,
+    bytes: &[u8],
+) -> Result<(), CheckpointError> {
+    match state.networks_sha256.get(network) {
+        Some(recorded) if *recorded != crate::files::sha256_hex(bytes) => {
+            Err(CheckpointError::Invalid {
+                file: path.display().to_string(),
+                reason: "its SHA-256 is not the one state.json records for it: not the network this checkpoint saved".into(),
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Every network file of the checkpoint in `dir` against the hashes its state records.
+pub fn check_hashes(dir: &Path, state: &TrainState) -> Result<(), CheckpointError> {
+    for &network in state.algo.info().networks {
+        let path = dir.join(learner::file_name(network));
+        let bytes = fs::read(&path).map_err(io(&path))?;
+        check_hash(state, network, &path, &bytes)?;
+    }
+    Ok(())
 }
 
 /// Transitions in a replay file: the length of its `rewards` vector.

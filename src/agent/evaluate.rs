@@ -62,13 +62,17 @@ pub struct Summary {
 }
 
 /// `solved.json` (and `solved-best.json`): a solved test's summary, its seed and every
-/// episode's return, so that the summary can be recomputed and the test told apart.
+/// episode's return, so that the summary can be recomputed and the test told apart, and the
+/// SHA-256 of the actor file that played it, so that it cannot be passed off as another
+/// actor's (absent in files written before it was recorded).
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct SolvedFile {
     #[serde(flatten)]
     pub summary: Summary,
     pub seed: u64,
     pub returns: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actor_sha256: Option<String>,
 }
 
 pub const SOLVED_MEAN: f64 = 300.0;
@@ -79,6 +83,15 @@ pub const TEST_SEED: u64 = 1000;
 pub const TEST_EPISODES: u64 = 100;
 
 impl SolvedFile {
+    /// Whether it names an actor other than the file `actor` (one it does not name at all
+    /// passes: an older file).
+    pub fn names_another_actor(&self, actor: &std::path::Path) -> std::io::Result<bool> {
+        match &self.actor_sha256 {
+            Some(recorded) => Ok(*recorded != crate::files::sha256_of(actor)?),
+            None => Ok(false),
+        }
+    }
+
     /// Writes it aside and renames it into `path`.
     pub fn write(&self, path: &std::path::Path) -> std::io::Result<()> {
         let text = serde_json::to_string_pretty(self).expect("a solved test serialises") + "\n";

@@ -8,8 +8,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use sha2::{Digest, Sha256};
-
 use super::best::{self, BestEval};
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
 use super::config::{AgentConfig, Algo, ConfigError, InitFrom, RunConfig};
@@ -292,6 +290,8 @@ impl Trainer {
             noise_state: self.learner.exploration_state(),
             replay_capacity: self.replay.capacity(),
             replay_cursor: self.replay.cursor(),
+            // Filled in as the checkpoint writes the networks.
+            networks_sha256: Default::default(),
         }
     }
 
@@ -497,10 +497,12 @@ impl Trainer {
             evaluate::TEST_SEED,
             evaluate::TEST_EPISODES,
         )?;
+        let kept = best::path(&self.dir);
         let test = evaluate::SolvedFile {
             summary: evaluate::summarize(&returns),
             seed: evaluate::TEST_SEED,
             returns,
+            actor_sha256: Some(crate::files::sha256_of(&kept).map_err(io(&kept))?),
         };
         test.write(&path).map_err(io(&path))?;
         Ok(test.summary.mean >= threshold)

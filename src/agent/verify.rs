@@ -13,8 +13,6 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use sha2::{Digest, Sha256};
-
 use super::best::{self, BestEval};
 use super::checkpoint::{self, TrainState};
 use super::config::{AgentConfig, Algo, RunConfig, RunSettings};
@@ -387,6 +385,13 @@ pub fn run_folder(
         let state = state.as_ref().expect("a checkpoint has its state");
         if episodes_done > 0 {
             actor_file(&ckpt.join("actor.safetensors"), config.algo)?;
+        }
+        checkpoint::check_hashes(ckpt, state).map_err(|e| bad_from(ckpt, e))?;
+        if state.networks_sha256.is_empty() {
+            unchecked.push(format!(
+                "{}: a checkpoint from before walker recorded its networks' SHA-256 (their files are not tied to it)",
+                dir.display()
+            ));
         }
         if depth == Depth::Full {
             full_checkpoint(ckpt, &config.agent, state)?;
@@ -937,7 +942,11 @@ fn solved_tests(
     has_best: bool,
 ) -> Result<Vec<PathBuf>, VerifyError> {
     let mut stale = Vec::new();
-    for (name, wanted) in [("solved.json", true), ("solved-best.json", has_best)] {
+    let actors = [TrainedActor::final_path(dir), Some(best::path(dir))];
+    for ((name, wanted), actor) in [("solved.json", true), ("solved-best.json", has_best)]
+        .into_iter()
+        .zip(actors)
+    {
         let path = dir.join(name);
         if !path.is_file() {
             continue;
@@ -955,6 +964,22 @@ fn solved_tests(
         });
         if other_test || !progress.is_complete() || !wanted {
             stale.push(path);
+            continue;
+        }
+        // A test names the actor file that played it: one swapped in since is refused.
+        if let Some(actor) = actor.filter(|a| a.is_file()) {
+            if file
+                .names_another_actor(&actor)
+                .map_err(|e| bad_from(&actor, e))?
+            {
+                return Err(bad(
+                    &path,
+                    format!(
+                        "its actor_sha256 is not that of {}: the test of another actor",
+                        actor.display()
+                    ),
+                ));
+            }
         }
     }
     Ok(stale)
@@ -987,10 +1012,7 @@ fn init_sources(
     };
     for &network in config.algo.info().networks {
         let path = ckpt.join(learner::file_name(network));
-        let digest: String = Sha256::digest(read(&path)?)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let digest = crate::files::sha256_hex(&read(&path)?);
         if init.sha256.get(network) != Some(&digest) {
             let what = format!(
                 "its initial {network} was {}, whose SHA-256 is no longer the one recorded",

@@ -299,6 +299,7 @@ fn a_solved_test_of_another_seed_or_length_is_stale_and_a_forged_one_refused() {
         summary: evaluate::summarize(&returns),
         seed: 1000,
         returns: returns.clone(),
+        actor_sha256: None,
     };
     let path = dir.path().join("solved.json");
     fs::write(&path, serde_json::to_string(&file).unwrap()).unwrap();
@@ -314,6 +315,57 @@ fn a_solved_test_of_another_seed_or_length_is_stale_and_a_forged_one_refused() {
     let e = err(dir.path(), &c);
     assert!(
         e.contains("solved.json") && e.contains("not that of its returns"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_network_swapped_into_the_checkpoint_or_a_test_of_another_actor_is_refused() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let c = trained(a.path(), 2);
+    let mut other = config(2);
+    other.seed = 6;
+    let mut t = Trainer::create(b.path(), other, false, None).unwrap();
+    t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    let state = checkpoint::read_state(&a.path().join("checkpoint")).unwrap();
+    assert_eq!(
+        state.networks_sha256.keys().collect::<Vec<_>>(),
+        ["actor", "actor_target", "critic", "critic_target"],
+        "state.json names every network it saved"
+    );
+    // Another run's actor, of the same shapes, in this run's checkpoint.
+    let actor = a.path().join("checkpoint/actor.safetensors");
+    let original = fs::read(&actor).unwrap();
+    fs::copy(b.path().join("checkpoint/actor.safetensors"), &actor).unwrap();
+    let e = err(a.path(), &c);
+    assert!(
+        e.contains("actor.safetensors") && e.contains("state.json records"),
+        "{e}"
+    );
+    let resumed = Trainer::resume(a.path(), Some(3), None);
+    assert!(
+        resumed.is_err(),
+        "a resume holds the files to state.json too"
+    );
+    fs::write(&actor, &original).unwrap();
+    check(a.path(), &c).unwrap();
+    // A solved test naming the actor that played it, then the actor file swapped.
+    let returns = vec![-100.0, -90.0];
+    let test = SolvedFile {
+        summary: evaluate::summarize(&returns),
+        seed: 1000,
+        returns,
+        actor_sha256: Some(crate::files::sha256_hex(&original)),
+    };
+    test.write(&a.path().join("solved.json")).unwrap();
+    check(a.path(), &c).unwrap();
+    let mut forged = test.clone();
+    forged.actor_sha256 =
+        Some(crate::files::sha256_of(&b.path().join("checkpoint/actor.safetensors")).unwrap());
+    forged.write(&a.path().join("solved.json")).unwrap();
+    let e = err(a.path(), &c);
+    assert!(
+        e.contains("solved.json") && e.contains("the test of another actor"),
         "{e}"
     );
 }

@@ -196,6 +196,15 @@ impl RunData {
                 fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
             let file: SolvedFile = serde_json::from_str(&text)
                 .with_context(|| format!("reading {}", path.display()))?;
+            // A test of another actor than the run's (its file swapped since) is no test
+            // of this one: played again.
+            let actor = actor_file(dir, tested)?;
+            if file
+                .names_another_actor(&actor)
+                .with_context(|| format!("reading {}", actor.display()))?
+            {
+                return Ok(None);
+            }
             Ok(Some(file.summary))
         };
         let best = best::of_run(dir)?;
@@ -296,6 +305,19 @@ impl RunData {
 /// The solved test of one of a run's actors, cached in `DIR/solved.json` (the final actor)
 /// or `DIR/solved-best.json` (the best evaluation's), written whole or not at all; None when
 /// `stop` was set before it finished.
+/// The actor file a solved test of `tested` plays.
+fn actor_file(dir: &Path, tested: Tested) -> Result<PathBuf> {
+    match tested {
+        Tested::Final => TrainedActor::final_path(dir).ok_or_else(|| {
+            anyhow!(
+                "{}: no final actor (no checkpoint, no actor.safetensors)",
+                dir.display()
+            )
+        }),
+        Tested::Best => Ok(best::path(dir)),
+    }
+}
+
 pub fn solved_test(
     run: &RunData,
     tested: Tested,
@@ -305,10 +327,10 @@ pub fn solved_test(
 ) -> Result<Option<Summary>> {
     let dir = run.dir.as_path();
     let hardcore = run.hardcore;
-    let mut actor = match tested {
-        Tested::Final => TrainedActor::final_of_run(dir, run.algo)?,
-        Tested::Best => TrainedActor::from_file(run.algo, &best::path(dir))?,
-    };
+    let path = actor_file(dir, tested)?;
+    let mut actor = TrainedActor::from_file(run.algo, &path)?;
+    let actor_sha256 =
+        crate::files::sha256_of(&path).with_context(|| format!("reading {}", path.display()))?;
     let Some(returns) = evaluate::returns_until(&mut actor, hardcore, seed, episodes, stop)? else {
         return Ok(None);
     };
@@ -317,6 +339,7 @@ pub fn solved_test(
         summary,
         seed,
         returns,
+        actor_sha256: Some(actor_sha256),
     };
     let path = dir.join(tested.cache());
     file.write(&path)

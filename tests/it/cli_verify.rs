@@ -578,21 +578,53 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
         "{e}"
     );
 
-    // Final actors swapped between the seeds after their tests: each test names the other.
+    // Final actors swapped between the seeds after their tests: the checkpoint's state.json
+    // names the networks it saved, so plain verify refuses, and so does the report.
     let swapped = dir.path().join("swapped");
     copy_dir(&out, &swapped);
-    let (a, b) = (
-        swapped.join("td3-seed0/checkpoint/actor.safetensors"),
-        swapped.join("td3-seed1/checkpoint/actor.safetensors"),
+    let swap = |a: &Path, b: &Path| {
+        let (bytes_a, bytes_b) = (fs::read(a).unwrap(), fs::read(b).unwrap());
+        assert_ne!(bytes_a, bytes_b);
+        fs::write(a, bytes_b).unwrap();
+        fs::write(b, bytes_a).unwrap();
+    };
+    swap(
+        &swapped.join("td3-seed0/checkpoint/actor.safetensors"),
+        &swapped.join("td3-seed1/checkpoint/actor.safetensors"),
     );
-    let (bytes_a, bytes_b) = (fs::read(&a).unwrap(), fs::read(&b).unwrap());
-    assert_ne!(bytes_a, bytes_b);
-    fs::write(&a, bytes_b).unwrap();
-    fs::write(&b, bytes_a).unwrap();
+    let e = refused(
+        &verify(&swapped, &[]),
+        "td3-seed0/checkpoint/actor.safetensors",
+    );
+    assert!(e.contains("state.json records"), "{e}");
+    fs::remove_file(swapped.join("summary.json")).unwrap();
     refused(
-        &verify(&swapped, &["--retest", "1"]),
-        "td3-seed0/solved.json",
+        &walker()
+            .args(["compare", "--quiet", "--resume"])
+            .arg(&swapped)
+            .output()
+            .unwrap(),
+        "td3-seed0/checkpoint/actor.safetensors",
     );
+
+    // In a copy published without checkpoints, each solved test names its actor's SHA-256.
+    let published = dir.path().join("published");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/publish_results.sh");
+    let status = Command::new("bash")
+        .arg(&script)
+        .arg(&out)
+        .arg(&published)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    ok(&verify(&published, &[]));
+    swap(
+        &published.join("td3-seed0/actor.safetensors"),
+        &published.join("td3-seed1/actor.safetensors"),
+    );
+    let e = refused(&verify(&published, &[]), "td3-seed0/solved.json");
+    assert!(e.contains("the test of another actor"), "{e}");
 }
 
 /// Lock files under `dir`, which a command that wrote nothing never leaves.

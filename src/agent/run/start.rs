@@ -292,10 +292,7 @@ fn load_initial_networks(
                 source,
             })
         })?;
-        let digest: String = Sha256::digest(&bytes)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let digest = crate::files::sha256_hex(&bytes);
         let file = Loaded::from_bytes(path.display().to_string(), bytes)
             .map_err(|e| TrainError::Load(e.into()))?;
         learner
