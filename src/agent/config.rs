@@ -735,6 +735,18 @@ impl RunConfig {
         by_episode || by_steps
     }
 
+    /// Whether the env-step bound (`max_env_steps`, 0: none) ends the run after `env_steps`.
+    pub fn bound_reached(&self, env_steps: u64) -> bool {
+        self.max_env_steps > 0 && env_steps >= self.max_env_steps
+    }
+
+    /// The one rule for a finished run: after `episode` episodes and `env_steps` env steps,
+    /// `stopped` by its stop rule, a run asked for `episodes` episodes (its own, or a plan's)
+    /// has nothing left to do when it has them all, stopped, or reached its env-step bound.
+    pub fn finished(&self, episodes: u64, episode: u64, env_steps: u64, stopped: bool) -> bool {
+        episode >= episodes || stopped || self.bound_reached(env_steps)
+    }
+
     /// Seed of the evaluation environment: a different stream from the training env's.
     pub fn eval_seed(&self) -> u64 {
         self.seed.wrapping_add(1_000_003)
@@ -818,6 +830,32 @@ mod tests {
         assert!(run.evaluates_after(10, 30_000, 30_500));
         run.eval_every_steps = 0;
         assert!(!run.evaluates_after(9, 19_000, 31_000));
+    }
+
+    #[test]
+    fn a_run_is_finished_by_its_episodes_its_stop_rule_or_its_env_step_bound() {
+        let mut run = RunSettings {
+            preset: Preset::Corrected,
+            hardcore: false,
+            eval_every: 0,
+            eval_every_steps: 0,
+            eval_episodes: 5,
+            checkpoint_every: 10,
+            max_env_steps: 0,
+            agent: AgentConfig::preset(Preset::Corrected, Algo::Td3),
+        }
+        .run_config(Algo::Td3, 0, 500);
+        assert!(
+            !run.finished(500, 499, 10_000_000, false),
+            "no bound: episodes only"
+        );
+        assert!(run.finished(500, 500, 1, false));
+        assert!(run.finished(500, 3, 1, true), "stopped by its rule");
+        assert!(!run.finished(600, 500, 1, false), "a plan asking for more");
+        run.max_env_steps = 200_000;
+        assert!(!run.bound_reached(199_999) && run.bound_reached(200_000));
+        assert!(!run.finished(500, 10, 199_999, false));
+        assert!(run.finished(500, 10, 200_731, false), "past the bound");
     }
 
     #[test]

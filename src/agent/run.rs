@@ -253,10 +253,8 @@ impl Trainer {
     /// Whether [`Trainer::run`] has nothing left to do: all episodes done, the stop rule
     /// met, or the env-step bound reached.
     pub fn is_complete(&self) -> bool {
-        let bound = self.config.max_env_steps;
-        self.episode >= self.config.episodes
-            || self.stopped
-            || (bound > 0 && self.env_steps >= bound)
+        let c = &self.config;
+        c.finished(c.episodes, self.episode, self.env_steps, self.stopped)
     }
 
     pub fn dir(&self) -> &Path {
@@ -326,9 +324,7 @@ impl Trainer {
         let start = Instant::now();
         let agent = self.config.agent.clone();
         let stop = agent.stop_mean_return > 0.0;
-        let bound = self.config.max_env_steps;
-        let within_bound = |steps: u64| bound == 0 || steps < bound;
-        while self.episode < self.config.episodes && !self.stopped && within_bound(self.env_steps) {
+        while !self.is_complete() {
             let episode_start = Instant::now();
             let updates_before = self.learner.updates();
             let seed = (self.episode == 0).then_some(self.config.seed);
@@ -446,9 +442,7 @@ impl Trainer {
             if stop && mean_last(&self.returns, agent.stop_window) >= agent.stop_mean_return {
                 self.stopped = true;
             }
-            let last = self.episode == self.config.episodes
-                || self.stopped
-                || !within_bound(self.env_steps);
+            let last = self.is_complete();
             let interrupted = interrupt.load(Ordering::SeqCst);
             let every = self.config.checkpoint_every;
             if last || interrupted || (every > 0 && self.episode.is_multiple_of(every)) {

@@ -319,12 +319,10 @@ pub fn run_folder(
                     format!("{episode} episodes, more than the {planned_episodes} planned"),
                 ));
             }
-            let bound = config.max_env_steps;
-            let ended = stopped || (bound > 0 && env_steps >= bound);
-            let complete = episode >= planned_episodes || ended;
+            let complete = config.finished(planned_episodes, episode, env_steps, stopped);
             // Finished by its own config.toml (a plan lowered to a run's checkpoint leaves
             // rows past it that a resume trims), nothing may follow the checkpoint.
-            if complete && (episode >= config.episodes || ended) {
+            if complete && config.finished(config.episodes, episode, env_steps, stopped) {
                 // Nothing is written past a finished run's checkpoint: every row is read
                 // strictly, and none may follow its last episode.
                 let all = read_metrics(dir, None)?;
@@ -352,8 +350,7 @@ pub fn run_folder(
         Progress::Partial { episode } | Progress::Complete { episode } => episode,
     };
     let by_config = done.is_some_and(|(episode, env_steps, stopped)| {
-        let bound = config.max_env_steps;
-        episode >= config.episodes || stopped || (bound > 0 && env_steps >= bound)
+        config.finished(config.episodes, episode, env_steps, stopped)
     });
     if progress.is_complete() && by_config {
         timing(dir, episodes_done)?;
@@ -672,20 +669,17 @@ fn stop_and_bound(
             },
         ));
     }
-    let bound = config.max_env_steps;
-    if bound > 0 {
-        if let Some(r) = rows[..n.saturating_sub(1)]
-            .iter()
-            .find(|r| r.env_steps >= bound)
-        {
-            return Err(bad(
-                metrics,
-                format!(
-                    "episode {} reached the bound of {bound} env steps, yet the run went on",
-                    r.episode
-                ),
-            ));
-        }
+    if let Some(r) = rows[..n.saturating_sub(1)]
+        .iter()
+        .find(|r| config.bound_reached(r.env_steps))
+    {
+        return Err(bad(
+            metrics,
+            format!(
+                "episode {} reached the bound of {} env steps, yet the run went on",
+                r.episode, config.max_env_steps
+            ),
+        ));
     }
     Ok(())
 }

@@ -69,10 +69,7 @@ pub fn of_run(dir: &Path, episodes: u64) -> RunState {
     let Some(state) = checkpoint::locate(dir).and_then(|c| checkpoint::read_state(&c).ok()) else {
         return RunState::Planned;
     };
-    let bound = config.max_env_steps;
-    let complete =
-        state.episode >= episodes || state.stopped || (bound > 0 && state.env_steps >= bound);
-    if complete {
+    if config.finished(episodes, state.episode, state.env_steps, state.stopped) {
         RunState::Complete {
             episode: state.episode,
         }

@@ -252,10 +252,12 @@ fn require_finished(source: &Path) -> Result<(), TrainError> {
         source: e,
     })?;
     let config = RunConfig::from_toml(&text, &path.display().to_string())?;
-    let bound = config.max_env_steps;
-    let done = state.episode >= config.episodes
-        || state.stopped
-        || (bound > 0 && state.env_steps >= bound);
+    let done = config.finished(
+        config.episodes,
+        state.episode,
+        state.env_steps,
+        state.stopped,
+    );
     if !done {
         return Err(unfinished(format!(
             "a run starts from its final networks, and it has not finished ({} of {} episodes)",

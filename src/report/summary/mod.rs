@@ -193,9 +193,7 @@ fn seed_result(run: &RunData) -> SeedResult {
 /// Whether the study's stop rule ended the run: fewer episodes than configured, and not
 /// because the env-step bound was reached.
 fn stopped_by_rule(run: &RunData) -> bool {
-    let bound = run.config.max_env_steps;
-    let bounded = bound > 0 && run.env_steps() >= bound;
-    !bounded
+    !run.config.bound_reached(run.env_steps())
         && run
             .episodes
             .last()
