@@ -42,6 +42,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     result
 }
 
+/// The SHA-256 of `bytes` in lowercase hex: how run folders name the files a figure came
+/// from.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The SHA-256 of the file at `path`.
+pub fn sha256_of(path: &Path) -> io::Result<String> {
+    Ok(sha256_hex(&fs::read(path)?))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -61,19 +76,4 @@ mod tests {
         ));
         assert!(!is_temporary("config.toml") && !is_temporary(".walker.lock"));
     }
-}
-
-/// The SHA-256 of `bytes` in lowercase hex: how run folders name the files a figure came
-/// from.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// The SHA-256 of the file at `path`.
-pub fn sha256_of(path: &Path) -> io::Result<String> {
-    Ok(sha256_hex(&fs::read(path)?))
 }
