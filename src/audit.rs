@@ -66,6 +66,9 @@ pub struct RunAudit {
     pub verified: Verified,
     /// Episodes retrained and found identical, when replayed.
     pub replayed: Option<u64>,
+    /// Actor files (final, best) of a run replayed whole that the retrained run's are
+    /// byte for byte.
+    pub replayed_actors: usize,
     /// Episodes of its solved tests played again and found identical, when retested.
     pub retested: Option<u64>,
 }
@@ -73,12 +76,17 @@ pub struct RunAudit {
 /// What verification does beyond reading the files (both 0: only read them).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Checks {
-    /// Retrain each run's first N episodes and compare its CSVs byte for byte.
+    /// Retrain each run's first N episodes and compare its CSVs byte for byte
+    /// ([`REPLAY_ALL`]: every episode, and then its actors' files too).
     pub replay: u64,
     /// Play each solved test's first N episodes again with the actor it names and compare
     /// the returns bit for bit.
     pub retest: u64,
 }
+
+/// `Checks::replay` for a whole run: every episode retrained, and the final and best actors
+/// compared with the run's files byte for byte.
+pub const REPLAY_ALL: u64 = u64::MAX;
 
 /// A folder that passed, and what its files did not allow to check.
 #[derive(Debug, Clone)]
@@ -101,12 +109,14 @@ pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         let (replayed, retested) = replay_and_retest(dir, &verified, checks);
         let (replayed, retested) = (replayed?, retested?);
         let mut unchecked = verified.unchecked.clone();
+        let (replayed, replayed_actors) = split(replayed);
         unchecked.extend(notes(dir, &verified.config, checks, replayed, retested));
         return Ok(Audit {
             runs: vec![RunAudit {
                 name: dir.display().to_string(),
                 verified,
                 replayed,
+                replayed_actors,
                 retested,
             }],
             summary_figures: None,
@@ -118,7 +128,17 @@ pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
 
 type Replayed = Result<Option<u64>, AuditError>;
 
-fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (Replayed, Replayed) {
+/// Episodes replayed, and the actor files compared when the whole run was.
+type ReplayedWhole = Result<Option<(u64, usize)>, AuditError>;
+
+fn split(replayed: Option<(u64, usize)>) -> (Option<u64>, usize) {
+    match replayed {
+        Some((episodes, actors)) => (Some(episodes), actors),
+        None => (None, 0),
+    }
+}
+
+fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (ReplayedWhole, Replayed) {
     (
         replay_run(dir, verified, checks.replay),
         retest_run(dir, verified, checks.retest),
@@ -267,12 +287,14 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     let mut runs = Vec::new();
     for ((run, folder, verified), (replayed, retested)) in checked.into_iter().zip(replays) {
         let (replayed, retested) = (replayed?, retested?);
+        let (replayed, replayed_actors) = split(replayed);
         unchecked.extend(notes(&folder, &verified.config, checks, replayed, retested));
         unchecked.extend(verified.unchecked.iter().cloned());
         runs.push(RunAudit {
             name: run.label(),
             verified,
             replayed,
+            replayed_actors,
             retested,
         });
     }
@@ -311,10 +333,11 @@ fn replay_note(dir: &Path, config: &RunConfig) -> String {
 }
 
 /// Retrains the first `episodes` episodes of the run in `dir` from its config.toml (in a
-/// temporary folder) and compares metrics.csv and eval.csv with the run's, byte for byte.
+/// temporary folder) and compares metrics.csv and eval.csv with the run's, byte for byte;
+/// a finished run replayed whole also has its final and best actors' files compared.
 /// None when it cannot be replayed here: another physics backend, or initial networks
 /// the folder does not keep.
-fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u64>, AuditError> {
+fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> ReplayedWhole {
     let done = match verified.progress {
         Progress::Planned => 0,
         Progress::Partial { episode } | Progress::Complete { episode } => episode,
@@ -324,8 +347,9 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
     }
     let episodes = episodes.min(done);
     if episodes == 0 {
-        return Ok(Some(0)); // planned: nothing trained to compare with
+        return Ok(Some((0, 0))); // planned: nothing trained to compare with
     }
+    let whole = episodes == done && verified.progress.is_complete();
     let mut config = verified.config.clone();
     if config.physics != crate::physics::backend_name() {
         return Ok(None);
@@ -401,7 +425,48 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
                 .into());
             }
         }
-        Ok(Some(episodes))
+        let mut actors = 0;
+        if whole {
+            // The retrained run's actors against the run's: the strongest claim, that these
+            // networks are what this config.toml trains.
+            let pairs = [
+                (
+                    TrainedActor::final_path(scratch),
+                    TrainedActor::final_path(dir),
+                ),
+                (Some(best::path(scratch)), Some(best::path(dir))),
+            ];
+            for (ours, theirs) in pairs {
+                let (Some(ours), Some(theirs)) = (ours, theirs) else {
+                    continue;
+                };
+                if !theirs.is_file() && !ours.is_file() {
+                    continue;
+                }
+                let hash = |p: &Path| {
+                    if p.is_file() {
+                        crate::files::sha256_of(p).map_err(|source| AuditError::Io {
+                            path: p.to_path_buf(),
+                            source,
+                        })
+                    } else {
+                        Ok("none".to_string())
+                    }
+                };
+                let (a, b) = (hash(&ours)?, hash(&theirs)?);
+                if a != b {
+                    return Err(VerifyError {
+                        file: theirs.clone(),
+                        what: format!(
+                            "retrained whole from config.toml, the run's actor has SHA-256 {a}, this file {b}"
+                        ),
+                    }
+                    .into());
+                }
+                actors += 1;
+            }
+        }
+        Ok(Some((episodes, actors)))
     })();
     result
 }

@@ -19,13 +19,22 @@ pub struct VerifyArgs {
     #[arg(value_name = "DIR")]
     dir: PathBuf,
     /// Also retrain each run's first N episodes from its config.toml and compare them
-    /// byte for byte with its metrics.csv and eval.csv.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// byte for byte with its metrics.csv and eval.csv; `all`: every episode, and then the
+    /// final and best actors' files too (as long as the training took).
+    #[arg(long, value_name = "N|all", default_value = "0", value_parser = parse_replay)]
     replay: u64,
     /// Also play each solved test's first N episodes again with the actor it names and
     /// compare the returns bit for bit with solved.json and solved-best.json.
     #[arg(long, value_name = "N", default_value_t = 0)]
     retest: u64,
+}
+
+fn parse_replay(s: &str) -> Result<u64, String> {
+    if s == "all" {
+        return Ok(audit::REPLAY_ALL);
+    }
+    s.parse()
+        .map_err(|_| format!("'{s}': a number of episodes, or all"))
 }
 
 pub fn run(args: &VerifyArgs) -> Result<()> {
@@ -50,7 +59,16 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
             line.push_str(" (published copy)");
         }
         if let Some(n) = run.replayed {
-            line.push_str(&format!("; first {n} episodes replayed byte for byte"));
+            // A finished run replayed to its last episode has its actors compared too.
+            if matches!(v.progress, Progress::Complete { episode } if episode == n) {
+                line.push_str(&format!(
+                    "; all {n} episodes replayed byte for byte, and {} actor file{} the same bits",
+                    run.replayed_actors,
+                    if run.replayed_actors == 1 { "" } else { "s" }
+                ));
+            } else {
+                line.push_str(&format!("; first {n} episodes replayed byte for byte"));
+            }
         }
         if let Some(n) = run.retested.filter(|&n| n > 0) {
             line.push_str(&format!(

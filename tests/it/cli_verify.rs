@@ -625,6 +625,56 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
     );
     let e = refused(&verify(&published, &[]), "td3-seed0/solved.json");
     assert!(e.contains("the test of another actor"), "{e}");
+
+    // Seed 1's actor and its own solved test copied over seed 0's: every file agrees with
+    // every other, the test replays (it is that actor's), and only retraining seed 0 whole
+    // shows that its config.toml does not train this actor.
+    let forged = dir.path().join("forged-whole");
+    let status = Command::new("bash")
+        .arg(&script)
+        .arg(&out)
+        .arg(&forged)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for file in ["actor.safetensors", "solved.json"] {
+        fs::copy(
+            forged.join("td3-seed1").join(file),
+            forged.join("td3-seed0").join(file),
+        )
+        .unwrap();
+    }
+    fs::remove_file(forged.join("summary.json")).unwrap();
+    ok(&verify(&forged, &["--replay", "2", "--retest", "2"]));
+    let e = refused(
+        &verify(&forged, &["--replay", "all"]),
+        "td3-seed0/actor.safetensors",
+    );
+    assert!(e.contains("retrained whole from config.toml"), "{e}");
+    let v = verify(&published_whole(&out, dir.path()), &["--replay", "all"]);
+    ok(&v);
+    assert!(
+        stdout(&v)
+            .contains("all 3 episodes replayed byte for byte, and 2 actor files the same bits"),
+        "{}",
+        stdout(&v)
+    );
+}
+
+/// `out` published afresh under `root`.
+fn published_whole(out: &Path, root: &Path) -> std::path::PathBuf {
+    let dest = root.join("published-whole");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/publish_results.sh");
+    let status = Command::new("bash")
+        .arg(&script)
+        .arg(out)
+        .arg(&dest)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    dest
 }
 
 /// Lock files under `dir`, which a command that wrote nothing never leaves.
