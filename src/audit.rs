@@ -253,6 +253,34 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             .into());
         }
     }
+    // One run's data under two seeds: without a replay, nothing else ties a folder's
+    // episodes to its seed, but two seeds never train the same bytes (their courses differ
+    // from the first step). Runs of one seed may: grid points a short run never tells apart.
+    let mut seen: Vec<(String, &RunSpec)> = Vec::new();
+    for (run, folder, v) in &checked {
+        if v.progress == Progress::Planned {
+            continue;
+        }
+        let metrics = folder.join("metrics.csv");
+        let digest = crate::files::sha256_of(&metrics).map_err(|source| AuditError::Io {
+            path: metrics.clone(),
+            source,
+        })?;
+        if let Some((_, other)) = seen
+            .iter()
+            .find(|(d, other)| *d == digest && other.seed != run.seed)
+        {
+            return Err(VerifyError {
+                file: metrics,
+                what: format!(
+                    "the same bytes as {}'s: one run's episodes under two runs' names",
+                    other.label()
+                ),
+            }
+            .into());
+        }
+        seen.push((digest, run));
+    }
     // A plan from before compare.toml kept the settings: the runs of each group must at
     // least agree with each other, and the notes say what could not be checked.
     let mut unchecked = Vec::new();

@@ -813,6 +813,17 @@ fn the_plan_is_the_contract_every_run_folder_and_one_physics() {
     copy_dir(&extra.join("td3-seed1"), &extra.join("td3-seed4"));
     let e = refused(&verify(&extra, &[]), "td3-seed4");
     assert!(e.contains("does not plan"), "{e}");
+    // Seed 0's folder copied as seed 1's, its config.toml's seed edited to match: the files
+    // agree with each other and with the plan, but two seeds never train the same bytes.
+    let cloned = fresh("cloned");
+    fs::remove_dir_all(cloned.join("td3-seed1")).unwrap();
+    copy_dir(&cloned.join("td3-seed0"), &cloned.join("td3-seed1"));
+    edit(&cloned.join("td3-seed1/config.toml"), |t| {
+        t.replacen("seed = 0", "seed = 1", 1)
+    });
+    fs::remove_file(cloned.join("summary.json")).unwrap();
+    let e = refused(&verify(&cloned, &[]), "td3-seed1/metrics.csv");
+    assert!(e.contains("the same bytes as td3 seed 0's"), "{e}");
     // One run's physics edited: not one comparison.
     let mixed = fresh("mixed");
     edit(&mixed.join("td3-seed1/config.toml"), |t| {
