@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Runs a walker-trained actor (safetensors, the study's module names) in Gymnasium's own
-BipedalWalker-v3 on the courses `walker eval` uses (the env reset with the seed once, then
+"""Runs a walker-trained actor (safetensors, the study's module names, or CleanRL's SAC
+`Actor`'s) in Gymnasium's own BipedalWalker-v3 on the courses `walker eval` uses (the env reset with the seed once, then
 reset()), deterministically, and prints `walker eval`'s summary (plus the falls and the
 Gymnasium version). Hardcore courses (`BipedalWalkerHardcore-v3`, 2000 steps) only with
 --hardcore: unlike `walker eval --checkpoint`, an actor file does not say where it trained.
@@ -28,13 +28,30 @@ import torch
 from safetensors.torch import load_file
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from torch_fixtures import DdpgActor, Td3Actor  # noqa: E402
+from torch_fixtures import DdpgActor, SacActor, Td3Actor  # noqa: E402
 
 SOLVED_MEAN = 300.0
 
 
+class SacMean(torch.nn.Module):
+    """CleanRL's SAC actor acting deterministically, as `walker eval` does: tanh of the mean."""
+
+    def __init__(self, actor):
+        super().__init__()
+        self.actor = actor
+
+    def forward(self, x):
+        mean, _ = self.actor(x)
+        return torch.tanh(mean) * self.actor.action_scale + self.actor.action_bias
+
+
 def actor_from(algo, path):
     state = load_file(path)
+    if algo == "sac":
+        actor = SacActor(state["fc1.weight"].shape[1], state["fc_mean.weight"].shape[0],
+                         state["fc1.weight"].shape[0], state["fc2.weight"].shape[0])
+        actor.load_state_dict(state)
+        return SacMean(actor).eval()
     if algo == "td3":
         actor = Td3Actor(state["fc1.weight"].shape[1], state["mu.weight"].shape[0],
                          fc1=state["fc1.weight"].shape[0], fc2=state["fc2.weight"].shape[0])
@@ -102,7 +119,7 @@ def folder_table(algo, folder):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algo", choices=["td3", "ddpg"], required=True)
+    p.add_argument("--algo", choices=["td3", "ddpg", "sac"], required=True)
     p.add_argument("--actor", help="actor.safetensors")
     p.add_argument("--folder", help="a comparison's folder: every actor of its --algo runs, as a table")
     p.add_argument("--episodes", type=int, default=100)
