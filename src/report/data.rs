@@ -197,13 +197,18 @@ impl RunData {
             let file: SolvedFile = serde_json::from_str(&text)
                 .with_context(|| format!("reading {}", path.display()))?;
             // A test of another actor than the run's (its file swapped since) is no test
-            // of this one: played again.
-            let actor = actor_file(dir, tested)?;
-            if file
-                .names_another_actor(&actor)
-                .with_context(|| format!("reading {}", actor.display()))?
-            {
-                return Ok(None);
+            // of this one: played again. A copy published without the actor keeps its test.
+            let actor = match tested {
+                Tested::Final => TrainedActor::final_path(dir),
+                Tested::Best => Some(best::path(dir)),
+            };
+            if let Some(actor) = actor.filter(|a| a.is_file()) {
+                if file
+                    .names_another_actor(&actor)
+                    .with_context(|| format!("reading {}", actor.display()))?
+                {
+                    return Ok(None);
+                }
             }
             Ok(Some(file.summary))
         };

@@ -619,6 +619,17 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
         .unwrap();
     assert!(status.success());
     ok(&verify(&published, &[]));
+    // A copy published without a final actor keeps its test (nothing to tie it to).
+    let without = dir.path().join("without-actor");
+    copy_dir(&published, &without);
+    fs::remove_file(without.join("td3-seed0/actor.safetensors")).unwrap();
+    let v = verify(&without, &[]);
+    ok(&v);
+    assert!(
+        stdout(&v).contains("published without its final actor"),
+        "{}",
+        stdout(&v)
+    );
     swap(
         &published.join("td3-seed0/actor.safetensors"),
         &published.join("td3-seed1/actor.safetensors"),
