@@ -248,10 +248,7 @@ impl AgentConfig {
 
     /// The names of the fields this configuration sets (SAC's only where given).
     fn is_field(key: &str) -> bool {
-        TEMPERATURE_FIELDS.contains(&key)
-            || AgentConfig::preset(Preset::Corrected, Algo::Td3)
-                .table()
-                .contains_key(key)
+        AgentConfig::field_names().iter().any(|name| name == key)
     }
 
     /// The preset's section for `algo`; a preset without one is refused (`paper` is SAC's

@@ -383,15 +383,17 @@ pub fn run_folder(
         if episodes_done > 0 {
             actor_file(&ckpt.join("actor.safetensors"), config.algo)?;
         }
-        checkpoint::check_hashes(ckpt, state).map_err(|e| bad_from(ckpt, e))?;
+        if depth == Depth::Full {
+            // Loading checks each network against state.json's SHA-256 as it reads it.
+            full_checkpoint(ckpt, &config.agent, state)?;
+        } else {
+            checkpoint::check_hashes(ckpt, state).map_err(|e| bad_from(ckpt, e))?;
+        }
         if state.networks_sha256.is_empty() {
             unchecked.push(format!(
                 "{}: a checkpoint from before walker recorded its networks' SHA-256 (their files are not tied to it)",
                 dir.display()
             ));
-        }
-        if depth == Depth::Full {
-            full_checkpoint(ckpt, &config.agent, state)?;
         }
     } else if published {
         let actor = dir.join("actor.safetensors");

@@ -198,11 +198,7 @@ impl RunData {
                 .with_context(|| format!("reading {}", path.display()))?;
             // A test of another actor than the run's (its file swapped since) is no test
             // of this one: played again. A copy published without the actor keeps its test.
-            let actor = match tested {
-                Tested::Final => TrainedActor::final_path(dir),
-                Tested::Best => Some(best::path(dir)),
-            };
-            if let Some(actor) = actor.filter(|a| a.is_file()) {
+            if let Some(actor) = actor_path(dir, tested).filter(|a| a.is_file()) {
                 if file
                     .names_another_actor(&actor)
                     .with_context(|| format!("reading {}", actor.display()))?
@@ -312,14 +308,20 @@ impl RunData {
 /// `stop` was set before it finished.
 /// The actor file a solved test of `tested` plays.
 fn actor_file(dir: &Path, tested: Tested) -> Result<PathBuf> {
+    actor_path(dir, tested).ok_or_else(|| {
+        anyhow!(
+            "{}: no final actor (no checkpoint, no actor.safetensors)",
+            dir.display()
+        )
+    })
+}
+
+/// Where the actor of `tested` is kept, when the run keeps one there (the best actor's
+/// file need not exist).
+fn actor_path(dir: &Path, tested: Tested) -> Option<PathBuf> {
     match tested {
-        Tested::Final => TrainedActor::final_path(dir).ok_or_else(|| {
-            anyhow!(
-                "{}: no final actor (no checkpoint, no actor.safetensors)",
-                dir.display()
-            )
-        }),
-        Tested::Best => Ok(best::path(dir)),
+        Tested::Final => TrainedActor::final_path(dir),
+        Tested::Best => Some(best::path(dir)),
     }
 }
 
