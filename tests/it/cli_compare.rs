@@ -190,6 +190,35 @@ fn a_tiny_comparison_produces_the_report_plots_and_gifs_and_resumes_without_retr
 }
 
 #[test]
+fn each_algorithm_of_a_comparison_takes_its_own_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    ok(&walker()
+        .args([
+            "compare",
+            "td3",
+            "sac",
+            "--episodes",
+            "1",
+            "--test-episodes",
+            "1",
+            "--quiet",
+        ])
+        .args(["--preset", "corrected", "--preset", "sac=paper", "--out"])
+        .arg(&out)
+        .args(common::cli::small("sac"))
+        .output()
+        .unwrap());
+    let text = std::fs::read_to_string(out.join("compare.toml")).unwrap();
+    let preset_of = |algo: &str| {
+        let at = text.find(&format!("[settings.{algo}]\n")).unwrap();
+        text[at..].lines().nth(1).unwrap().to_string()
+    };
+    assert_eq!(preset_of("td3"), "preset = \"corrected\"", "{text}");
+    assert_eq!(preset_of("sac"), "preset = \"paper\"", "{text}");
+}
+
+#[test]
 fn compare_refuses_bad_flags_and_unknown_algorithms() {
     walker()
         .args(["compare", "td3", "ppo", "--episodes", "2"])
