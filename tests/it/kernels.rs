@@ -155,7 +155,11 @@ fn training_runs_are_byte_identical_on_any_number_of_threads() {
 fn training_runs_are_byte_identical_on_every_kernel() {
     let root = tempfile::tempdir().unwrap();
     let kernels: Vec<Kernel> = Kernel::supported().collect();
-    for algo in ["td3", "ddpg", "sac"] {
+    // Updates begin late in each run (TD3's three episodes are 1600, 1600 and 348 steps,
+    // SAC's 78, 95 and 1600, DDPG's 181 steps in all): about a thousand updates each, a
+    // checkpoint after each episode, and the portable kernel, some twenty times slower than
+    // AVX-512, costs seconds rather than a minute.
+    for (algo, learning_starts) in [("td3", "2500"), ("ddpg", "100"), ("sac", "1000")] {
         for &kernel in &kernels {
             let dir = root.path().join(format!("{algo}-{kernel}"));
             let out = walker()
@@ -164,6 +168,7 @@ fn training_runs_are_byte_identical_on_every_kernel() {
                 .args(["--checkpoint-every", "1", "--out"])
                 .arg(&dir)
                 .args(small(algo))
+                .args(["--set", &format!("learning_starts={learning_starts}")])
                 .output()
                 .unwrap();
             ok(&out);
