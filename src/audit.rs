@@ -14,7 +14,7 @@ use std::sync::atomic::AtomicBool;
 use crate::agent::verify::{self, Depth, Progress, Verified, VerifyError};
 use crate::agent::{best, evaluate, RunConfig, TrainedActor, Trainer};
 use crate::experiment::{run_dir, ComparePlan, ExperimentError, RunSpec, PLAN_FILE};
-use crate::report::{RunData, Summary};
+use crate::report::{self, Machine, RunData, Summary, REPORT_FILE};
 
 /// Why a folder could not be verified, or what is wrong with it.
 #[derive(Debug, thiserror::Error)]
@@ -92,9 +92,9 @@ pub const REPLAY_ALL: u64 = u64::MAX;
 #[derive(Debug, Clone)]
 pub struct Audit {
     pub runs: Vec<RunAudit>,
-    /// Figures of summary.json compared with the ones its runs' files give (None: no
+    /// summary.json and report.md compared with what the runs' files give (None: no
     /// summary.json, or runs not all finished).
-    pub summary_figures: Option<usize>,
+    pub report: Option<ReportCheck>,
     pub unchecked: Vec<String>,
 }
 
@@ -119,7 +119,7 @@ pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
                 replayed_actors,
                 retested,
             }],
-            summary_figures: None,
+            report: None,
             unchecked,
         });
     }
@@ -326,20 +326,26 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             retested,
         });
     }
-    let summary_figures = if runs.iter().all(|r| r.verified.progress.is_complete()) {
+    let report = if runs.iter().all(|r| r.verified.progress.is_complete()) {
         summary(dir, &plan)?
     } else {
         None
     };
-    if summary_figures.is_none() && dir.join("summary.json").is_file() {
+    if report.is_none() && dir.join("summary.json").is_file() {
         unchecked.push(format!(
             "{}: not compared (the runs are not all finished)",
             dir.join("summary.json").display()
         ));
     }
+    if report.is_some_and(|r| r.report_lines.is_none()) {
+        unchecked.push(format!(
+            "{}: not written yet (`walker compare --resume` finishes the report)",
+            dir.join(REPORT_FILE).display()
+        ));
+    }
     Ok(Audit {
         runs,
-        summary_figures,
+        report,
         unchecked,
     })
 }
@@ -566,14 +572,21 @@ fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
     Ok(Some(tested.unwrap_or(0)))
 }
 
-/// Fields of summary.json that come from files a published folder no longer has (the
-/// checkpoint's update count) or from the machine that wrote the report.
-const NOT_FROM_THE_RUNS: [&str; 3] = ["machine", "updates", "updates_per_s"];
+/// What a comparison's report was checked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ReportCheck {
+    /// Figures (numbers and flags) of summary.json, each equal to what the runs' files give;
+    /// its text (labels, verdict, settings) and its fields were compared too.
+    pub figures: usize,
+    /// Lines of report.md, the whole text equal to the one the runs' files give (None: no
+    /// report.md yet, as a report interrupted after summary.json leaves it).
+    pub report_lines: Option<usize>,
+}
 
-/// summary.json against the summary its runs' files give: every figure (number or flag)
-/// present in both must be equal (a figure only one has, and text, may be from another
-/// walker version). Returns how many were compared.
-fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<usize>, AuditError> {
+/// summary.json and report.md against what the runs' files give, whole: every figure to
+/// the bit, every label, verdict and setting, no field missing and none extra. Only the
+/// machine that wrote them is taken from summary.json itself.
+fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditError> {
     let path = dir.join("summary.json");
     if !path.is_file() {
         return Ok(None);
@@ -616,22 +629,77 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<usize>, AuditError> 
         }
         .into());
     }
-    let rebuilt = serde_json::to_value(Summary::build(plan, &runs, &pretraining))
-        .expect("a summary serialises");
+    let mut rebuilt = Summary::build(plan, &runs, &pretraining);
+    let machine = written.get("machine").cloned().ok_or_else(|| VerifyError {
+        file: path.clone(),
+        what: "no machine: not a comparison's summary".into(),
+    })?;
+    rebuilt.machine = serde_json::from_value::<Machine>(machine).map_err(|e| VerifyError {
+        file: path.clone(),
+        what: format!("machine: {e}"),
+    })?;
     let mut compared = 0;
-    compare(&written, &rebuilt, "", &mut compared).map_err(|what| VerifyError {
+    let rebuilt_value = serde_json::to_value(&rebuilt).expect("a summary serialises");
+    compare(&written, &rebuilt_value, "", &mut compared).map_err(|what| VerifyError {
         file: path.clone(),
         what,
     })?;
-    // Every group's solved-test figures at least: an emptied file says nothing.
-    if compared < 10 * plan.algos.len() {
-        return Err(VerifyError {
-            file: path,
-            what: format!("only {compared} figures to compare; not a comparison's summary"),
+    let report_path = dir.join(REPORT_FILE);
+    let report_lines = if report_path.is_file() {
+        let bytes = fs::read(&report_path).map_err(|source| AuditError::Io {
+            path: report_path.clone(),
+            source,
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| VerifyError {
+            file: report_path.clone(),
+            what: format!("not UTF-8: {e}"),
+        })?;
+        let expected = report::markdown(dir, plan, &rebuilt, &runs);
+        if let Some(what) = first_difference(&text, &expected) {
+            return Err(VerifyError {
+                file: report_path,
+                what,
+            }
+            .into());
         }
-        .into());
+        Some(text.lines().count())
+    } else {
+        None
+    };
+    Ok(Some(ReportCheck {
+        figures: compared,
+        report_lines,
+    }))
+}
+
+/// The first line where `written` is not `expected`, said with both (None: the same text).
+fn first_difference(written: &str, expected: &str) -> Option<String> {
+    if written == expected {
+        return None;
     }
-    Ok(Some(compared))
+    let (mut a, mut b) = (written.lines(), expected.lines());
+    for line in 1.. {
+        match (a.next(), b.next()) {
+            (Some(x), Some(y)) if x == y => continue,
+            (Some(x), Some(y)) => {
+                return Some(format!(
+                    "line {line} is {x:?}, but the runs' files give {y:?}"
+                ))
+            }
+            (Some(x), None) => {
+                return Some(format!(
+                    "line {line} is {x:?}, past the end of what the runs' files give"
+                ))
+            }
+            (None, Some(y)) => {
+                return Some(format!(
+                    "ends at line {line}, where the runs' files give {y:?}"
+                ))
+            }
+            (None, None) => break,
+        }
+    }
+    Some("differs from what the runs' files give in its line endings".into())
 }
 
 /// Walks both values; Err names the first figure that differs.
@@ -644,22 +712,25 @@ fn compare(
     use serde_json::Value;
     match (written, rebuilt) {
         (Value::Object(a), Value::Object(b)) => {
+            let name = |k: &str| format!("{at}.{k}").trim_start_matches('.').to_string();
             for (k, va) in a {
-                if NOT_FROM_THE_RUNS.contains(&k.as_str()) {
-                    continue;
-                }
                 match b.get(k) {
                     Some(vb) => compare(va, vb, &format!("{at}.{k}"), compared)?,
-                    // A figure the runs' files do not give (a renamed or invented field) is
-                    // not accepted; text may differ between walker versions.
-                    None if va.is_number() || va.is_boolean() => {
+                    // A field the runs' files do not give (renamed or invented).
+                    None => {
                         return Err(format!(
-                            "{}.{k} is {va}, a figure the runs' files do not give",
-                            at.trim_start_matches('.')
+                            "{} is {va}, a field the runs' files do not give",
+                            name(k)
                         ))
                     }
-                    None => {}
                 }
+            }
+            if let Some(k) = b.keys().find(|k| !a.contains_key(*k)) {
+                return Err(format!(
+                    "{} is missing (the runs' files give {})",
+                    name(k),
+                    b[k]
+                ));
             }
             Ok(())
         }
@@ -677,8 +748,16 @@ fn compare(
             }
             Ok(())
         }
-        // Labels and prose change between walker versions; the figures may not.
-        (Value::String(_), Value::String(_)) => Ok(()),
+        // Labels, the verdict and the settings' text are the runs' too.
+        (Value::String(x), Value::String(y)) => {
+            let at = at.trim_start_matches('.');
+            match first_difference(x, y) {
+                None => Ok(()),
+                // A settings text: its first line that differs.
+                Some(line) if x.contains('\n') || y.contains('\n') => Err(format!("{at}: {line}")),
+                Some(_) => Err(format!("{at} is {x:?}, but the runs' files give {y:?}")),
+            }
+        }
         (a, b) => {
             *compared += 1;
             let same = match (a.as_f64(), b.as_f64()) {

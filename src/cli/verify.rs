@@ -77,10 +77,16 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         }
         out.text(&line)?;
     }
-    if let Some(n) = found.summary_figures {
+    if let Some(report) = found.report {
         out.text(&format!(
-            "ok  summary.json: {n} figures equal to what the runs' files give"
+            "ok  summary.json: {} figures, and every label and setting, equal to what the runs' files give",
+            report.figures
         ))?;
+        if let Some(lines) = report.report_lines {
+            out.text(&format!(
+                "ok  report.md: its {lines} lines the text the runs' files give"
+            ))?;
+        }
     }
     for note in &found.unchecked {
         out.text(&format!("--  {note}"))?;

@@ -541,10 +541,14 @@ pub fn write(
     pretraining: &[RunData],
 ) -> Result<Vec<PathBuf>> {
     let text = svg(summary, runs, pretraining)?;
-    let svg_path = dir.join("curves.svg");
+    let [png_path, svg_path] = files(dir);
     crate::files::write_atomic(&svg_path, text.as_bytes())
         .map_err(|e| anyhow!("{}: {e}", svg_path.display()))?;
-    let png_path = dir.join("curves.png");
     rasterise(&text, &png_path)?;
     Ok(vec![png_path, svg_path])
+}
+
+/// Where [`write`] puts the curves: the PNG, then the SVG it was rasterised from.
+pub fn files(dir: &Path) -> [PathBuf; 2] {
+    [dir.join("curves.png"), dir.join("curves.svg")]
 }

@@ -10,15 +10,16 @@ pub mod selection;
 pub mod statistics;
 mod summary;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 
 pub use data::{RunData, Tested};
-pub use summary::{AlgoSummary, Summary};
+pub use summary::{AlgoSummary, Machine, Summary};
 
 use crate::agent::verify::{self, Depth};
+use crate::agent::Algo;
 use crate::experiment::{run_dir, ComparePlan};
 
 /// The report stopped because `stop` was set; what it finished is kept (each run's
@@ -103,28 +104,46 @@ pub fn write_all(
     )?;
     let curve_files =
         curves::write(dir, &summary, &runs, &pretraining).context("drawing the learning curves")?;
-    let mut gifs = Vec::new();
-    for &algo in &plan.algos {
+    let gifs = gifs(dir, plan, &runs);
+    for (algo, seed, path) in &gifs {
         if stop.load(Ordering::SeqCst) {
             return Err(Interrupted.into());
         }
         let best = runs
             .iter()
-            .filter(|r| r.algo == algo)
-            .max_by(|a, b| a.solved_mean().total_cmp(&b.solved_mean()))
-            .expect("every algorithm has runs");
-        let path = dir.join(format!("walk-{algo}.gif"));
-        log(&format!(
-            "rendering {} (seed {})",
-            path.display(),
-            best.seed
-        ));
-        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, &path)
+            .find(|r| r.algo == *algo && r.seed == *seed)
+            .expect("a gif's run is one of the runs");
+        log(&format!("rendering {} (seed {seed})", path.display()));
+        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, path)
             .with_context(|| format!("rendering {}", path.display()))?;
-        gifs.push((algo, best.seed, path));
     }
     let markdown = summary.markdown(&runs, &curve_files, &gifs);
-    write(&dir.join("report.md"), &markdown)
+    write(&dir.join(REPORT_FILE), &markdown)
+}
+
+/// The report's name in a comparison's folder.
+pub const REPORT_FILE: &str = "report.md";
+
+/// The walk each algorithm's report shows: its run with the best solved test (the last
+/// seed of a tie, as `max_by` picks), drawn into `walk-ALGO.gif`.
+pub fn gifs(dir: &Path, plan: &ComparePlan, runs: &[RunData]) -> Vec<(Algo, u64, PathBuf)> {
+    plan.algos
+        .iter()
+        .map(|&algo| {
+            let best = runs
+                .iter()
+                .filter(|r| r.algo == algo)
+                .max_by(|a, b| a.solved_mean().total_cmp(&b.solved_mean()))
+                .expect("every algorithm has runs");
+            (algo, best.seed, dir.join(format!("walk-{algo}.gif")))
+        })
+        .collect()
+}
+
+/// report.md as the runs' files and `summary` give it, curves and gifs where
+/// [`write_all`] puts them: what verify compares a published report.md with.
+pub fn markdown(dir: &Path, plan: &ComparePlan, summary: &Summary, runs: &[RunData]) -> String {
+    summary.markdown(runs, &curves::files(dir), &gifs(dir, plan, runs))
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {

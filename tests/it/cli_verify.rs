@@ -83,9 +83,10 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         "{text}"
     );
     assert!(
-        text.contains("summary.json:") && text.contains("figures equal"),
+        text.contains("summary.json:") && text.contains("every label and setting, equal"),
         "{text}"
     );
+    assert!(text.contains("ok  report.md: its "), "{text}");
     ok(&verify(&cmp.join("td3-seed0"), &[]));
 
     // A figure of summary.json edited: named, exit 2.
@@ -109,6 +110,65 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         t.replacen("\"solved_seeds\"", "\"solved_seedz\"", 1)
     });
     refused(&verify(&cmp, &[]), "solved_seedz");
+    fs::write(&summary, &original).unwrap();
+    // Text is the runs' too: a swapped label, a verdict or a setting written by hand, a
+    // field taken out.
+    let v: serde_json::Value = serde_json::from_str(&original).unwrap();
+    let verdict = v["verdict"].as_str().unwrap().to_string();
+    let config = v["configs"][0][1].as_str().unwrap().to_string();
+    let solved_seeds = v["algos"][0]["solved_seeds"].as_u64().unwrap();
+    for (what, from, to) in [
+        (
+            "algos[0].group",
+            "\"group\": \"TD3\"".to_string(),
+            "\"group\": \"DDPG\"".to_string(),
+        ),
+        (
+            "verdict",
+            serde_json::to_string(&verdict).unwrap(),
+            "\"TD3 solved the task in every seed.\"".to_string(),
+        ),
+        (
+            "configs[0][1]",
+            serde_json::to_string(&config).unwrap(),
+            serde_json::to_string(&config.replace("tau = ", "tau = 0.5 # ")).unwrap(),
+        ),
+        (
+            "algos[0].solved_seeds is missing",
+            format!("\"solved_seeds\": {solved_seeds},"),
+            String::new(),
+        ),
+    ] {
+        assert!(
+            original.contains(&from),
+            "{what}: {from} not in summary.json"
+        );
+        edit(&summary, |t| t.replacen(&from, &to, 1));
+        let err = refused(&verify(&cmp, &[]), "summary.json");
+        assert!(err.contains(what), "{what}: {err}");
+        fs::write(&summary, &original).unwrap();
+    }
+    // report.md is rebuilt and compared whole: a line written by hand is named.
+    let report = cmp.join("report.md");
+    let report_text = fs::read_to_string(&report).unwrap();
+    edit(&report, |t| {
+        t.replacen("\n\n", "\n\nEvery seed SOLVED.\n\n", 1)
+    });
+    let err = refused(&verify(&cmp, &[]), "report.md");
+    assert!(err.contains("\"Every seed SOLVED.\""), "{err}");
+    fs::write(&report, format!("{report_text}Every seed SOLVED.\n")).unwrap();
+    let err = refused(&verify(&cmp, &[]), "report.md");
+    assert!(err.contains("past the end"), "{err}");
+    // A report interrupted before report.md: said, not refused.
+    fs::remove_file(&report).unwrap();
+    let out = verify(&cmp, &[]);
+    ok(&out);
+    assert!(
+        stdout(&out).contains("report.md: not written yet"),
+        "{}",
+        stdout(&out)
+    );
+    fs::write(&report, &report_text).unwrap();
     // Bytes that are not text: bad input with a reason, not a failed run.
     fs::write(&summary, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
     let err = refused(&verify(&cmp, &[]), "summary.json");
@@ -843,12 +903,17 @@ fn the_plan_is_the_contract_every_run_folder_and_one_physics() {
     let e = refused(&verify(&mixed, &[]), "td3-seed1/config.toml");
     assert!(e.contains("share one physics"), "{e}");
     // Every run's physics edited: nothing can be replayed here, and the last line says so.
+    // (The report, which quotes a run's config.toml, is left out: it would differ.)
     let other = fresh("other");
     for seed in [0, 1] {
         edit(&other.join(format!("td3-seed{seed}/config.toml")), |t| {
             t.replacen("physics = \"", "physics = \"box2d 9.9 ", 1)
         });
     }
+    let e = refused(&verify(&other, &[]), "summary.json");
+    assert!(e.contains("configs[0][1]: line 10 is"), "{e}");
+    fs::remove_file(other.join("summary.json")).unwrap();
+    fs::remove_file(other.join("report.md")).unwrap();
     let v = verify(&other, &["--replay", "1", "--retest", "1"]);
     ok(&v);
     let last = stdout(&v).lines().last().unwrap().to_string();

@@ -5,7 +5,7 @@
 mod markdown;
 mod verdict;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::data::RunData;
 use super::dissertation::{self, Figure};
@@ -84,7 +84,9 @@ impl AlgoSummary {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// The machine that wrote a report: the one part of summary.json its runs' files cannot
+/// give (verify takes it from the summary.json it checks).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Machine {
     pub cpu: String,
     /// The numeric kernel that wrote the report (each run's config.toml names its own).
