@@ -337,11 +337,34 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             dir.join("summary.json").display()
         ));
     }
-    if report.is_some_and(|r| r.report_lines.is_none()) {
-        unchecked.push(format!(
+    match report.as_ref().map(|r| &r.report) {
+        Some(ReportText::NotWritten) => unchecked.push(format!(
             "{}: not written yet (`walker compare --resume` finishes the report)",
             dir.join(REPORT_FILE).display()
-        ));
+        )),
+        Some(ReportText::Older { missing, texts }) => {
+            let some = |list: &[String]| {
+                format!("{}{}", list[0], if list.len() > 1 { ", ..." } else { "" })
+            };
+            unchecked.push(format!(
+                "{}: not compared: summary.json lacks {} field{} this walker writes ({}), so an \
+                 older walker wrote them both; every figure summary.json has was compared{}",
+                dir.join(REPORT_FILE).display(),
+                missing.len(),
+                if missing.len() == 1 { "" } else { "s" },
+                some(missing),
+                if texts.is_empty() {
+                    ", and every text".to_string()
+                } else {
+                    format!(
+                        ", and its texts, {} of them written otherwise ({})",
+                        texts.len(),
+                        some(texts)
+                    )
+                }
+            ))
+        }
+        _ => {}
     }
     Ok(Audit {
         runs,
@@ -573,19 +596,34 @@ fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
 }
 
 /// What a comparison's report was checked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReportCheck {
     /// Figures (numbers and flags) of summary.json, each equal to what the runs' files give;
-    /// its text (labels, verdict, settings) and its fields were compared too.
+    /// its text (labels, verdict, settings) was compared too.
     pub figures: usize,
-    /// Lines of report.md, the whole text equal to the one the runs' files give (None: no
-    /// report.md yet, as a report interrupted after summary.json leaves it).
-    pub report_lines: Option<usize>,
+    pub report: ReportText,
+}
+
+/// How report.md compared with the text the runs' files give.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ReportText {
+    /// The same text, of this many lines.
+    Same(usize),
+    /// No report.md yet (a report interrupted after summary.json).
+    NotWritten,
+    /// summary.json lacks these fields (`missing`) that this walker writes: an older walker
+    /// wrote it and its report.md, whose text cannot be rebuilt. Every figure both have was
+    /// compared; `texts` are those that an older walker wrote otherwise (labels, prose).
+    Older {
+        missing: Vec<String>,
+        texts: Vec<String>,
+    },
 }
 
 /// summary.json and report.md against what the runs' files give, whole: every figure to
-/// the bit, every label, verdict and setting, no field missing and none extra. Only the
-/// machine that wrote them is taken from summary.json itself.
+/// the bit, every label, verdict and setting, no field extra, and report.md's text. Only the
+/// machine that wrote them is taken from summary.json itself. A summary.json that lacks
+/// fields this walker writes is an older walker's: said, and its report.md not compared.
 fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditError> {
     let path = dir.join("summary.json");
     if !path.is_file() {
@@ -638,14 +676,40 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditE
         file: path.clone(),
         what: format!("machine: {e}"),
     })?;
-    let mut compared = 0;
+    let mut walk = Walk::default();
     let rebuilt_value = serde_json::to_value(&rebuilt).expect("a summary serialises");
-    compare(&written, &rebuilt_value, "", &mut compared).map_err(|what| VerifyError {
+    compare(&written, &rebuilt_value, "", &mut walk).map_err(|what| VerifyError {
         file: path.clone(),
         what,
     })?;
+    // Every group's solved-test figures at least: an emptied file says nothing.
+    if walk.compared < 10 * plan.algos.len() {
+        return Err(VerifyError {
+            file: path,
+            what: format!(
+                "only {} figures to compare; not a comparison's summary",
+                walk.compared
+            ),
+        }
+        .into());
+    }
+    // This walker's summary: every text is the one the runs' files give.
+    if walk.missing.is_empty() {
+        if let Some(what) = walk.texts.first() {
+            return Err(VerifyError {
+                file: path,
+                what: what.clone(),
+            }
+            .into());
+        }
+    }
     let report_path = dir.join(REPORT_FILE);
-    let report_lines = if report_path.is_file() {
+    let report = if !walk.missing.is_empty() {
+        ReportText::Older {
+            missing: walk.missing,
+            texts: walk.texts,
+        }
+    } else if report_path.is_file() {
         let bytes = fs::read(&report_path).map_err(|source| AuditError::Io {
             path: report_path.clone(),
             source,
@@ -662,14 +726,25 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditE
             }
             .into());
         }
-        Some(text.lines().count())
+        ReportText::Same(text.lines().count())
     } else {
-        None
+        ReportText::NotWritten
     };
     Ok(Some(ReportCheck {
-        figures: compared,
-        report_lines,
+        figures: walk.compared,
+        report,
     }))
+}
+
+/// What [`compare`] counted on its way.
+#[derive(Default)]
+struct Walk {
+    /// Figures compared.
+    compared: usize,
+    /// Fields the rebuilt summary has and the written one lacks, by path.
+    missing: Vec<String>,
+    /// Texts that differ, each said.
+    texts: Vec<String>,
 }
 
 /// The first line where `written` is not `expected`, said with both (None: the same text).
@@ -702,12 +777,13 @@ fn first_difference(written: &str, expected: &str) -> Option<String> {
     Some("differs from what the runs' files give in its line endings".into())
 }
 
-/// Walks both values; Err names the first figure that differs.
+/// Walks both values; Err names the first figure or text that differs, or a field the
+/// written one has and the rebuilt one does not.
 fn compare(
     written: &serde_json::Value,
     rebuilt: &serde_json::Value,
     at: &str,
-    compared: &mut usize,
+    walk: &mut Walk,
 ) -> Result<(), String> {
     use serde_json::Value;
     match (written, rebuilt) {
@@ -715,7 +791,7 @@ fn compare(
             let name = |k: &str| format!("{at}.{k}").trim_start_matches('.').to_string();
             for (k, va) in a {
                 match b.get(k) {
-                    Some(vb) => compare(va, vb, &format!("{at}.{k}"), compared)?,
+                    Some(vb) => compare(va, vb, &format!("{at}.{k}"), walk)?,
                     // A field the runs' files do not give (renamed or invented).
                     None => {
                         return Err(format!(
@@ -725,13 +801,8 @@ fn compare(
                     }
                 }
             }
-            if let Some(k) = b.keys().find(|k| !a.contains_key(*k)) {
-                return Err(format!(
-                    "{} is missing (the runs' files give {})",
-                    name(k),
-                    b[k]
-                ));
-            }
+            walk.missing
+                .extend(b.keys().filter(|k| !a.contains_key(*k)).map(|k| name(k)));
             Ok(())
         }
         (Value::Array(a), Value::Array(b)) => {
@@ -744,22 +815,29 @@ fn compare(
                 ));
             }
             for (k, (va, vb)) in a.iter().zip(b).enumerate() {
-                compare(va, vb, &format!("{at}[{k}]"), compared)?;
+                compare(va, vb, &format!("{at}[{k}]"), walk)?;
             }
             Ok(())
         }
         // Labels, the verdict and the settings' text are the runs' too.
+        // Texts are the runs' too, but an older walker wrote some differently: kept, and
+        // judged once the walk knows whether this is an older walker's summary.
         (Value::String(x), Value::String(y)) => {
             let at = at.trim_start_matches('.');
             match first_difference(x, y) {
-                None => Ok(()),
+                None => {}
                 // A settings text: its first line that differs.
-                Some(line) if x.contains('\n') || y.contains('\n') => Err(format!("{at}: {line}")),
-                Some(_) => Err(format!("{at} is {x:?}, but the runs' files give {y:?}")),
+                Some(line) if x.contains('\n') || y.contains('\n') => {
+                    walk.texts.push(format!("{at}: {line}"))
+                }
+                Some(_) => walk
+                    .texts
+                    .push(format!("{at} is {x:?}, but the runs' files give {y:?}")),
             }
+            Ok(())
         }
         (a, b) => {
-            *compared += 1;
+            walk.compared += 1;
             let same = match (a.as_f64(), b.as_f64()) {
                 (Some(x), Some(y)) => x.to_bits() == y.to_bits(),
                 _ => a == b,

@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::output::Out;
 use crate::agent::verify::Progress;
-use crate::audit;
+use crate::audit::{self, ReportText};
 
 #[derive(Debug, Args)]
 #[command(
@@ -77,12 +77,18 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         }
         out.text(&line)?;
     }
-    if let Some(report) = found.report {
+    if let Some(report) = &found.report {
+        let what = match report.report {
+            ReportText::Older { .. } => {
+                "equal to what the runs' files give (an older walker's summary: below)"
+            }
+            _ => "and every label and setting, equal to what the runs' files give",
+        };
         out.text(&format!(
-            "ok  summary.json: {} figures, and every label and setting, equal to what the runs' files give",
+            "ok  summary.json: {} figures, {what}",
             report.figures
         ))?;
-        if let Some(lines) = report.report_lines {
+        if let ReportText::Same(lines) = report.report {
             out.text(&format!(
                 "ok  report.md: its {lines} lines the text the runs' files give"
             ))?;
@@ -109,6 +115,13 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         if asked > 0 && not > 0 {
             missed.push(format!("{not} not {what}"));
         }
+    }
+    match found.report.as_ref().map(|r| &r.report) {
+        Some(ReportText::Older { .. }) => {
+            missed.push("report.md not compared (an older walker's)".into())
+        }
+        Some(ReportText::NotWritten) => missed.push("report.md not written yet".into()),
+        _ => {}
     }
     out.text(&format!(
         "{}: verified ({} run{}{})",

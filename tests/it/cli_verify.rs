@@ -133,11 +133,6 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
             serde_json::to_string(&config).unwrap(),
             serde_json::to_string(&config.replace("tau = ", "tau = 0.5 # ")).unwrap(),
         ),
-        (
-            "algos[0].solved_seeds is missing",
-            format!("\"solved_seeds\": {solved_seeds},"),
-            String::new(),
-        ),
     ] {
         assert!(
             original.contains(&from),
@@ -148,6 +143,26 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         assert!(err.contains(what), "{what}: {err}");
         fs::write(&summary, &original).unwrap();
     }
+    // A field taken out reads as an older walker's summary: its report.md is not compared,
+    // and the closing line says so; a text it writes otherwise is named beside it.
+    edit(&summary, |t| {
+        t.replacen(&format!("\"solved_seeds\": {solved_seeds},"), "", 1)
+            .replacen("\"group\": \"TD3\"", "\"group\": \"DDPG\"", 1)
+    });
+    let out = verify(&cmp, &[]);
+    ok(&out);
+    let text = stdout(&out);
+    assert!(
+        text.contains("lacks 1 field this walker writes (algos[0].solved_seeds)")
+            && text.contains("1 of them written otherwise (algos[0].group is \"DDPG\"")
+            && text
+                .lines()
+                .last()
+                .unwrap()
+                .ends_with("report.md not compared (an older walker's))"),
+        "{text}"
+    );
+    fs::write(&summary, &original).unwrap();
     // report.md is rebuilt and compared whole: a line written by hand is named.
     let report = cmp.join("report.md");
     let report_text = fs::read_to_string(&report).unwrap();

@@ -85,8 +85,10 @@ impl AlgoSummary {
 }
 
 /// The machine that wrote a report: the one part of summary.json its runs' files cannot
-/// give (verify takes it from the summary.json it checks).
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// give (verify takes it from the summary.json it checks; a field an older walker did not
+/// write reads as empty, and verify then names it as missing).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Machine {
     pub cpu: String,
     /// The numeric kernel that wrote the report (each run's config.toml names its own).
