@@ -6,12 +6,14 @@
 //! * [`agent`]: TD3 and DDPG runs; [`experiment`]: many runs of a comparison, on this
 //!   machine or a Slurm cluster; [`report`]: what the comparison's runs say; [`audit`]:
 //!   whether a run or comparison folder is what it says (`walker verify`).
+//!
+//! The `walker` command's flags, output and exit codes live in the binary (`src/cli/`), not
+//! here: the library runs studies, the command line only asks for them.
 
 #![deny(unsafe_code)]
 
 pub mod agent;
 pub mod audit;
-pub mod cli;
 pub mod env;
 pub mod experiment;
 pub mod files;

@@ -1,3 +1,7 @@
+//! The `walker` command: flags parsed here (`cli`), the work done by the library.
+
+mod cli;
+
 fn main() -> std::process::ExitCode {
-    walker::cli::main()
+    cli::main()
 }

@@ -9,7 +9,7 @@ use serde_json::json;
 use super::actor_source::ActorSource;
 use super::output::Out;
 use crate::bad_input;
-use crate::env::constants::OBS_DIM;
+use walker::env::constants::OBS_DIM;
 
 #[derive(Debug, Args)]
 #[command(

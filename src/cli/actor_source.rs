@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use crate::agent::{Algo, RunConfig, TrainedActor};
+use walker::agent::{Algo, RunConfig, TrainedActor};
 use crate::bad_input;
 
 #[derive(Debug, Clone, Args)]
@@ -44,12 +44,12 @@ impl ActorSource {
                 } else {
                     given.as_path()
                 };
-                let file = crate::agent::best::path(dir);
+                let file = walker::agent::best::path(dir);
                 if !file.is_file() {
                     return Err(bad_input!(
                         "--checkpoint {} --best: no {} there (the run kept no best actor: was it trained with --eval-every?)",
                         dir.display(),
-                        crate::agent::best::BEST_ACTOR_FILE
+                        walker::agent::best::BEST_ACTOR_FILE
                     ));
                 }
                 let config_path = dir.join("config.toml");

@@ -7,11 +7,11 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use super::output::Out;
-use crate::agent::bench::training_steps_per_s;
-use crate::agent::{AgentConfig, Algo};
-use crate::env::BipedalWalker;
-use crate::policy::{Policy, RandomPolicy};
-use crate::rng::Pcg64;
+use walker::agent::bench::training_steps_per_s;
+use walker::agent::{AgentConfig, Algo};
+use walker::env::BipedalWalker;
+use walker::policy::{Policy, RandomPolicy};
+use walker::rng::Pcg64;
 
 #[derive(Debug, Args)]
 #[command(
@@ -34,10 +34,11 @@ enum Target {
         #[arg(long, default_value_t = 60_000)]
         steps: u64,
     },
-    /// Milliseconds per TD3 and DDPG update (batch 100, the study's networks), whole
-    /// training steps per second (act, env step, store, update) and sgemm GFLOP/s.
+    /// Milliseconds per TD3, DDPG (batch 100, the study's networks) and SAC update (batch
+    /// 256, the paper's), whole training steps per second (act, env step, store, update) and
+    /// sgemm GFLOP/s.
     Learner {
-        /// TD3 updates to time (DDPG: half as many), after warm-up.
+        /// TD3 updates to time (DDPG and SAC: half as many), after warm-up.
         #[arg(long, default_value_t = 400)]
         updates: usize,
         /// Threads each update's products are split over (as `walker train --threads`).
@@ -101,7 +102,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     {
         let threads = *threads as usize;
         let before = Steal::read();
-        let timings = on_own_thread(|| crate::learn::bench::bench_products(*iterations, threads))?;
+        let timings = on_own_thread(|| walker::learn::bench::bench_products(*iterations, threads))?;
         warn_if_stolen(before);
         for t in timings {
             if args.json {
@@ -129,14 +130,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let env = env_steps.map(bench_env).transpose()?;
     let preset = |algo: Algo| AgentConfig::preset(algo.info().default_preset, algo);
     let (td3, ddpg, sac) = (preset(Algo::Td3), preset(Algo::Ddpg), preset(Algo::Sac));
-    let configs = crate::learn::bench::BenchConfigs {
+    let configs = walker::learn::bench::BenchConfigs {
         td3: td3.learner(),
         ddpg: ddpg.learner(),
         sac: sac.sac(),
         sac_batch: sac.batch_size,
     };
     let learner = updates
-        .map(|n| on_own_thread(|| crate::learn::bench::bench_learners(n, &configs, threads)))
+        .map(|n| on_own_thread(|| walker::learn::bench::bench_learners(n, &configs, threads)))
         .transpose()?;
     // Whole steps: as many as the updates timed above, after a warm-up that fills the
     // buffer past a batch.
@@ -153,8 +154,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         None => None,
     };
     let steal = Steal::read().and_then(|after| after.since(steal_before.as_ref()?));
-    let kernel = crate::nn::kernel::active();
-    let cpu = crate::nn::kernel::cpu_name();
+    let kernel = walker::nn::kernel::active();
+    let cpu = walker::nn::kernel::cpu_name();
     if args.json {
         let mut record = serde_json::Map::new();
         record.insert("kernel".into(), json!(kernel.name()));
@@ -165,7 +166,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             record.insert("env_steps_per_s".into(), json!(env.steps_per_s));
             record.insert("env_steps".into(), json!(env.steps));
             record.insert("env_resets".into(), json!(env.resets));
-            record.insert("physics".into(), json!(crate::physics::backend_name()));
+            record.insert("physics".into(), json!(walker::physics::backend_name()));
         }
         if let Some(l) = &learner {
             record.insert("td3_ms_per_update".into(), json!(l.td3_ms_per_update));
@@ -188,7 +189,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 env.steps,
                 env.resets,
                 env.seconds,
-                crate::physics::backend_name()
+                walker::physics::backend_name()
             ))?;
         }
         if let Some(l) = &learner {

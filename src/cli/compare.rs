@@ -9,13 +9,13 @@ use clap::Args;
 
 use super::progress::{interrupt_flag, Progress, RunProgress};
 use super::train::{classify, RunOptions};
-use crate::agent::lock::{FolderLock, LOCK_FILE};
-use crate::agent::{Algo, Trainer};
+use walker::agent::lock::{FolderLock, LOCK_FILE};
+use walker::agent::{Algo, Trainer};
 use crate::bad_input;
-use crate::experiment::local::{Ended, Event, LocalEngine};
-use crate::experiment::plan::GridAxis;
-use crate::experiment::{run_dir, state, ComparePlan, Phase};
-use crate::report;
+use walker::experiment::local::{Ended, Event, LocalEngine};
+use walker::experiment::plan::GridAxis;
+use walker::experiment::{run_dir, state, ComparePlan, Phase};
+use walker::report;
 
 #[derive(Debug, Args)]
 #[command(
@@ -87,7 +87,7 @@ pub struct CompareArgs {
     #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "wait", "algos", "out", "force", "grid", "episodes", "engine", "dry_run"])]
     status: Option<PathBuf>,
     /// Deterministic episodes of the final solved test of each run.
-    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = crate::agent::evaluate::TEST_EPISODES, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
+    #[arg(long = "test-episodes", alias = "solved-episodes", default_value_t = walker::agent::evaluate::TEST_EPISODES, value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "resume")]
     test_episodes: u64,
 }
 
@@ -267,7 +267,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 if let Some(run) = plan
                     .runs()
                     .into_iter()
-                    .find(|r| crate::agent::verify::is_published(&run_dir(dir, r)))
+                    .find(|r| walker::agent::verify::is_published(&run_dir(dir, r)))
                 {
                     return Err(bad_input!(
                         "--episodes {episodes}: {} is a published copy, without the checkpoint a run goes on from; only a comparison that kept its checkpoints can train further",
@@ -295,7 +295,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             let mut settings = std::collections::BTreeMap::new();
             for &algo in &algos {
                 let config = args.run.run_config(algo, 0, episodes)?;
-                crate::agent::replay::Replay::check_size(config.agent.buffer_size)
+                walker::agent::replay::Replay::check_size(config.agent.buffer_size)
                     .map_err(|e| bad_input!("config field 'buffer_size': {e}"))?;
                 settings.insert(algo.name().to_string(), config.settings());
             }
@@ -333,7 +333,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             // configuration (and a folder) of its own.
             let mut seen: Vec<(Algo, String, String, Vec<String>)> = Vec::new();
             for (algo, point, _) in plan.groups() {
-                let run = crate::experiment::RunSpec {
+                let run = walker::experiment::RunSpec {
                     algo,
                     seed: 0,
                     phase: Phase::Measured,
@@ -349,7 +349,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                     .validate()
                     .map_err(|e| bad_input!("--grid {}: {e}", run.algo))?;
                 // A buffer that cannot be allocated fails every point up front, as --set does.
-                crate::agent::replay::Replay::check_size(agent.buffer_size).map_err(|e| {
+                walker::agent::replay::Replay::check_size(agent.buffer_size).map_err(|e| {
                     bad_input!(
                         "--grid {}: config field 'buffer_size': {e}",
                         run.overrides().join(" ")
@@ -375,7 +375,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let slurm = if fresh {
         args.engine == EngineName::Slurm
     } else {
-        crate::experiment::slurm::is_slurm(&dir)
+        walker::experiment::slurm::is_slurm(&dir)
     };
     if !fresh && !slurm && args.wait {
         return Err(bad_input!(
@@ -416,11 +416,11 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
     // One comparison at a time in a folder (each run also locks its own).
     let _lock = FolderLock::acquire(&dir)?;
-    crate::experiment::clear_temporaries(&dir)?;
+    walker::experiment::clear_temporaries(&dir)?;
     if fresh {
-        if args.force && crate::experiment::slurm::is_slurm(&dir) {
+        if args.force && walker::experiment::slurm::is_slurm(&dir) {
             // Tasks still queued would train into the new comparison's folders.
-            let queued = crate::experiment::slurm::queue(&dir, &plan)?;
+            let queued = walker::experiment::slurm::queue(&dir, &plan)?;
             if !queued.is_empty() {
                 return Err(bad_input!(
                     "--force {}: {} of its Slurm tasks are still queued or running (scancel them first)",
@@ -436,7 +436,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
             let mut reused_plan = plan.clone();
             let reused =
-                match crate::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources) {
+                match walker::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources) {
                     Ok(reused) => reused,
                     Err(e) => {
                         // All or nothing: a refused reuse leaves no half-made comparison
@@ -469,7 +469,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             }
         }
         plan.write(&dir)?;
-        crate::experiment::replan_missing(&dir, &plan)?;
+        walker::experiment::replan_missing(&dir, &plan)?;
     }
     if slurm {
         let finished =
@@ -523,7 +523,7 @@ fn remove_new_comparison(dir: &Path, existed: bool) {
 /// a record: no command but `walker verify` writes in it. Refused before anything is
 /// written, the flag named.
 fn refuse_published(dir: &Path, plan: &ComparePlan, flag: &str) -> Result<()> {
-    if crate::experiment::is_published(dir, plan) {
+    if walker::experiment::is_published(dir, plan) {
         return Err(bad_input!(
             "{flag} {}: a published copy of a comparison (its runs keep no checkpoints), which walker never changes; `walker verify` checks it, and `walker compare --reuse {} --out NEW` builds on it",
             dir.display(),
@@ -547,12 +547,12 @@ fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
             dir.display()
         ));
     }
-    if !others.is_empty() && !dir.join(crate::experiment::PLAN_FILE).is_file() {
+    if !others.is_empty() && !dir.join(walker::experiment::PLAN_FILE).is_file() {
         // --force starts a comparison over; it does not empty folders that are not one.
         return Err(bad_input!(
             "--force: {} is not a comparison's folder (no {}); nothing was deleted",
             dir.display(),
-            crate::experiment::PLAN_FILE
+            walker::experiment::PLAN_FILE
         ));
     }
     let run_locks = others
@@ -576,8 +576,8 @@ fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
 pub fn array_options(
     args: &CompareArgs,
     plan: &ComparePlan,
-) -> crate::experiment::slurm::ArrayOptions {
-    crate::experiment::slurm::ArrayOptions {
+) -> walker::experiment::slurm::ArrayOptions {
+    walker::experiment::slurm::ArrayOptions {
         parallel: args.parallel.map_or(plan.chains().len(), |p| p as usize),
         cpus_per_task: args.cpus_per_task.unwrap_or(1),
         time: args.time.clone().unwrap_or_else(|| "24:00:00".into()),

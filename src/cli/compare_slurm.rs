@@ -11,9 +11,9 @@ use super::compare::{array_options, CompareArgs};
 use super::output::Out;
 use super::progress::Progress;
 use crate::bad_input;
-use crate::experiment::local::TAIL_LINES;
-use crate::experiment::slurm::{self, Status};
-use crate::experiment::{run_dir, state, ComparePlan, RunState};
+use walker::experiment::local::TAIL_LINES;
+use walker::experiment::slurm::{self, Status};
+use walker::experiment::{run_dir, state, ComparePlan, RunState};
 
 /// How often --wait looks at the queue and the run folders.
 const WAIT_POLL: Duration = Duration::from_secs(2);
@@ -143,7 +143,7 @@ pub fn submit_or_wait(
 
 /// A run folder that is not what the plan says stops the comparison: it is bad input,
 /// neither reported nor resubmitted.
-fn refuse_invalid(rows: &[(crate::experiment::RunSpec, usize, Status)]) -> Result<()> {
+fn refuse_invalid(rows: &[(walker::experiment::RunSpec, usize, Status)]) -> Result<()> {
     for (_, _, status) in rows {
         if let Status::Invalid { what } = status {
             return Err(bad_input!("{what}"));
@@ -227,7 +227,7 @@ pub fn print_status(dir: &Path) -> Result<()> {
         let folder = run_dir(dir, &run);
         let of = plan.episodes_of(&run);
         // A run being written is read as it goes; any other is verified.
-        let what = if crate::agent::lock::is_held(&folder) {
+        let what = if walker::agent::lock::is_held(&folder) {
             format!(
                 "running (episode {} of {of})",
                 state::episodes_written(&folder)

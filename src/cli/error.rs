@@ -3,11 +3,11 @@
 
 use std::process::ExitCode;
 
-use crate::agent::checkpoint::CheckpointError;
-use crate::agent::config::ConfigError;
-use crate::agent::lock::LockError;
-use crate::agent::TrainError;
-use crate::nn::serialize::SerializeError;
+use walker::agent::checkpoint::CheckpointError;
+use walker::agent::config::ConfigError;
+use walker::agent::lock::LockError;
+use walker::agent::TrainError;
+use walker::nn::serialize::SerializeError;
 
 /// A flag, value or file the user gave that cannot be used. Exits with code 2.
 #[derive(Debug, thiserror::Error)]
@@ -33,10 +33,10 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if let Some(e) = cause.downcast_ref::<TrainError>() {
         return Some(e.is_bad_input());
     }
-    if let Some(e) = cause.downcast_ref::<crate::experiment::ExperimentError>() {
+    if let Some(e) = cause.downcast_ref::<walker::experiment::ExperimentError>() {
         return Some(e.is_bad_input());
     }
-    if let Some(e) = cause.downcast_ref::<crate::audit::AuditError>() {
+    if let Some(e) = cause.downcast_ref::<walker::audit::AuditError>() {
         return Some(e.is_bad_input());
     }
     if let Some(e) = cause.downcast_ref::<LockError>() {
@@ -46,15 +46,15 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     // that is not what it says.
     if cause.downcast_ref::<CheckpointError>().is_some()
         || cause
-            .downcast_ref::<crate::agent::verify::VerifyError>()
+            .downcast_ref::<walker::agent::verify::VerifyError>()
             .is_some()
         || cause.downcast_ref::<SerializeError>().is_some()
         || cause.downcast_ref::<ConfigError>().is_some()
         || cause
-            .downcast_ref::<crate::report::results_table::TableError>()
+            .downcast_ref::<walker::report::results_table::TableError>()
             .is_some()
         || cause
-            .downcast_ref::<crate::nn::kernel::KernelError>()
+            .downcast_ref::<walker::nn::kernel::KernelError>()
             .is_some()
     {
         return Some(true);

@@ -5,10 +5,10 @@ use clap::Args;
 
 use super::actor_source::ActorSource;
 use super::output::Out;
-use crate::agent::evaluate;
+use walker::agent::evaluate;
 
 /// Seed of the solved test's courses unless --seed says otherwise (training uses 0 by default).
-pub const DEFAULT_TEST_SEED: u64 = crate::agent::evaluate::TEST_SEED;
+pub const DEFAULT_TEST_SEED: u64 = walker::agent::evaluate::TEST_SEED;
 
 #[derive(Debug, Args)]
 #[command(

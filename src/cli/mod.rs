@@ -19,7 +19,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub use crate::LONG_VERSION;
+pub use walker::LONG_VERSION;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -49,7 +49,7 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     // WALKER_KERNEL is checked before any work: a kernel this CPU lacks is bad input.
-    let result = match crate::nn::kernel::from_env() {
+    let result = match walker::nn::kernel::from_env() {
         Err(e) => Err(anyhow::Error::new(e)),
         Ok(_) => run(cli.command),
     };

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::agent::EpisodeReport;
+use walker::agent::EpisodeReport;
 
 #[derive(Clone)]
 pub struct Progress {
@@ -142,7 +142,7 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
     flag
 }
 
-use crate::experiment::local::PARENT_ENV;
+use walker::experiment::local::PARENT_ENV;
 
 /// Sets `flag` when this process's parent is no longer the one the local engine named in
 /// [`PARENT_ENV`] (it was reparented: its parent died), so that a comparison killed with

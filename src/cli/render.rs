@@ -7,9 +7,9 @@ use clap::Args;
 
 use super::actor_source::ActorSource;
 use crate::bad_input;
-use crate::env::Heuristic;
-use crate::policy::{Policy, ZeroPolicy};
-use crate::report::render::{record, write_gif, write_png, write_pngs, RenderOptions};
+use walker::env::Heuristic;
+use walker::policy::{Policy, ZeroPolicy};
+use walker::report::render::{record, write_gif, write_png, write_pngs, RenderOptions};
 
 #[derive(Debug, Args)]
 #[command(
@@ -115,7 +115,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             Some("gif") => write_gif(
                 &frames,
                 out,
-                crate::env::constants::FPS as f32 / args.every as f32,
+                walker::env::constants::FPS as f32 / args.every as f32,
             )?,
             Some("png") => write_png(frames.last().expect("at least the reset frame"), out)?,
             _ => {

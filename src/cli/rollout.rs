@@ -8,9 +8,9 @@ use serde_json::json;
 
 use super::output::Out;
 use crate::bad_input;
-use crate::env::{Action, BipedalWalker, Heuristic};
-use crate::policy::{Policy, RandomPolicy, ZeroPolicy};
-use crate::rng::Pcg64;
+use walker::env::{Action, BipedalWalker, Heuristic};
+use walker::policy::{Policy, RandomPolicy, ZeroPolicy};
+use walker::rng::Pcg64;
 
 /// Stream purpose of the random policy's generator (see `Pcg64::for_purpose`).
 const RANDOM_POLICY_STREAM: u64 = 0x52_41_4e_44;
@@ -188,7 +188,7 @@ pub fn run(args: &RolloutArgs) -> Result<()> {
         returns.push(total);
     }
     if !args.json && returns.len() > 1 {
-        let (mean, std) = crate::stats::mean_std(&returns);
+        let (mean, std) = walker::stats::mean_std(&returns);
         out.text(&format!(
             "{} episodes: mean return {mean:.2} +- {std:.2}",
             returns.len()

@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 
 use super::output::Out;
-use crate::report::results_table;
+use walker::report::results_table;
 
 #[derive(Debug, Args)]
 #[command(

@@ -7,8 +7,8 @@ use anyhow::Result;
 use clap::Args;
 
 use super::progress::{interrupt_flag, stop_with_parent, Progress};
-use crate::agent::run::TrainError;
-use crate::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, RunSettings, Trainer};
+use walker::agent::run::TrainError;
+use walker::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, RunSettings, Trainer};
 use crate::bad_input;
 
 /// Options shared by `train` and `compare`: what a run is.
@@ -71,7 +71,7 @@ pub struct PresetChoice {
 }
 
 fn parse_preset_choice(s: &str) -> Result<PresetChoice, String> {
-    let text = |e: crate::agent::config::ConfigError| e.to_string();
+    let text = |e: walker::agent::config::ConfigError| e.to_string();
     match s.split_once('=') {
         Some((algo, preset)) => Ok(PresetChoice {
             algo: Some(algo.trim().parse().map_err(text)?),
@@ -86,7 +86,7 @@ fn parse_preset_choice(s: &str) -> Result<PresetChoice, String> {
 
 fn parse_algo(s: &str) -> Result<Algo, String> {
     s.parse()
-        .map_err(|e: crate::agent::config::ConfigError| e.to_string())
+        .map_err(|e: walker::agent::config::ConfigError| e.to_string())
 }
 
 impl RunOptions {
@@ -127,7 +127,7 @@ impl RunOptions {
         let agent = agent
             .with_overrides(&self.set)
             .map_err(|e| bad_input!("--set {e}"))?;
-        crate::agent::algorithms::check_fields(algo, &agent)
+        walker::agent::algorithms::check_fields(algo, &agent)
             .map_err(|e| bad_input!("--config/--set: {e}"))?;
         let settings = RunSettings {
             preset,
@@ -234,7 +234,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         // A published copy of a finished run (taken over by `compare --reuse`) has no
         // checkpoint to continue from, and nothing left to do.
         if let Ok(v) =
-            crate::agent::verify::run_folder(dir, None, crate::agent::verify::Depth::Files)
+            walker::agent::verify::run_folder(dir, None, walker::agent::verify::Depth::Files)
         {
             let more = args.run.episodes.is_some_and(|n| n > v.config.episodes);
             if v.published && v.progress.is_complete() && !more {

@@ -6,8 +6,8 @@ use anyhow::Result;
 use clap::Args;
 
 use super::output::Out;
-use crate::agent::verify::Progress;
-use crate::audit::{self, ReportText};
+use walker::agent::verify::Progress;
+use walker::audit::{self, ReportText};
 
 #[derive(Debug, Args)]
 #[command(
