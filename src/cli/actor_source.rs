@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use walker::agent::{Algo, RunConfig, TrainedActor};
 use crate::bad_input;
+use walker::agent::{Algo, RunConfig, TrainedActor};
 
 #[derive(Debug, Clone, Args)]
 pub struct ActorSource {

@@ -9,9 +9,9 @@ use clap::Args;
 
 use super::progress::{interrupt_flag, Progress, RunProgress};
 use super::train::{classify, RunOptions};
+use crate::bad_input;
 use walker::agent::lock::{FolderLock, LOCK_FILE};
 use walker::agent::{Algo, Trainer};
-use crate::bad_input;
 use walker::experiment::local::{Ended, Event, LocalEngine};
 use walker::experiment::plan::GridAxis;
 use walker::experiment::{run_dir, state, ComparePlan, Phase};

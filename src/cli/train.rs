@@ -7,9 +7,9 @@ use anyhow::Result;
 use clap::Args;
 
 use super::progress::{interrupt_flag, stop_with_parent, Progress};
+use crate::bad_input;
 use walker::agent::run::TrainError;
 use walker::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, RunSettings, Trainer};
-use crate::bad_input;
 
 /// Options shared by `train` and `compare`: what a run is.
 #[derive(Debug, Clone, Args)]
