@@ -186,6 +186,11 @@ fn tuned_is_corrected_with_the_departures_it_names() {
         }
         assert_eq!(AgentConfig::preset(Preset::Tuned, algo), expect, "{algo}");
     }
+    // SAC: the paper's, with the fall clipped and the stop rule off.
+    let mut expect = AgentConfig::preset(Preset::Paper, Algo::Sac);
+    expect.fall_reward = -10.0;
+    expect.stop_mean_return = 0.0;
+    assert_eq!(AgentConfig::preset(Preset::Tuned, Algo::Sac), expect);
     for field in [
         "fall_reward = -10",
         "random_steps = 10000",
