@@ -155,11 +155,15 @@ fn training_runs_are_byte_identical_on_any_number_of_threads() {
 fn training_runs_are_byte_identical_on_every_kernel() {
     let root = tempfile::tempdir().unwrap();
     let kernels: Vec<Kernel> = Kernel::supported().collect();
-    // Updates begin late in each run (TD3's three episodes are 1600, 1600 and 348 steps,
-    // SAC's 78, 95 and 1600, DDPG's 181 steps in all): about a thousand updates each, a
-    // checkpoint after each episode, and the portable kernel, some twenty times slower than
-    // AVX-512, costs seconds rather than a minute.
-    for (algo, learning_starts) in [("td3", "2500"), ("ddpg", "100"), ("sac", "1000")] {
+    // Updates begin late in each run, so that the portable kernel, some twenty times slower
+    // than AVX-512, costs seconds rather than a minute: TD3 updates 1,213 times over its
+    // three episodes (1534, 206 and 73 steps), SAC 773 times in its third (after 78 and 95
+    // steps), DDPG 81 times (181 steps in all); each run checkpoints after every episode.
+    for (algo, learning_starts, updates) in [
+        ("td3", "600", 1213),
+        ("ddpg", "100", 81),
+        ("sac", "1000", 773),
+    ] {
         for &kernel in &kernels {
             let dir = root.path().join(format!("{algo}-{kernel}"));
             let out = walker()
@@ -177,6 +181,12 @@ fn training_runs_are_byte_identical_on_every_kernel() {
                 config.contains(&format!("kernel = \"{kernel}\"")),
                 "config.toml names the kernel:\n{config}"
             );
+            // Not a comparison of runs that never updated.
+            let state: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(dir.join("checkpoint/state.json")).unwrap(),
+            )
+            .unwrap();
+            assert_eq!(state["updates"], updates, "{algo} on {kernel}");
             // metrics.csv, eval.csv and every checkpoint file, byte for byte.
             same(&root.path().join(format!("{algo}-{}", kernels[0])), &dir);
         }
