@@ -642,7 +642,7 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditE
         let mut data =
             RunData::load(&run_dir(dir, run), run.algo, run.seed).map_err(|e| VerifyError {
                 file: run_dir(dir, run),
-                what: format!("{e:#}"),
+                what: crate::one_line(&e),
             })?;
         data.group = run.group();
         Ok(data)

@@ -36,3 +36,22 @@ pub const LONG_VERSION: &str = concat!(
     env!("WALKER_PHYSICS_BACKEND"),
     ")"
 );
+
+/// An error and its causes on one line, `a: b: c`, leaving out a cause whose text the line
+/// already holds (some errors repeat their source's message): how the command prints an
+/// error, and how verify quotes one in the file it blames.
+pub fn one_line(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = String::new();
+    let mut cause = Some(error);
+    while let Some(e) = cause {
+        let text = e.to_string();
+        if !text.is_empty() && !line.contains(&text) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&text);
+        }
+        cause = e.source();
+    }
+    line
+}

@@ -483,7 +483,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     progress.println("training done; solved tests, report, curves and GIFs next");
     let log = |line: &str| progress.println(line);
     match report::write_all(&dir, &plan, &log, &interrupt) {
-        Err(e) if e.downcast_ref::<report::Interrupted>().is_some() => {
+        Err(report::ReportError::Interrupted) => {
             return Err(anyhow::anyhow!(
                 "interrupted while writing the report; continue with: walker compare --resume {}",
                 dir.display()

@@ -42,6 +42,9 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if let Some(e) = cause.downcast_ref::<LockError>() {
         return Some(e.is_bad_input());
     }
+    if let Some(e) = cause.downcast_ref::<walker::report::ReportError>() {
+        return Some(e.is_bad_input());
+    }
     // Read by eval, act and render: a checkpoint or file that cannot be used; a run folder
     // that is not what it says.
     if cause.downcast_ref::<CheckpointError>().is_some()
@@ -72,18 +75,7 @@ pub fn exit_code(error: &anyhow::Error) -> ExitCode {
 /// The error and its causes on one line, `a: b: c`, leaving out a cause whose text the
 /// line already holds (some errors repeat their source's message).
 pub fn message(error: &anyhow::Error) -> String {
-    let mut line = String::new();
-    for cause in error.chain() {
-        let text = cause.to_string();
-        if text.is_empty() || line.contains(&text) {
-            continue;
-        }
-        if !line.is_empty() {
-            line.push_str(": ");
-        }
-        line.push_str(&text);
-    }
-    line
+    walker::one_line(error.as_ref())
 }
 
 pub fn report(error: &anyhow::Error) {

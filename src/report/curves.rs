@@ -9,7 +9,9 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, Result};
+use super::error::ReportError;
+
+type Result<T> = std::result::Result<T, ReportError>;
 use plotters::prelude::*;
 
 use super::data::RunData;
@@ -311,7 +313,7 @@ where
         .x_label_area_size(42)
         .y_label_area_size(58)
         .build_cartesian_2d(x_min..x_max, y_min..y_max)
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(ReportError::draw("the learning curves"))?;
     chart
         .configure_mesh()
         .x_label_formatter(&|v| format!("{v:.0}"))
@@ -320,14 +322,14 @@ where
         .y_desc("score (rolling mean of 10 episodes)")
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(ReportError::draw("the learning curves"))?;
     if x_min < 0.0 {
         chart
             .draw_series(std::iter::once(Rectangle::new(
                 [(x_min, y_min), (0.0, y_max)],
                 RGBColor(120, 120, 120).mix(0.08).filled(),
             )))
-            .map_err(|e| anyhow!("{e:?}"))?
+            .map_err(ReportError::draw("the learning curves"))?
             .label("pretraining (greyed; the measured phase starts at 0)")
             .legend(|(x, y)| {
                 Rectangle::new(
@@ -343,7 +345,7 @@ where
             5,
             ShapeStyle::from(&BLACK).stroke_width(1),
         ))
-        .map_err(|e| anyhow!("{e:?}"))?
+        .map_err(ReportError::draw("the learning curves"))?
         .label("solved: 300")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
     for c in curves {
@@ -366,7 +368,7 @@ where
                     line.iter().copied(),
                     ShapeStyle::from(&col.mix(0.45)).stroke_width(1),
                 ))
-                .map_err(|e| anyhow!("{e:?}"))?;
+                .map_err(ReportError::draw("the learning curves"))?;
             if k == 0 {
                 drawn
                     .label(format!("{name}, each seed"))
@@ -381,14 +383,14 @@ where
         if polygon.len() > 2 {
             chart
                 .draw_series(std::iter::once(Polygon::new(polygon, col.mix(0.18))))
-                .map_err(|e| anyhow!("{e:?}"))?;
+                .map_err(ReportError::draw("the learning curves"))?;
         }
         chart
             .draw_series(LineSeries::new(
                 c.points.iter().map(|p| (p.0, p.1)),
                 ShapeStyle::from(&col).stroke_width(2),
             ))
-            .map_err(|e| anyhow!("{e:?}"))?
+            .map_err(ReportError::draw("the learning curves"))?
             .label(name.clone())
             .legend(move |(x, y)| {
                 PathElement::new(
@@ -404,7 +406,7 @@ where
                         .iter()
                         .map(|p| Circle::new((p.0, p.1), 5, col.filled())),
                 )
-                .map_err(|e| anyhow!("{e:?}"))?;
+                .map_err(ReportError::draw("the learning curves"))?;
         }
         if !c.evals.is_empty() {
             // With several seeds the marks are many (each seed's own, in the env-steps
@@ -414,7 +416,7 @@ where
                 .draw_series(c.evals.iter().map(|&(x, y)| {
                     Circle::new((x, y), radius, ShapeStyle::from(&col).stroke_width(2))
                 }))
-                .map_err(|e| anyhow!("{e:?}"))?
+                .map_err(ReportError::draw("the learning curves"))?
                 .label(format!("{name} deterministic evaluation"))
                 .legend(move |(x, y)| {
                     Circle::new((x + 9, y), 4, ShapeStyle::from(&col).stroke_width(2))
@@ -427,7 +429,7 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(200, 200, 200))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(ReportError::draw("the learning curves"))?;
     Ok(())
 }
 
@@ -437,7 +439,8 @@ pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Resu
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, (WIDTH, HEIGHT)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+        root.fill(&WHITE)
+            .map_err(ReportError::draw("the learning curves"))?;
         let panels = root.split_evenly((1, 2));
         fn group<'a>(runs: &'a [RunData], name: &str) -> Vec<&'a RunData> {
             runs.iter().filter(|r| r.group == name).collect()
@@ -489,7 +492,8 @@ pub fn svg(summary: &Summary, runs: &[RunData], pretraining: &[RunData]) -> Resu
             &steps_axis,
             &by_st,
         )?;
-        root.present().map_err(|e| anyhow!("{e:?}"))?;
+        root.present()
+            .map_err(ReportError::draw("the learning curves"))?;
     }
     Ok(text)
 }
@@ -517,10 +521,10 @@ pub fn rasterise(svg: &str, path: &Path) -> Result<()> {
         fonts.set_sans_serif_family(family);
     }
     let tree =
-        resvg::usvg::Tree::from_str(svg, &options).map_err(|e| anyhow!("parsing the SVG: {e}"))?;
+        resvg::usvg::Tree::from_str(svg, &options).map_err(ReportError::draw("the curves' SVG"))?;
     let size = tree.size().to_int_size();
     let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| anyhow!("empty image"))?;
+        .ok_or_else(|| ReportError::draw("curves.png")("an empty image"))?;
     pixmap.fill(resvg::tiny_skia::Color::WHITE);
     resvg::render(
         &tree,
@@ -529,8 +533,8 @@ pub fn rasterise(svg: &str, path: &Path) -> Result<()> {
     );
     let bytes = pixmap
         .encode_png()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    crate::files::write_atomic(path, &bytes).map_err(|e| anyhow!("{}: {e}", path.display()))
+        .map_err(ReportError::draw("curves.png"))?;
+    crate::files::write_atomic(path, &bytes).map_err(ReportError::io("writing", path))
 }
 
 /// Writes curves.svg and curves.png; returns their paths.
@@ -543,7 +547,7 @@ pub fn write(
     let text = svg(summary, runs, pretraining)?;
     let [png_path, svg_path] = files(dir);
     crate::files::write_atomic(&svg_path, text.as_bytes())
-        .map_err(|e| anyhow!("{}: {e}", svg_path.display()))?;
+        .map_err(ReportError::io("writing", &svg_path))?;
     rasterise(&text, &png_path)?;
     Ok(vec![png_path, svg_path])
 }

@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use std::sync::atomic::AtomicBool;
 
-use anyhow::{anyhow, Context, Result};
-
+use super::error::ReportError;
 use crate::agent::best::{self, BestEval};
 use crate::agent::evaluate::{self, SolvedFile, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
+
+type Result<T> = std::result::Result<T, ReportError>;
 
 /// Episodes in a rolling-100 window.
 pub const FULL_WINDOW: u64 = 100;
@@ -89,12 +90,14 @@ struct Csv {
 
 impl Csv {
     fn read(path: &Path) -> Result<Csv> {
-        let text =
-            fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let text = fs::read_to_string(path).map_err(ReportError::io("reading", path))?;
         let mut lines = text.lines().filter(|l| !l.trim().is_empty());
         let header = lines
             .next()
-            .ok_or_else(|| anyhow!("{}: empty, no header", path.display()))?
+            .ok_or_else(|| ReportError::Unreadable {
+                path: path.to_path_buf(),
+                what: "empty, no header".into(),
+            })?
             .split(',')
             .map(str::to_string)
             .collect();
@@ -112,7 +115,10 @@ impl Csv {
         self.header
             .iter()
             .position(|h| h == name)
-            .ok_or_else(|| anyhow!("{}: no column '{name}'", self.path.display()))
+            .ok_or_else(|| ReportError::Unreadable {
+                path: self.path.clone(),
+                what: format!("no column '{name}'"),
+            })
     }
 
     /// Every row's value in column `name`.
@@ -122,13 +128,12 @@ impl Csv {
             .iter()
             .enumerate()
             .map(|(r, row)| {
-                row.get(i).and_then(|v| v.parse().ok()).ok_or_else(|| {
-                    anyhow!(
-                        "{}: row {}: bad value in column '{name}'",
-                        self.path.display(),
-                        r + 2
-                    )
-                })
+                row.get(i)
+                    .and_then(|v| v.parse().ok())
+                    .ok_or_else(|| ReportError::Unreadable {
+                        path: self.path.clone(),
+                        what: format!("row {}: bad value in column '{name}'", r + 2),
+                    })
             })
             .collect()
     }
@@ -137,8 +142,8 @@ impl Csv {
 impl RunData {
     pub fn load(dir: &Path, algo: Algo, seed: u64) -> Result<RunData> {
         let config_path = dir.join("config.toml");
-        let text = fs::read_to_string(&config_path)
-            .with_context(|| format!("reading {}", config_path.display()))?;
+        let text =
+            fs::read_to_string(&config_path).map_err(ReportError::io("reading", &config_path))?;
         let config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
         let metrics = Csv::read(&dir.join("metrics.csv"))?;
         let (episode, env_steps, ret, length, mean_10, mean_100) = (
@@ -192,16 +197,18 @@ impl RunData {
             if !path.is_file() {
                 return Ok(None);
             }
-            let text =
-                fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let file: SolvedFile = serde_json::from_str(&text)
-                .with_context(|| format!("reading {}", path.display()))?;
+            let text = fs::read_to_string(&path).map_err(ReportError::io("reading", &path))?;
+            let file: SolvedFile =
+                serde_json::from_str(&text).map_err(|e| ReportError::Unreadable {
+                    path: path.clone(),
+                    what: e.to_string(),
+                })?;
             // A test of another actor than the run's (its file swapped since) is no test
             // of this one: played again. A copy published without the actor keeps its test.
             if let Some(actor) = actor_path(dir, tested).filter(|a| a.is_file()) {
                 if file
                     .names_another_actor(&actor)
-                    .with_context(|| format!("reading {}", actor.display()))?
+                    .map_err(ReportError::io("reading", &actor))?
                 {
                     return Ok(None);
                 }
@@ -303,17 +310,9 @@ impl RunData {
     }
 }
 
-/// The solved test of one of a run's actors, cached in `DIR/solved.json` (the final actor)
-/// or `DIR/solved-best.json` (the best evaluation's), written whole or not at all; None when
-/// `stop` was set before it finished.
 /// The actor file a solved test of `tested` plays.
 fn actor_file(dir: &Path, tested: Tested) -> Result<PathBuf> {
-    actor_path(dir, tested).ok_or_else(|| {
-        anyhow!(
-            "{}: no final actor (no checkpoint, no actor.safetensors)",
-            dir.display()
-        )
-    })
+    actor_path(dir, tested).ok_or_else(|| ReportError::NoActor(dir.to_path_buf()))
 }
 
 /// Where the actor of `tested` is kept, when the run keeps one there (the best actor's
@@ -325,6 +324,9 @@ fn actor_path(dir: &Path, tested: Tested) -> Option<PathBuf> {
     }
 }
 
+/// The solved test of one of a run's actors, cached in `DIR/solved.json` (the final actor)
+/// or `DIR/solved-best.json` (the best evaluation's), written whole or not at all; None when
+/// `stop` was set before it finished.
 pub fn solved_test(
     run: &RunData,
     tested: Tested,
@@ -336,8 +338,7 @@ pub fn solved_test(
     let hardcore = run.hardcore;
     let path = actor_file(dir, tested)?;
     let mut actor = TrainedActor::from_file(run.algo, &path)?;
-    let actor_sha256 =
-        crate::files::sha256_of(&path).with_context(|| format!("reading {}", path.display()))?;
+    let actor_sha256 = crate::files::sha256_of(&path).map_err(ReportError::io("reading", &path))?;
     let Some(returns) = evaluate::returns_until(&mut actor, hardcore, seed, episodes, stop)? else {
         return Ok(None);
     };
@@ -350,6 +351,6 @@ pub fn solved_test(
     };
     let path = dir.join(tested.cache());
     file.write(&path)
-        .with_context(|| format!("writing {}", path.display()))?;
+        .map_err(ReportError::io("writing", &path))?;
     Ok(Some(summary))
 }

@@ -4,6 +4,7 @@
 pub mod curves;
 pub mod data;
 pub mod dissertation;
+mod error;
 pub mod render;
 pub mod results_table;
 pub mod selection;
@@ -13,30 +14,25 @@ mod summary;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result};
-
 pub use data::{RunData, Tested};
+pub use error::ReportError;
 pub use summary::{AlgoSummary, Machine, Summary};
 
-use crate::agent::verify::{self, Depth};
+use crate::agent::verify::{self, Depth, VerifyError};
 use crate::agent::Algo;
 use crate::experiment::{run_dir, ComparePlan};
 
-/// The report stopped because `stop` was set; what it finished is kept (each run's
-/// solved test in its `solved.json`), and writing it again continues from there.
-#[derive(Debug, thiserror::Error)]
-#[error("interrupted while writing the report")]
-pub struct Interrupted;
-
 /// Everything after training: solved tests (cached per run in `solved.json`), summary.json,
 /// report.md, curves.png/svg and `walk-ALGO.gif`, each written whole or not at all. Stops
-/// with [`Interrupted`] between episodes once `stop` is set.
+/// with [`ReportError::Interrupted`] between episodes once `stop` is set; what it finished
+/// is kept (each run's solved test in its `solved.json`), and writing it again continues
+/// from there.
 pub fn write_all(
     dir: &Path,
     plan: &ComparePlan,
     log: &(dyn Fn(&str) + Sync),
     stop: &AtomicBool,
-) -> Result<()> {
+) -> Result<(), ReportError> {
     // Every run verified against the plan first: a folder that is not what it says is
     // never reported, and a solved test of another test or actor is run again.
     for run in plan.runs() {
@@ -44,17 +40,17 @@ pub fn write_all(
         let expected = plan.expected(&run)?;
         let verified = verify::run_folder(&folder, Some(&expected), Depth::Files)?;
         if !verified.progress.is_complete() {
-            return Err(anyhow::Error::new(verify::VerifyError {
+            return Err(VerifyError {
                 file: folder.clone(),
                 what: format!(
                     "not finished ({:?}); the report needs every run done",
                     verified.progress
                 ),
-            }));
+            }
+            .into());
         }
         for stale in &verified.stale {
-            std::fs::remove_file(stale)
-                .with_context(|| format!("removing the stale {}", stale.display()))?;
+            std::fs::remove_file(stale).map_err(ReportError::io("removing the stale", stale))?;
         }
     }
     let mut runs = Vec::new();
@@ -88,34 +84,30 @@ pub fn write_all(
         data::solved_test(run, tested, plan.test_seed, plan.test_episodes, stop)
     });
     for (&(i, tested), result) in missing.iter().zip(results) {
-        let solved = result.with_context(|| {
-            format!(
-                "solved test of the {} of {}",
-                tested.label(),
-                runs[i].dir.display()
-            )
+        let solved = result.map_err(|e| ReportError::SolvedTest {
+            tested: tested.label(),
+            dir: runs[i].dir.clone(),
+            source: Box::new(e),
         })?;
-        runs[i].set_test(tested, solved.ok_or(Interrupted)?);
+        runs[i].set_test(tested, solved.ok_or(ReportError::Interrupted)?);
     }
     let summary = Summary::build(plan, &runs, &pretraining);
     write(
         &dir.join("summary.json"),
-        &(serde_json::to_string_pretty(&summary)? + "\n"),
+        &(serde_json::to_string_pretty(&summary).expect("a summary serialises") + "\n"),
     )?;
-    let curve_files =
-        curves::write(dir, &summary, &runs, &pretraining).context("drawing the learning curves")?;
+    let curve_files = curves::write(dir, &summary, &runs, &pretraining)?;
     let gifs = gifs(dir, plan, &runs);
     for (algo, seed, path) in &gifs {
         if stop.load(Ordering::SeqCst) {
-            return Err(Interrupted.into());
+            return Err(ReportError::Interrupted);
         }
         let best = runs
             .iter()
             .find(|r| r.algo == *algo && r.seed == *seed)
             .expect("a gif's run is one of the runs");
         log(&format!("rendering {} (seed {seed})", path.display()));
-        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, path)
-            .with_context(|| format!("rendering {}", path.display()))?;
+        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, path)?;
     }
     let markdown = summary.markdown(&runs, &curve_files, &gifs);
     write(&dir.join(REPORT_FILE), &markdown)
@@ -146,9 +138,8 @@ pub fn markdown(dir: &Path, plan: &ComparePlan, summary: &Summary, runs: &[RunDa
     summary.markdown(runs, &curves::files(dir), &gifs(dir, plan, runs))
 }
 
-fn write(path: &Path, text: &str) -> Result<()> {
-    crate::files::write_atomic(path, text.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))
+fn write(path: &Path, text: &str) -> Result<(), ReportError> {
+    crate::files::write_atomic(path, text.as_bytes()).map_err(ReportError::io("writing", path))
 }
 
 #[cfg(test)]

@@ -4,7 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{anyhow, Context, Result};
+use super::error::ReportError;
+
+type Result<T> = std::result::Result<T, ReportError>;
 use resvg::tiny_skia::{self, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::agent::TrainedActor;
@@ -85,7 +87,8 @@ pub fn frame(env: &BipedalWalker, tick: u64, scale: f32) -> Result<Pixmap> {
         (VIEWPORT_W as f32 * scale).round() as u32,
         (VIEWPORT_H as f32 * scale).round() as u32,
     );
-    let mut pm = Pixmap::new(w.max(1), h.max(1)).ok_or_else(|| anyhow!("empty frame"))?;
+    let mut pm = Pixmap::new(w.max(1), h.max(1))
+        .ok_or_else(|| ReportError::draw("a frame")("an empty frame"))?;
     let poses = env.body_poses()?;
     let hull_x = poses.first().map_or(0.0, |p| p.position[0] as f64);
     let scroll = hull_x - VIEWPORT_W / SCALE / 5.0;
@@ -263,12 +266,16 @@ fn palette_index(rgb: [u8; 3]) -> u8 {
 pub fn write_gif(frames: &[Pixmap], path: &Path, fps: f32) -> Result<()> {
     let first = frames
         .first()
-        .ok_or_else(|| anyhow!("no frames to write"))?;
+        .ok_or_else(|| ReportError::draw(&file_name(path))("no frames to write"))?;
     let (w, h) = (first.width() as u16, first.height() as u16);
     let flat: Vec<u8> = PALETTE.iter().flatten().copied().collect();
     let mut bytes = Vec::new();
-    let mut encoder = gif::Encoder::new(&mut bytes, w, h, &flat)?;
-    encoder.set_repeat(gif::Repeat::Infinite)?;
+    let name = file_name(path);
+    let mut encoder =
+        gif::Encoder::new(&mut bytes, w, h, &flat).map_err(ReportError::draw(&name))?;
+    encoder
+        .set_repeat(gif::Repeat::Infinite)
+        .map_err(ReportError::draw(&name))?;
     let delay = (100.0 / fps).round().max(2.0) as u16;
     let mut cache = std::collections::HashMap::new();
     for pm in frames {
@@ -283,34 +290,41 @@ pub fn write_gif(frames: &[Pixmap], path: &Path, fps: f32) -> Result<()> {
             .collect();
         let mut frame = gif::Frame::from_indexed_pixels(w, h, indices, None);
         frame.delay = delay;
-        encoder.write_frame(&frame)?;
+        encoder
+            .write_frame(&frame)
+            .map_err(ReportError::draw(&name))?;
     }
     drop(encoder);
-    crate::files::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
+    crate::files::write_atomic(path, &bytes).map_err(ReportError::io("writing", path))
+}
+
+/// How a drawing error names the file it was for.
+fn file_name(path: &Path) -> String {
+    path.display().to_string()
 }
 
 pub fn write_png(frame: &Pixmap, path: &Path) -> Result<()> {
     let bytes = frame
         .encode_png()
-        .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    crate::files::write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
+        .map_err(ReportError::draw(&file_name(path)))?;
+    crate::files::write_atomic(path, &bytes).map_err(ReportError::io("writing", path))
 }
 
 /// `frame-00000.png`, `frame-00001.png`, ... in `dir`; frames of an earlier, longer render
 /// there are removed (a folder of frames is one episode), other files are left alone.
 pub fn write_pngs(frames: &[Pixmap], dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(ReportError::io("creating", dir))?;
     for (i, f) in frames.iter().enumerate() {
         write_png(f, &dir.join(format!("frame-{i:05}.png")))?;
     }
-    let listing = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let listing = std::fs::read_dir(dir).map_err(ReportError::io("reading", dir))?;
     for entry in listing {
-        let entry = entry.with_context(|| format!("reading {}", dir.display()))?;
+        let entry = entry.map_err(ReportError::io("reading", dir))?;
         let name = entry.file_name();
         let stale = frame_number(&name.to_string_lossy()).is_some_and(|i| i >= frames.len());
         if stale {
             let p = entry.path();
-            std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
+            std::fs::remove_file(&p).map_err(ReportError::io("removing", &p))?;
         }
     }
     Ok(())
@@ -333,8 +347,7 @@ pub fn gif_of_run(
     seed: u64,
     path: &Path,
 ) -> Result<f64> {
-    let mut actor =
-        TrainedActor::final_of_run(run, algo).map_err(|e| anyhow!("{}: {e}", run.display()))?;
+    let mut actor = TrainedActor::final_of_run(run, algo)?;
     let options = RenderOptions {
         every: 3,
         max_steps: 2000,
