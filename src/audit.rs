@@ -326,11 +326,29 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             retested,
         });
     }
-    let report = if runs.iter().all(|r| r.verified.progress.is_complete()) {
-        summary(dir, &plan)?
-    } else {
-        None
-    };
+    let complete = runs.iter().all(|r| r.verified.progress.is_complete());
+    let report = if complete { summary(dir, &plan)? } else { None };
+    // A finished comparison's report: a report.md with no summary.json to check it against
+    // is refused, and so is a published copy without its report.
+    let published = crate::experiment::is_published(dir, &plan);
+    if complete && report.is_none() {
+        let (summary_path, report_path) = (dir.join("summary.json"), dir.join(REPORT_FILE));
+        if report_path.is_file() || published {
+            return Err(VerifyError {
+                file: summary_path,
+                what: if report_path.is_file() {
+                    format!("missing, so {REPORT_FILE} cannot be checked")
+                } else {
+                    "missing from a published copy".into()
+                },
+            }
+            .into());
+        }
+        unchecked.push(format!(
+            "{}: not written yet (`walker compare --resume` writes the report)",
+            summary_path.display()
+        ));
+    }
     if report.is_none() && dir.join("summary.json").is_file() {
         unchecked.push(format!(
             "{}: not compared (the runs are not all finished)",
@@ -338,6 +356,13 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         ));
     }
     match report.as_ref().map(|r| &r.report) {
+        Some(ReportText::NotWritten) if published => {
+            return Err(VerifyError {
+                file: dir.join(REPORT_FILE),
+                what: "missing from a published copy".into(),
+            }
+            .into())
+        }
         Some(ReportText::NotWritten) => unchecked.push(format!(
             "{}: not written yet (`walker compare --resume` finishes the report)",
             dir.join(REPORT_FILE).display()
@@ -620,6 +645,23 @@ pub enum ReportText {
     },
 }
 
+/// Fields that walker added to summary.json after its first published comparisons: a
+/// summary.json that lacks only these is an older walker's; one that lacks any other field
+/// is refused.
+const ADDED_LATER: [&str; 11] = [
+    "against_the_dissertation",
+    "best",
+    "group",
+    "kernel",
+    "max_env_steps",
+    "point",
+    "pretrain_episodes",
+    "pretraining",
+    "probability_of_improvement",
+    "solved_within",
+    "test_iqm",
+];
+
 /// summary.json and report.md against what the runs' files give, whole: every figure to
 /// the bit, every label, verdict and setting, no field extra, and report.md's text. Only the
 /// machine that wrote them is taken from summary.json itself. A summary.json that lacks
@@ -690,6 +732,19 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditE
                 "only {} figures to compare; not a comparison's summary",
                 walk.compared
             ),
+        }
+        .into());
+    }
+    // Only fields added since can be missing, and only from an older walker's summary.
+    let added_later = |path: &str| {
+        let name = path.rsplit('.').next().unwrap_or(path);
+        let name = name.split('[').next().unwrap_or(name);
+        ADDED_LATER.contains(&name)
+    };
+    if let Some(gone) = walk.missing.iter().find(|p| !added_later(p)) {
+        return Err(VerifyError {
+            file: path,
+            what: format!("{gone} is missing (the runs' files give it)"),
         }
         .into());
     }
@@ -777,8 +832,9 @@ fn first_difference(written: &str, expected: &str) -> Option<String> {
     Some("differs from what the runs' files give in its line endings".into())
 }
 
-/// Walks both values; Err names the first figure or text that differs, or a field the
-/// written one has and the rebuilt one does not.
+/// Walks both values; Err names the first figure that differs, or a field the written one
+/// has and the rebuilt one does not; texts that differ and fields missing are collected in
+/// `walk`, judged by the caller.
 fn compare(
     written: &serde_json::Value,
     rebuilt: &serde_json::Value,
@@ -819,7 +875,6 @@ fn compare(
             }
             Ok(())
         }
-        // Labels, the verdict and the settings' text are the runs' too.
         // Texts are the runs' too, but an older walker wrote some differently: kept, and
         // judged once the walk knows whether this is an older walker's summary.
         (Value::String(x), Value::String(y)) => {

@@ -68,7 +68,7 @@ impl FromStr for Algo {
 pub enum Preset {
     Thesis,
     Corrected,
-    /// Beyond the study: corrected, with the departures a screening chose.
+    /// Beyond the study: corrected (SAC: paper), with the departures a screening chose.
     Tuned,
     /// SAC as its paper (and CleanRL) runs it.
     Paper,

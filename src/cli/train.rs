@@ -16,8 +16,9 @@ use walker::agent::{AgentConfig, Algo, Outcome, Preset, RunConfig, RunSettings, 
 pub struct RunOptions {
     /// thesis: the study's settings and bugs; corrected: bootstrapping through the time
     /// limit, a fixed Ornstein-Uhlenbeck noise and subnormals flushed to zero, everything
-    /// else the same; tuned: corrected with the departures a screening chose (a fall stored
-    /// as -10, random actions first, ...: src/agent/presets/tuned.toml names each); paper:
+    /// else the same; tuned: corrected (SAC: paper) with the departures a screening chose (a
+    /// fall stored as -10, random actions first, ...: src/agent/presets/tuned.toml names
+    /// each); paper:
     /// SAC as its paper and CleanRL run it. ALGO=PRESET gives one algorithm its own
     /// (repeatable: --preset corrected --preset sac=paper). Default: thesis for TD3 and DDPG,
     /// paper for SAC.

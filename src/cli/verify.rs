@@ -11,7 +11,7 @@ use walker::audit::{self, ReportText};
 
 #[derive(Debug, Args)]
 #[command(
-    about = "Check that a run, a comparison or a published folder is what it says: configs against the plan, metrics against the checkpoints, actors loadable and finite, solved tests and summary.json recomputed",
+    about = "Check that a run, a comparison or a published folder is what it says: configs against the plan, metrics against the checkpoints, actors loadable and finite, solved tests, summary.json and report.md rebuilt and compared whole",
     after_help = "Example: walker verify scripts/results/compare-thesis --replay 3\n         walker verify runs/compare-corrected"
 )]
 pub struct VerifyArgs {

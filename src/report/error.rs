@@ -44,6 +44,13 @@ pub enum ReportError {
     /// The curves, a frame or a GIF could not be drawn or encoded.
     #[error("drawing {what}: {message}")]
     Draw { what: String, message: String },
+    /// A run's walk drawn into a GIF, and why it failed.
+    #[error("rendering {}", path.display())]
+    Render {
+        path: PathBuf,
+        #[source]
+        source: Box<ReportError>,
+    },
     /// A solved test of a run, and why it failed.
     #[error("solved test of the {tested} of {}", dir.display())]
     SolvedTest {
@@ -68,7 +75,9 @@ impl ReportError {
             | ReportError::Verify(_)
             | ReportError::NoActor(_) => true,
             ReportError::Plan(e) => e.is_bad_input(),
-            ReportError::SolvedTest { source, .. } => source.is_bad_input(),
+            ReportError::SolvedTest { source, .. } | ReportError::Render { source, .. } => {
+                source.is_bad_input()
+            }
             ReportError::Io { .. }
             | ReportError::Env(_)
             | ReportError::Draw { .. }
@@ -89,11 +98,11 @@ impl ReportError {
         }
     }
 
-    /// Drawing `what` failed, for `map_err` on plotters', resvg's and gif's errors.
-    pub(crate) fn draw<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ReportError + '_ {
+    /// Drawing `what` failed, for `map_err` on plotters', resvg's, png's and gif's errors.
+    pub(crate) fn draw<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> ReportError + '_ {
         move |e| ReportError::Draw {
             what: what.to_string(),
-            message: format!("{e:?}"),
+            message: e.to_string(),
         }
     }
 }

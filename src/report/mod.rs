@@ -107,7 +107,12 @@ pub fn write_all(
             .find(|r| r.algo == *algo && r.seed == *seed)
             .expect("a gif's run is one of the runs");
         log(&format!("rendering {} (seed {seed})", path.display()));
-        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, path)?;
+        render::gif_of_run(&best.dir, best.algo, best.hardcore, plan.test_seed, path).map_err(
+            |e| ReportError::Render {
+                path: path.clone(),
+                source: Box::new(e),
+            },
+        )?;
     }
     let markdown = summary.markdown(&runs, &curve_files, &gifs);
     write(&dir.join(REPORT_FILE), &markdown)

@@ -143,17 +143,28 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         assert!(err.contains(what), "{what}: {err}");
         fs::write(&summary, &original).unwrap();
     }
-    // A field taken out reads as an older walker's summary: its report.md is not compared,
-    // and the closing line says so; a text it writes otherwise is named beside it.
+    // A field taken out: refused, unless walker added it after its first published
+    // comparisons; then it reads as an older walker's summary, whose report.md is not
+    // compared, and the closing line says so; a text it writes otherwise is named beside it.
     edit(&summary, |t| {
         t.replacen(&format!("\"solved_seeds\": {solved_seeds},"), "", 1)
-            .replacen("\"group\": \"TD3\"", "\"group\": \"DDPG\"", 1)
+    });
+    let err = refused(&verify(&cmp, &[]), "summary.json");
+    assert!(err.contains("algos[0].solved_seeds is missing"), "{err}");
+    fs::write(&summary, &original).unwrap();
+    assert!(original.contains("\"max_env_steps\": 0,"));
+    edit(&summary, |t| {
+        t.replacen("\"max_env_steps\": 0,", "", 1).replacen(
+            "\"group\": \"TD3\"",
+            "\"group\": \"DDPG\"",
+            1,
+        )
     });
     let out = verify(&cmp, &[]);
     ok(&out);
     let text = stdout(&out);
     assert!(
-        text.contains("lacks 1 field this walker writes (algos[0].solved_seeds)")
+        text.contains("lacks 1 field this walker writes (max_env_steps)")
             && text.contains("1 of them written otherwise (algos[0].group is \"DDPG\"")
             && text
                 .lines()
@@ -183,7 +194,15 @@ fn a_finished_comparison_verifies_with_its_summary_and_replays_byte_for_byte() {
         "{}",
         stdout(&out)
     );
+    // A report.md with no summary.json to check it against: refused.
     fs::write(&report, &report_text).unwrap();
+    fs::remove_file(&summary).unwrap();
+    let err = refused(&verify(&cmp, &[]), "summary.json");
+    assert!(
+        err.contains("missing, so report.md cannot be checked"),
+        "{err}"
+    );
+    fs::write(&summary, &original).unwrap();
     // Bytes that are not text: bad input with a reason, not a failed run.
     fs::write(&summary, [0xff, 0xfe, 0x00, 0x9c, 0x01]).unwrap();
     let err = refused(&verify(&cmp, &[]), "summary.json");
@@ -643,6 +662,7 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
     copy_dir(&out, &forged);
     forge_returns(&forged.join("td3-seed0/solved.json"), 440.0);
     fs::remove_file(forged.join("summary.json")).unwrap();
+    fs::remove_file(forged.join("report.md")).unwrap();
     ok(&verify(&forged, &[]));
     let e = refused(
         &verify(&forged, &["--retest", "1"]),
@@ -673,6 +693,7 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
     );
     assert!(e.contains("state.json records"), "{e}");
     fs::remove_file(swapped.join("summary.json")).unwrap();
+    fs::remove_file(swapped.join("report.md")).unwrap();
     refused(
         &walker()
             .args(["compare", "--quiet", "--resume"])
@@ -731,7 +752,20 @@ fn a_retest_ties_each_solved_test_to_the_actor_it_names() {
         )
         .unwrap();
     }
+    // A published copy without its summary is refused; the forger writes summary.json and
+    // report.md again from the forged files, through a new comparison that reuses them.
     fs::remove_file(forged.join("summary.json")).unwrap();
+    fs::remove_file(forged.join("report.md")).unwrap();
+    let e = refused(&verify(&forged, &[]), "summary.json");
+    assert!(e.contains("missing from a published copy"), "{e}");
+    let regen = dir.path().join("regen");
+    ok(&compare(
+        &regen,
+        &["--seeds", "2", "--reuse", forged.to_str().unwrap()],
+    ));
+    for file in ["summary.json", "report.md"] {
+        fs::copy(regen.join(file), forged.join(file)).unwrap();
+    }
     ok(&verify(&forged, &["--replay", "2", "--retest", "2"]));
     let e = refused(
         &verify(&forged, &["--replay", "all"]),
@@ -908,6 +942,7 @@ fn the_plan_is_the_contract_every_run_folder_and_one_physics() {
         t.replacen("seed = 0", "seed = 1", 1)
     });
     fs::remove_file(cloned.join("summary.json")).unwrap();
+    fs::remove_file(cloned.join("report.md")).unwrap();
     let e = refused(&verify(&cloned, &[]), "td3-seed1/metrics.csv");
     assert!(e.contains("the same bytes as td3 seed 0's"), "{e}");
     // One run's physics edited: not one comparison.
@@ -966,6 +1001,7 @@ fn a_reuse_killed_mid_copy_counts_only_the_copies_its_plan_recorded() {
     fs::create_dir(&run).unwrap();
     fs::copy(aside.join("config.toml"), run.join("config.toml")).unwrap();
     fs::remove_file(target.join("summary.json")).unwrap();
+    fs::remove_file(target.join("report.md")).unwrap();
     ok(&walker()
         .args(["compare", "--quiet", "--resume"])
         .arg(&target)
