@@ -104,7 +104,7 @@ pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     if dir.join(PLAN_FILE).is_file() {
         return comparison(dir, checks);
     }
-    if dir.join("config.toml").is_file() {
+    if RunConfig::path(dir).is_file() {
         let verified = verify::run_folder(dir, None, Depth::Full)?;
         let (replayed, retested) = replay_and_retest(dir, &verified, checks);
         let (replayed, retested) = (replayed?, retested?);
@@ -196,7 +196,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     })?;
     let mut extra: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("config.toml").is_file())
+        .filter(|p| RunConfig::path(p).is_file())
         .filter(|p| {
             p.file_name()
                 .is_none_or(|n| !planned.iter().any(|name| n == name.as_str()))
@@ -213,7 +213,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     let mut checked = Vec::new();
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
-        if !folder.join("config.toml").is_file() {
+        if !RunConfig::path(&folder).is_file() {
             return Err(VerifyError {
                 file: folder,
                 what: format!("missing: {} is planned in {PLAN_FILE}", run.label()),
@@ -241,7 +241,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             .find(|(_, _, v)| v.config.physics != v0.config.physics)
         {
             return Err(VerifyError {
-                file: folder.join("config.toml"),
+                file: RunConfig::path(folder),
                 what: format!(
                     "{} trained on {}, but {} on {}: a comparison's runs share one physics",
                     run.label(),
@@ -261,7 +261,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         if v.progress == Progress::Planned {
             continue;
         }
-        let metrics = folder.join("metrics.csv");
+        let metrics = crate::agent::csv::path::<crate::agent::csv::MetricsRow>(folder);
         let digest = crate::files::sha256_of(&metrics).map_err(|source| AuditError::Io {
             path: metrics.clone(),
             source,
@@ -292,7 +292,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             if let Some((other, _, w)) = same_group {
                 if w.config.settings() != v.config.settings() {
                     return Err(VerifyError {
-                        file: folder.join("config.toml"),
+                        file: RunConfig::path(folder),
                         what: format!(
                             "settings other than {}'s, in one group of a plan that keeps none",
                             other.label()

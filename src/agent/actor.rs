@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use super::checkpoint::{self, CheckpointError};
-use super::config::{Algo, RunConfig};
+use super::config::{Algo, ReadError, RunConfig};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{Action, Observation};
 use crate::learn::DeterministicActor;
@@ -50,18 +50,12 @@ impl TrainedActor {
         let dir =
             checkpoint::locate(path).ok_or_else(|| CheckpointError::Missing(path.to_path_buf()))?;
         let state = checkpoint::read_state(&dir)?;
-        let run = dir
-            .parent()
-            .map(|p| p.join("config.toml"))
-            .filter(|p| p.is_file());
+        let run = dir.parent().filter(|p| RunConfig::path(p).is_file());
         let config = match run {
-            Some(p) => {
-                let text = std::fs::read_to_string(&p).map_err(|source| CheckpointError::Io {
-                    path: p.clone(),
-                    source,
-                })?;
-                Some(RunConfig::from_toml(&text, &p.display().to_string())?)
-            }
+            Some(p) => Some(RunConfig::read(p).map_err(|e| match e {
+                ReadError::Io { path, source } => CheckpointError::Io { path, source },
+                ReadError::Invalid(e) => CheckpointError::Config(e),
+            })?),
             None => None,
         };
         let actor = TrainedActor::from_file(state.algo, &dir.join("actor.safetensors"))?;

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod best;
 pub mod checkpoint;
 pub mod config;
+pub mod csv;
 pub mod evaluate;
 pub mod learner;
 pub mod lock;

@@ -3,14 +3,14 @@
 //! periodic deterministic evaluation, checkpoints, and the study's stop rule.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::best::{self, BestEval};
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
-use super::config::{AgentConfig, Algo, ConfigError, InitFrom, RunConfig};
+use super::config::{AgentConfig, Algo, ConfigError, InitFrom, ReadError, RunConfig};
+use super::csv::{self, EvalRow, MetricsRow, TimingRow};
 use super::evaluate;
 use super::learner::Learner;
 use super::lock::{FolderLock, LockError, LOCK_FILE};
@@ -28,12 +28,6 @@ const EXPLORATION_STREAM: u64 = 2;
 const REPLAY_STREAM: u64 = 3;
 const UPDATE_STREAM: u64 = 4;
 
-pub const METRICS_HEADER: &str =
-    "episode,env_steps,return,length,mean_10,mean_100,critic_loss,mean_q,actor_loss";
-pub const TIMING_HEADER: &str =
-    "episode,wall_seconds,episode_seconds,env_steps_per_s,updates_per_s";
-pub const EVAL_HEADER: &str = "episode,env_steps,mean,std,min,max,episodes";
-
 /// Why a run could not start, continue or finish. Messages name the folder or file once
 /// and no command-line flag; the CLI adds those.
 #[derive(Debug, thiserror::Error)]
@@ -50,12 +44,8 @@ pub enum TrainError {
     Lock(#[from] LockError),
     #[error("{}: no checkpoint in this folder", .0.display())]
     NoCheckpoint(PathBuf),
-    #[error("{}: cannot read the run's configuration", path.display())]
-    ReadConfig {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    ReadConfig(#[from] ReadError),
     #[error("{}: a {found} checkpoint in a {expected} run", checkpoint.display())]
     AlgoMismatch {
         checkpoint: PathBuf,
@@ -126,7 +116,7 @@ impl TrainError {
             | TrainError::NotARun(_)
             | TrainError::Published(_)
             | TrainError::NoCheckpoint(_)
-            | TrainError::ReadConfig { .. }
+            | TrainError::ReadConfig(_)
             | TrainError::AlgoMismatch { .. }
             | TrainError::NotThisAlgo { .. }
             | TrainError::Folder { .. }
@@ -217,19 +207,13 @@ pub(crate) fn mean_last(values: &[f64], n: usize) -> f64 {
 
 /// Episodes a run's metrics.csv holds (0 without one): rows past the checkpoint included.
 pub fn episodes_written(dir: &Path) -> u64 {
-    fs::read_to_string(dir.join("metrics.csv"))
-        .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count() as u64)
-        .unwrap_or(0)
-}
-
-fn fmt_opt(v: Option<f64>) -> String {
-    v.map(|v| format!("{v}")).unwrap_or_default()
+    csv::lines_written::<MetricsRow>(dir)
 }
 
 impl Trainer {
     fn write_config(&self) -> Result<(), TrainError> {
         write_atomic(
-            &self.dir.join("config.toml"),
+            &RunConfig::path(&self.dir),
             self.config.to_toml().as_bytes(),
         )
     }
@@ -298,15 +282,8 @@ impl Trainer {
             .map_err(TrainError::Save)
     }
 
-    fn append(&self, name: &str, row: &str) -> Result<(), TrainError> {
-        let p = self.dir.join(name);
-        let mut f = fs::OpenOptions::new()
-            .append(true)
-            .create(true)
-            .open(&p)
-            .map_err(io(&p))?;
-        f.write_all(row.as_bytes()).map_err(io(&p))?;
-        f.write_all(b"\n").map_err(io(&p))
+    fn append<R: csv::Row>(&self, row: &R) -> Result<(), TrainError> {
+        csv::append(&self.dir, row).map_err(io(&csv::path::<R>(&self.dir)))
     }
 
     /// The current actor, deterministic, as a policy.
@@ -377,32 +354,28 @@ impl Trainer {
             let mean_10 = mean_last(&self.returns, 10);
             let mean_100 = mean_last(&self.returns, 100);
             let per = |sum: f64, n: u64| (n > 0).then(|| sum / n as f64);
-            self.append(
-                "metrics.csv",
-                &format!(
-                    "{},{},{},{},{},{},{},{},{}",
-                    self.episode,
-                    self.env_steps,
-                    ret,
-                    length,
-                    mean_10,
-                    mean_100,
-                    fmt_opt(per(critic_loss, n_updates)),
-                    fmt_opt(per(mean_q, n_updates)),
-                    fmt_opt(per(actor_loss, n_actor)),
-                ),
-            )?;
+            self.append(&MetricsRow {
+                episode: self.episode,
+                env_steps: self.env_steps,
+                ret,
+                length,
+                mean_10,
+                mean_100,
+                critic_loss: per(critic_loss, n_updates),
+                mean_q: per(mean_q, n_updates),
+                actor_loss: per(actor_loss, n_actor),
+            })?;
             let seconds = episode_start.elapsed().as_secs_f64();
             let wall = self.wall_before + start.elapsed().as_secs_f64();
             let updates = self.learner.updates() - updates_before;
             let (steps_per_s, updates_per_s) = (length as f64 / seconds, updates as f64 / seconds);
-            self.append(
-                "timing.csv",
-                &format!(
-                    "{},{wall:.3},{seconds:.3},{steps_per_s:.1},{updates_per_s:.1}",
-                    self.episode
-                ),
-            )?;
+            self.append(&TimingRow {
+                episode: self.episode,
+                wall_seconds: wall,
+                episode_seconds: seconds,
+                env_steps_per_s: steps_per_s,
+                updates_per_s,
+            })?;
 
             let mut eval = None;
             if self
@@ -410,19 +383,15 @@ impl Trainer {
                 .evaluates_after(self.episode, self.env_steps - length, self.env_steps)
             {
                 let summary = self.evaluate()?;
-                self.append(
-                    "eval.csv",
-                    &format!(
-                        "{},{},{},{},{},{},{}",
-                        self.episode,
-                        self.env_steps,
-                        summary.mean,
-                        summary.std,
-                        summary.min,
-                        summary.max,
-                        summary.episodes
-                    ),
-                )?;
+                self.append(&EvalRow {
+                    episode: self.episode,
+                    env_steps: self.env_steps,
+                    mean: summary.mean,
+                    std: summary.std,
+                    min: summary.min,
+                    max: summary.max,
+                    episodes: summary.episodes,
+                })?;
                 if best::improves(self.best_eval_mean, summary.mean) {
                     let chosen = BestEval {
                         episode: self.episode,

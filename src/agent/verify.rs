@@ -15,10 +15,11 @@ use std::path::{Path, PathBuf};
 
 use super::best::{self, BestEval};
 use super::checkpoint::{self, TrainState};
-use super::config::{AgentConfig, Algo, RunConfig, RunSettings};
+use super::config::{AgentConfig, Algo, ReadError, RunConfig, RunSettings};
+use super::csv::{self, EvalRow, MetricsRow, Row, TimingRow};
 use super::evaluate::{self, SolvedFile};
 use super::learner;
-use super::run::{mean_last, EVAL_HEADER, METRICS_HEADER, TIMING_HEADER};
+use super::run::mean_last;
 use super::TrainedActor;
 use crate::nn::serialize::Loaded;
 
@@ -104,38 +105,23 @@ pub struct Verified {
     pub unchecked: Vec<String>,
 }
 
-/// One row of metrics.csv, as far as verification reads it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MetricsRow {
-    pub episode: u64,
-    pub env_steps: u64,
-    pub ret: f64,
-    pub length: u64,
-}
-
 /// Reads and checks a run's metrics.csv: the header, episodes numbered 1, 2, ..., env
 /// steps the running sum of lengths, rolling means recomputed from the returns to the bit.
-/// With `lenient_tail`, rows after the first `strict` that do not parse are ignored (a
-/// live run's last row may be half-written; they are past its checkpoint and get
-/// rewritten).
+/// With `strict` Some(n), rows after the first n that do not parse or do not follow are
+/// ignored (a live run's last row may be half-written; they are past its checkpoint and
+/// get rewritten).
 pub fn read_metrics(dir: &Path, strict: Option<u64>) -> Result<Vec<MetricsRow>, VerifyError> {
-    let path = dir.join("metrics.csv");
-    let text = fs::read_to_string(&path).map_err(|e| bad(&path, format!("cannot read it: {e}")))?;
-    let mut lines = text.lines();
-    if lines.next() != Some(METRICS_HEADER) {
-        return Err(bad(&path, format!("the header is not '{METRICS_HEADER}'")));
-    }
-    let width = METRICS_HEADER.split(',').count();
+    let path = csv::path::<MetricsRow>(dir);
+    let lines = csv::read_lines::<MetricsRow>(dir).map_err(|e| bad(&path, e.what()))?;
     let mut rows: Vec<MetricsRow> = Vec::new();
     let mut returns: Vec<f64> = Vec::new();
-    for (i, line) in lines.enumerate() {
+    for (i, line) in lines.into_iter().enumerate() {
         let number = i as u64 + 1;
         let must = strict.is_none_or(|n| number <= n);
-        let parsed = parse_metrics_row(line, width);
-        let row = match parsed {
+        let row = match line.row {
             Ok(row) => row,
             Err(_) if !must => break,
-            Err(why) => return Err(bad(&path, format!("line {}: {why}", i + 2))),
+            Err(why) => return Err(bad(&path, format!("line {}: {why}", line.number))),
         };
         let steps_before = rows.last().map_or(0, |r| r.env_steps);
         let consistent = row.episode == number
@@ -149,7 +135,7 @@ pub fn read_metrics(dir: &Path, strict: Option<u64>) -> Result<Vec<MetricsRow>, 
                 &path,
                 format!(
                     "line {}: episode {} with {} env steps after {steps_before} and length {}; rows must count episodes 1, 2, ... and env steps by their lengths",
-                    i + 2,
+                    line.number,
                     row.episode,
                     row.env_steps,
                     row.length
@@ -157,13 +143,7 @@ pub fn read_metrics(dir: &Path, strict: Option<u64>) -> Result<Vec<MetricsRow>, 
             ));
         }
         returns.push(row.ret);
-        let (mean_10, mean_100) = parse_means(line);
-        if (mean_10, mean_100)
-            != (
-                Some(mean_last(&returns, 10)),
-                Some(mean_last(&returns, 100)),
-            )
-        {
+        if (row.mean_10, row.mean_100) != (mean_last(&returns, 10), mean_last(&returns, 100)) {
             if !must {
                 break;
             }
@@ -171,7 +151,7 @@ pub fn read_metrics(dir: &Path, strict: Option<u64>) -> Result<Vec<MetricsRow>, 
                 &path,
                 format!(
                     "line {}: episode {}'s mean_10 or mean_100 is not the mean of the returns above it",
-                    i + 2,
+                    line.number,
                     row.episode
                 ),
             ));
@@ -181,37 +161,6 @@ pub fn read_metrics(dir: &Path, strict: Option<u64>) -> Result<Vec<MetricsRow>, 
     Ok(rows)
 }
 
-fn parse_metrics_row(line: &str, width: usize) -> Result<MetricsRow, String> {
-    let f: Vec<&str> = line.split(',').collect();
-    if f.len() != width {
-        return Err(format!("{} fields, the header has {width}", f.len()));
-    }
-    let number = |k: usize| -> Result<u64, String> {
-        f[k].parse()
-            .map_err(|_| format!("'{}' is not a count", f[k]))
-    };
-    let ret: f64 = f[2]
-        .parse()
-        .map_err(|_| format!("'{}' is not a return", f[2]))?;
-    if !ret.is_finite() {
-        return Err(format!("return '{}' is not finite", f[2]));
-    }
-    Ok(MetricsRow {
-        episode: number(0)?,
-        env_steps: number(1)?,
-        ret,
-        length: number(3)?,
-    })
-}
-
-fn parse_means(line: &str) -> (Option<f64>, Option<f64>) {
-    let f: Vec<&str> = line.split(',').collect();
-    (
-        f.get(4).and_then(|v| v.parse().ok()),
-        f.get(5).and_then(|v| v.parse().ok()),
-    )
-}
-
 /// The run in `dir`, verified as far as its files allow; `expected` when a comparison
 /// planned it.
 pub fn run_folder(
@@ -219,19 +168,23 @@ pub fn run_folder(
     expected: Option<&Expected>,
     depth: Depth,
 ) -> Result<Verified, VerifyError> {
-    let config_path = dir.join("config.toml");
-    let text = fs::read_to_string(&config_path)
-        .map_err(|e| bad(&config_path, format!("cannot read it: {e}")))?;
-    let config = RunConfig::from_toml(&text, "config.toml").map_err(|e| {
-        bad(
-            &config_path,
-            e.0.trim_start_matches("config.toml: ").to_string(),
-        )
+    let config_path = RunConfig::path(dir);
+    let config = RunConfig::read(dir).map_err(|e| match e {
+        ReadError::Io { source, .. } => bad(&config_path, format!("cannot read it: {source}")),
+        ReadError::Invalid(e) => bad_from(&config_path, e),
     })?;
     if let Some(expected) = expected {
         against_plan(&config_path, &config, expected)?;
     }
     let mut unchecked = Vec::new();
+    // Read apart from validated: a run configured before a rule was added is still what
+    // its files say, but it cannot train again here (a replay or a resume refuses it).
+    if let Err(e) = config.agent.validate() {
+        unchecked.push(format!(
+            "{}: {e} (a rule of this walker, newer than the run or broken by hand): it cannot be replayed or resumed here",
+            config_path.display()
+        ));
+    }
     let ckpt = checkpoint::locate(dir);
     let published = is_published(dir);
     let state = match &ckpt {
@@ -252,7 +205,7 @@ pub fn run_folder(
             Some(checkpointed.unwrap_or(0))
         },
     )?;
-    let metrics = dir.join("metrics.csv");
+    let metrics = csv::path::<MetricsRow>(dir);
     let returns: Vec<f64> = rows.iter().map(|r| r.ret).collect();
     let planned_episodes = expected.map_or(config.episodes, |e| e.episodes);
 
@@ -527,8 +480,8 @@ fn settings_difference(planned: &RunSettings, found: &RunSettings) -> String {
 pub fn is_published(dir: &Path) -> bool {
     checkpoint::locate(dir).is_none()
         && !dir.join(super::lock::LOCK_FILE).exists()
-        && fs::metadata(dir.join("metrics.csv"))
-            .is_ok_and(|m| m.len() > METRICS_HEADER.len() as u64 + 1)
+        && fs::metadata(csv::path::<MetricsRow>(dir))
+            .is_ok_and(|m| m.len() > MetricsRow::HEADER.len() as u64 + 1)
 }
 
 /// state.json against itself and the run's configuration: the algorithm, the counters one
@@ -651,7 +604,7 @@ fn stop_and_bound(
     rows: &[MetricsRow],
     stopped: bool,
 ) -> Result<(), VerifyError> {
-    let metrics = &dir.join("metrics.csv");
+    let metrics = &csv::path::<MetricsRow>(dir);
     let returns: Vec<f64> = rows.iter().map(|r| r.ret).collect();
     let n = rows.len();
     if let Some(early) = (1..n).find(|&i| stop_rule_met(&config.agent, &returns[..i])) {
@@ -688,17 +641,27 @@ fn stop_and_bound(
 
 /// timing.csv holds a row for each episode done.
 fn timing(dir: &Path, episodes: u64) -> Result<(), VerifyError> {
-    let path = dir.join("timing.csv");
-    let text = fs::read_to_string(&path).map_err(|e| bad(&path, format!("cannot read it: {e}")))?;
-    let mut lines = text.lines();
-    if lines.next() != Some(TIMING_HEADER) {
-        return Err(bad(&path, format!("the header is not '{TIMING_HEADER}'")));
-    }
-    let rows = lines.filter(|l| !l.trim().is_empty()).count() as u64;
-    if rows != episodes {
+    let path = csv::path::<TimingRow>(dir);
+    let rows = csv::read::<TimingRow>(dir).map_err(|e| bad(&path, e.what()))?;
+    if rows.len() as u64 != episodes {
         return Err(bad(
             &path,
-            format!("{rows} rows for the run's {episodes} episodes"),
+            format!("{} rows for the run's {episodes} episodes", rows.len()),
+        ));
+    }
+    if let Some((k, row)) = rows
+        .iter()
+        .enumerate()
+        .find(|(k, r)| r.episode != *k as u64 + 1)
+    {
+        return Err(bad(
+            &path,
+            format!(
+                "line {}: episode {} where {} follows",
+                k + 2,
+                row.episode,
+                k + 1
+            ),
         ));
     }
     Ok(())
@@ -714,7 +677,7 @@ fn evaluations(
     progress: Progress,
     unchecked: &mut Vec<String>,
 ) -> Result<Option<BestEval>, VerifyError> {
-    let path = dir.join("eval.csv");
+    let path = csv::path::<EvalRow>(dir);
     let best_path = best::path(dir);
     // The episodes after which the run evaluated, from the env steps of each.
     let expected: Vec<&MetricsRow> = rows
@@ -734,50 +697,41 @@ fn evaluations(
     };
     let mut evals: Vec<BestEval> = Vec::new();
     if path.is_file() {
-        let text =
-            fs::read_to_string(&path).map_err(|e| bad(&path, format!("cannot read it: {e}")))?;
-        let mut lines = text.lines();
-        if lines.next() != Some(EVAL_HEADER) {
-            return Err(bad(&path, format!("the header is not '{EVAL_HEADER}'")));
-        }
-        for (i, line) in lines.enumerate() {
-            let f: Vec<&str> = line.split(',').collect();
-            let parsed = (f.len() == 7)
-                .then(|| {
-                    Some(BestEval {
-                        episode: f[0].parse().ok()?,
-                        env_steps: f[1].parse().ok()?,
-                        mean: f[2].parse().ok()?,
-                        std: f[3].parse().ok()?,
-                        episodes: f[6].parse().ok()?,
-                    })
-                })
-                .flatten();
+        let lines = csv::read_lines::<EvalRow>(dir).map_err(|e| bad(&path, e.what()))?;
+        for (i, line) in lines.into_iter().enumerate() {
             // What one row's figures allow: min <= mean <= max, a std within the range.
-            let consistent = parsed.is_some_and(|e| {
-                let (min, max) = (
-                    f[4].parse::<f64>().unwrap_or(f64::NAN),
-                    f[5].parse::<f64>().unwrap_or(f64::NAN),
-                );
-                min <= e.mean
-                    && e.mean <= max
+            let consistent = line.row.as_ref().is_ok_and(|e| {
+                e.min <= e.mean
+                    && e.mean <= e.max
                     && e.std >= 0.0
-                    && e.std <= max - min + 1e-9 * max.abs().max(1.0)
+                    && e.std <= e.max - e.min + 1e-9 * e.max.abs().max(1.0)
             });
-            if parsed.is_some() && !consistent && (i < expected.len() || progress.is_complete()) {
+            if line.row.is_ok() && !consistent && (i < expected.len() || progress.is_complete()) {
                 return Err(bad(
                     &path,
                     format!(
                         "line {}: its mean, std, min and max cannot be one evaluation's",
-                        i + 2
+                        line.number
                     ),
                 ));
             }
-            let Some(eval) = parsed else {
-                if i >= expected.len() && !progress.is_complete() {
-                    break; // past the checkpoint: a live run's half-written row
+            let row = match line.row {
+                Ok(row) => row,
+                // Past the checkpoint: a live run's half-written row.
+                Err(_) if i >= expected.len() && !progress.is_complete() => break,
+                Err(why) => {
+                    return Err(bad(
+                        &path,
+                        format!("line {}: not an evaluation row: {why}", line.number),
+                    ))
                 }
-                return Err(bad(&path, format!("line {}: not an evaluation row", i + 2)));
+            };
+            let eval = BestEval {
+                episode: row.episode,
+                env_steps: row.env_steps,
+                mean: row.mean,
+                std: row.std,
+                episodes: row.episodes,
             };
             if eval.episode > rows.len() as u64 && !progress.is_complete() {
                 break; // past the checkpoint; it is written again on resume
@@ -790,7 +744,7 @@ fn evaluations(
                     &path,
                     format!(
                         "line {}: an evaluation at episode {} ({} env steps, {} episodes), where {schedule} for {}{}",
-                        i + 2,
+                        line.number,
                         eval.episode,
                         eval.env_steps,
                         eval.episodes,
@@ -1017,7 +971,7 @@ fn init_sources(
             // A run that still has to start from it cannot; one that has its own checkpoint
             // no longer needs it (its source trained on, or was trained again).
             if progress == Progress::Planned {
-                return Err(bad(dir.join("config.toml"), what));
+                return Err(bad(RunConfig::path(dir), what));
             }
             unchecked.push(format!("{}: {what}", dir.display()));
             return Ok(());

@@ -15,6 +15,7 @@ pub mod state;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::agent::config::ReadError;
 use crate::agent::run::TrainError;
 use crate::agent::{RunConfig, Trainer};
 
@@ -127,17 +128,13 @@ pub fn plan_from_pretraining(
     episodes: u64,
 ) -> Result<(), ExperimentError> {
     let source = run_dir(dir, &run.pretraining());
-    let path = source.join("config.toml");
     let relative = run.pretraining_source();
-    let text = fs::read_to_string(&path).map_err(|e| ExperimentError::Io {
-        path: path.clone(),
-        source: e,
-    })?;
-    let mut config = RunConfig::from_toml(&text, &path.display().to_string()).map_err(|e| {
-        ExperimentError::BadPlan {
-            path: path.clone(),
+    let mut config = RunConfig::read(&source).map_err(|e| match e {
+        ReadError::Io { path, source } => ExperimentError::Io { path, source },
+        ReadError::Invalid(e) => ExperimentError::BadPlan {
+            path: RunConfig::path(&source),
             reason: e.to_string(),
-        }
+        },
     })?;
     config.episodes = episodes;
     config.init_from = None;
@@ -159,7 +156,7 @@ pub fn replan_missing(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentEr
                 continue;
             }
             // There but unreadable: not planned over; the engine that runs it says why.
-            if run_dir(dir, run).join("config.toml").exists() {
+            if RunConfig::path(&run_dir(dir, run)).exists() {
                 continue;
             }
             if step > 0 {

@@ -11,6 +11,7 @@ use super::plan::{run_dir, ComparePlan};
 use super::ExperimentError;
 use crate::agent::lock::LOCK_FILE;
 use crate::agent::verify::{self, Depth, Progress, VerifyError};
+use crate::agent::RunConfig;
 
 /// Copies into the comparison in `dir` (already planned) each run that a folder of
 /// `sources` holds under the same name, finished or checkpointed, after verifying it
@@ -36,7 +37,7 @@ pub fn reuse_runs(
     for run in plan.runs() {
         for source in sources {
             let from = run_dir(source, &run);
-            if !from.join("config.toml").is_file() {
+            if !RunConfig::path(&from).is_file() {
                 continue;
             }
             // A measured run is taken only with its pretraining run finished as planned
@@ -44,7 +45,7 @@ pub fn reuse_runs(
             if run.phase == super::Phase::Measured && plan.pretrain_episodes > 0 {
                 let before = run.pretraining();
                 let pre = run_dir(source, &before);
-                let finished = pre.join("config.toml").is_file()
+                let finished = RunConfig::path(&pre).is_file()
                     && verify::run_folder(&pre, Some(&plan.expected(&before)?), Depth::Files)
                         .is_ok_and(|v| v.progress.is_complete());
                 if !finished {
@@ -74,7 +75,7 @@ pub fn reuse_runs(
             let here = crate::physics::backend_name();
             if verified.config.physics != here {
                 return Err(VerifyError {
-                    file: from.join("config.toml"),
+                    file: RunConfig::path(&from),
                     what: format!(
                         "trained on {}, and this comparison runs {here}: not the same runs",
                         verified.config.physics

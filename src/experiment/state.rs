@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use crate::agent::checkpoint;
+use crate::agent::csv::{self, MetricsRow};
 use crate::agent::verify::{self, Depth, Progress, VerifyError};
 use crate::agent::RunConfig;
 
@@ -41,7 +42,7 @@ impl RunState {
 /// counted, whatever it claims. No config.toml at all: missing, to be planned again.
 pub fn check(dir: &Path, plan: &ComparePlan, run: &RunSpec) -> Result<RunState, VerifyError> {
     let folder = run_dir(dir, run);
-    if !folder.join("config.toml").exists() {
+    if !RunConfig::path(&folder).exists() {
         return Ok(RunState::Missing);
     }
     let expected = plan.expected(run).map_err(|e| VerifyError {
@@ -60,10 +61,7 @@ pub fn check(dir: &Path, plan: &ComparePlan, run: &RunSpec) -> Result<RunState, 
 /// run's own config.toml says). Unreadable files count as missing: the engine that runs it
 /// next reports why.
 pub fn of_run(dir: &Path, episodes: u64) -> RunState {
-    let Ok(text) = std::fs::read_to_string(dir.join("config.toml")) else {
-        return RunState::Missing;
-    };
-    let Ok(config) = RunConfig::from_toml(&text, "config.toml") else {
+    let Ok(config) = RunConfig::read(dir) else {
         return RunState::Missing;
     };
     let Some(state) = checkpoint::locate(dir).and_then(|c| checkpoint::read_state(&c).ok()) else {
@@ -88,16 +86,7 @@ pub fn episodes_written(dir: &Path) -> u64 {
 
 /// The last episode metrics.csv holds: (episode, return, rolling-100 mean).
 pub fn last_episode(dir: &Path) -> Option<(u64, f64, f64)> {
-    let text = std::fs::read_to_string(dir.join("metrics.csv")).ok()?;
-    let line = text
-        .lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .last()?;
-    let f: Vec<&str> = line.split(',').collect();
-    Some((
-        f.first()?.parse().ok()?,
-        f.get(2)?.parse().ok()?,
-        f.get(5)?.parse().ok()?,
-    ))
+    let lines = csv::read_lines::<MetricsRow>(dir).ok()?;
+    let last = lines.into_iter().rev().find_map(|l| l.row.ok())?;
+    Some((last.episode, last.ret, last.mean_100))
 }

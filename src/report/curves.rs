@@ -17,6 +17,7 @@ use plotters::prelude::*;
 use super::data::RunData;
 use super::statistics;
 use super::summary::Summary;
+use crate::agent::csv::EvalRow;
 use crate::agent::Algo;
 use crate::rng::Pcg64;
 
@@ -48,7 +49,7 @@ pub(super) struct Curve {
 }
 
 /// Evaluations where every seed has one at the same episode: (x, mean over seeds).
-fn common_evals(runs: &[&RunData], x: impl Fn(&super::data::EvalRow) -> f64) -> Vec<(f64, f64)> {
+fn common_evals(runs: &[&RunData], x: impl Fn(&EvalRow) -> f64) -> Vec<(f64, f64)> {
     let Some(first) = runs.first() else {
         return Vec::new();
     };
@@ -119,10 +120,7 @@ const PALETTE: [RGBColor; 10] = [
 ];
 
 /// Each seed's evaluations at its own x (`x` of the seed's index and the row).
-fn own_evals(
-    runs: &[&RunData],
-    x: impl Fn(usize, &super::data::EvalRow) -> f64,
-) -> Vec<(f64, f64)> {
+fn own_evals(runs: &[&RunData], x: impl Fn(usize, &EvalRow) -> f64) -> Vec<(f64, f64)> {
     runs.iter()
         .enumerate()
         .flat_map(|(k, r)| r.evals.iter().map(move |e| (k, e)))

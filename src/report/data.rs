@@ -7,6 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use super::error::ReportError;
 use crate::agent::best::{self, BestEval};
+use crate::agent::csv::{self, CsvError, EvalRow, MetricsRow, TimingRow};
 use crate::agent::evaluate::{self, SolvedFile, Summary};
 use crate::agent::{Algo, RunConfig, TrainedActor};
 
@@ -14,24 +15,6 @@ type Result<T> = std::result::Result<T, ReportError>;
 
 /// Episodes in a rolling-100 window.
 pub const FULL_WINDOW: u64 = 100;
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeRow {
-    pub episode: u64,
-    pub env_steps: u64,
-    pub ret: f64,
-    pub length: u64,
-    pub mean_10: f64,
-    pub mean_100: f64,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalRow {
-    pub episode: u64,
-    pub env_steps: u64,
-    pub mean: f64,
-    pub std: f64,
-}
 
 #[derive(Debug, Clone)]
 pub struct RunData {
@@ -42,7 +25,9 @@ pub struct RunData {
     pub seed: u64,
     pub hardcore: bool,
     pub config: RunConfig,
-    pub episodes: Vec<EpisodeRow>,
+    /// metrics.csv's rows.
+    pub episodes: Vec<MetricsRow>,
+    /// eval.csv's rows (none without the file: a run that never evaluated).
     pub evals: Vec<EvalRow>,
     pub wall_seconds: f64,
     pub updates: u64,
@@ -80,115 +65,23 @@ impl Tested {
     }
 }
 
-/// A CSV file read by its header: columns are looked up by name, so a reordered or
-/// extended file still reads right, and a missing column is an error naming it.
-struct Csv {
-    path: PathBuf,
-    header: Vec<String>,
-    rows: Vec<Vec<String>>,
-}
-
-impl Csv {
-    fn read(path: &Path) -> Result<Csv> {
-        let text = fs::read_to_string(path).map_err(ReportError::io("reading", path))?;
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-        let header = lines
-            .next()
-            .ok_or_else(|| ReportError::Unreadable {
-                path: path.to_path_buf(),
-                what: "empty, no header".into(),
-            })?
-            .split(',')
-            .map(str::to_string)
-            .collect();
-        let rows = lines
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect();
-        Ok(Csv {
-            path: path.to_path_buf(),
-            header,
-            rows,
-        })
-    }
-
-    fn column(&self, name: &str) -> Result<usize> {
-        self.header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| ReportError::Unreadable {
-                path: self.path.clone(),
-                what: format!("no column '{name}'"),
-            })
-    }
-
-    /// Every row's value in column `name`.
-    fn values<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<T>> {
-        let i = self.column(name)?;
-        self.rows
-            .iter()
-            .enumerate()
-            .map(|(r, row)| {
-                row.get(i)
-                    .and_then(|v| v.parse().ok())
-                    .ok_or_else(|| ReportError::Unreadable {
-                        path: self.path.clone(),
-                        what: format!("row {}: bad value in column '{name}'", r + 2),
-                    })
-            })
-            .collect()
-    }
-}
-
 impl RunData {
     pub fn load(dir: &Path, algo: Algo, seed: u64) -> Result<RunData> {
-        let config_path = dir.join("config.toml");
-        let text =
-            fs::read_to_string(&config_path).map_err(ReportError::io("reading", &config_path))?;
-        let config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
-        let metrics = Csv::read(&dir.join("metrics.csv"))?;
-        let (episode, env_steps, ret, length, mean_10, mean_100) = (
-            metrics.values::<u64>("episode")?,
-            metrics.values::<u64>("env_steps")?,
-            metrics.values::<f64>("return")?,
-            metrics.values::<u64>("length")?,
-            metrics.values::<f64>("mean_10")?,
-            metrics.values::<f64>("mean_100")?,
-        );
-        let episodes: Vec<EpisodeRow> = (0..episode.len())
-            .map(|i| EpisodeRow {
-                episode: episode[i],
-                env_steps: env_steps[i],
-                ret: ret[i],
-                length: length[i],
-                mean_10: mean_10[i],
-                mean_100: mean_100[i],
-            })
-            .collect();
-        let eval_path = dir.join("eval.csv");
-        let evals = if eval_path.is_file() {
-            let eval = Csv::read(&eval_path)?;
-            let (episode, env_steps, mean, std) = (
-                eval.values::<u64>("episode")?,
-                eval.values::<u64>("env_steps")?,
-                eval.values::<f64>("mean")?,
-                eval.values::<f64>("std")?,
-            );
-            (0..episode.len())
-                .map(|i| EvalRow {
-                    episode: episode[i],
-                    env_steps: env_steps[i],
-                    mean: mean[i],
-                    std: std[i],
-                })
-                .collect()
+        let config = RunConfig::read(dir)?;
+        let unreadable = |e: CsvError| ReportError::Unreadable {
+            path: e.path().to_path_buf(),
+            what: e.what(),
+        };
+        let episodes = csv::read::<MetricsRow>(dir).map_err(unreadable)?;
+        let evals = if csv::path::<EvalRow>(dir).is_file() {
+            csv::read::<EvalRow>(dir).map_err(unreadable)?
         } else {
             Vec::new()
         };
-        let wall_seconds = Csv::read(&dir.join("timing.csv"))?
-            .values::<f64>("wall_seconds")?
+        let wall_seconds = csv::read::<TimingRow>(dir)
+            .map_err(unreadable)?
             .last()
-            .copied()
-            .unwrap_or(0.0);
+            .map_or(0.0, |t| t.wall_seconds);
         let state = crate::agent::checkpoint::locate(dir)
             .map(|c| crate::agent::checkpoint::read_state(&c))
             .transpose()?;
@@ -305,7 +198,7 @@ impl RunData {
     }
 
     /// Rows whose rolling-100 mean covers a full window of 100 episodes.
-    fn full_windows(&self) -> impl Iterator<Item = &EpisodeRow> {
+    fn full_windows(&self) -> impl Iterator<Item = &MetricsRow> {
         self.episodes.iter().filter(|e| e.episode >= FULL_WINDOW)
     }
 }

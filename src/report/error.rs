@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use crate::agent::checkpoint::CheckpointError;
-use crate::agent::config::ConfigError;
+use crate::agent::config::{ConfigError, ReadError};
 use crate::agent::verify::VerifyError;
 use crate::env::EnvError;
 use crate::experiment::ExperimentError;
@@ -27,6 +27,9 @@ pub enum ReportError {
     Unreadable { path: PathBuf, what: String },
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A run's config.toml.
+    #[error(transparent)]
+    RunConfig(#[from] ReadError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     #[error(transparent)]
@@ -70,6 +73,7 @@ impl ReportError {
         match self {
             ReportError::Unreadable { .. }
             | ReportError::Config(_)
+            | ReportError::RunConfig(_)
             | ReportError::Checkpoint(_)
             | ReportError::Network(_)
             | ReportError::Verify(_)

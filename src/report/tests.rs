@@ -4,9 +4,10 @@
 
 use std::path::PathBuf;
 
-use super::data::{EpisodeRow, RunData};
+use super::data::RunData;
 use super::summary::THRESHOLDS;
 use super::Summary;
+use crate::agent::csv::{EvalRow, MetricsRow};
 use crate::agent::evaluate;
 use crate::agent::{AgentConfig, Algo, Preset, RunConfig};
 use crate::experiment::ComparePlan;
@@ -31,13 +32,16 @@ fn rolling(values: &[f64], upto: usize, window: usize) -> f64 {
 fn run(algo: Algo, seed: u64, episodes: u64, switch: u64, test_mean: f64) -> RunData {
     let rets = returns(episodes, switch);
     let rows = (1..=episodes as usize)
-        .map(|e| EpisodeRow {
+        .map(|e| MetricsRow {
             episode: e as u64,
             env_steps: 10 * e as u64,
             ret: rets[e - 1],
             length: 10,
             mean_10: rolling(&rets, e, 10),
             mean_100: rolling(&rets, e, 100),
+            critic_loss: None,
+            mean_q: None,
+            actor_loss: None,
         })
         .collect();
     RunData {
@@ -388,11 +392,14 @@ fn curves_draw_the_band_while_every_seed_runs_and_each_seed_to_its_end() {
     use super::curves::{by_episode, by_steps, Phase};
     let mut short = run(Algo::Td3, 0, 50, 20, 0.0);
     let long = run(Algo::Td3, 1, 80, 20, 0.0);
-    short.evals = vec![super::data::EvalRow {
+    short.evals = vec![EvalRow {
         episode: 50,
         env_steps: 500,
         mean: 12.5,
         std: 0.0,
+        min: 12.5,
+        max: 12.5,
+        episodes: 5,
     }];
     let runs = [&short, &long];
     let measured = Phase { greyed: false };

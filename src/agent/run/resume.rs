@@ -26,15 +26,10 @@ impl Trainer {
         // The folder is what it says before anything in it is trusted or rewritten: the
         // checks every engine and the report make (rows past the checkpoint, written before
         // a kill, are allowed: they are dropped below and played again).
-        if dir.join("config.toml").is_file() {
+        if RunConfig::path(dir).is_file() {
             super::super::verify::run_folder(dir, None, super::super::verify::Depth::Files)?;
         }
-        let config_path = dir.join("config.toml");
-        let text = fs::read_to_string(&config_path).map_err(|source| TrainError::ReadConfig {
-            path: config_path.clone(),
-            source,
-        })?;
-        let mut config = RunConfig::from_toml(&text, &config_path.display().to_string())?;
+        let mut config = RunConfig::read_valid(dir)?;
         if let Some(asked) = algo.filter(|&a| a != config.algo) {
             return Err(TrainError::NotThisAlgo {
                 dir: dir.to_path_buf(),
@@ -168,68 +163,70 @@ impl Trainer {
             dir: self.dir.clone(),
             what,
         };
-        let mut wall = 0.0;
-        let mut best_eval_mean = None;
-        let mut kept_files = Vec::new();
-        for (name, header) in [
-            ("metrics.csv", METRICS_HEADER),
-            ("timing.csv", TIMING_HEADER),
-            ("eval.csv", EVAL_HEADER),
-        ] {
-            let p = self.dir.join(name);
-            let text = fs::read_to_string(&p).unwrap_or_default();
-            let width = header.split(',').count();
-            let mut kept = format!("{header}\n");
-            let mut rows = 0u64;
-            for line in text.lines().skip(1) {
-                let fields: Vec<&str> = line.split(',').collect();
-                let Some(episode) = fields.first().and_then(|f| f.parse::<u64>().ok()) else {
-                    continue;
-                };
-                if fields.len() != width || episode > self.episode {
-                    continue;
+        // The rows up to the checkpoint, as the files hold them; a row that does not parse
+        // is one a kill left half-written, past the checkpoint.
+        fn up_to<R: csv::Row>(
+            dir: &Path,
+            episode: u64,
+            number: impl Fn(&R) -> u64,
+        ) -> Result<Vec<(R, String)>, TrainError> {
+            let lines = match csv::read_lines::<R>(dir) {
+                Err(csv::CsvError::Io { source, .. })
+                    if source.kind() == std::io::ErrorKind::NotFound =>
+                {
+                    Vec::new()
                 }
-                if name == "metrics.csv" {
-                    rows += 1;
-                    let ret = fields[2].parse::<f64>().ok();
-                    let steps = fields[1].parse::<u64>().ok();
-                    let want = self.returns.get(episode as usize - 1).copied();
-                    if episode != rows || ret.is_none() || ret != want {
-                        return Err(inconsistent(format!(
-                            "metrics.csv row {rows} (episode {episode}) does not match the checkpoint's returns"
-                        )));
-                    }
-                    if episode == self.episode && steps != Some(self.env_steps) {
-                        return Err(inconsistent(format!(
-                            "metrics.csv gives episode {episode} {} env steps, the checkpoint {}",
-                            fields[1], self.env_steps
-                        )));
-                    }
-                }
-                if name == "timing.csv" {
-                    wall = fields[1].parse().unwrap_or(wall);
-                }
-                if name == "eval.csv" {
-                    if let Ok(mean) = fields[2].parse::<f64>() {
-                        if best::improves(best_eval_mean, mean) {
-                            best_eval_mean = Some(mean);
-                        }
-                    }
-                }
-                kept.push_str(line);
-                kept.push('\n');
-            }
-            if name == "metrics.csv" && rows != self.episode {
+                other => other.map_err(|e| TrainError::Inconsistent {
+                    dir: dir.to_path_buf(),
+                    what: e.to_string(),
+                })?,
+            };
+            Ok(lines
+                .into_iter()
+                .filter_map(|l| l.row.ok().map(|row| (row, l.text)))
+                .filter(|(row, _)| number(row) <= episode)
+                .collect())
+        }
+        let metrics = up_to::<MetricsRow>(&self.dir, self.episode, |r| r.episode)?;
+        for (k, (row, _)) in metrics.iter().enumerate() {
+            let rows = k as u64 + 1;
+            let want = self.returns.get(row.episode as usize - 1).copied();
+            if row.episode != rows || Some(row.ret) != want {
                 return Err(inconsistent(format!(
-                    "metrics.csv has {rows} episodes up to the checkpoint's, which has {}",
-                    self.episode
+                    "metrics.csv row {rows} (episode {}) does not match the checkpoint's returns",
+                    row.episode
                 )));
             }
-            kept_files.push((p, kept));
+            if row.episode == self.episode && row.env_steps != self.env_steps {
+                return Err(inconsistent(format!(
+                    "metrics.csv gives episode {} {} env steps, the checkpoint {}",
+                    row.episode, row.env_steps, self.env_steps
+                )));
+            }
         }
-        for (p, kept) in kept_files {
-            write_atomic(&p, kept.as_bytes())?;
+        if metrics.len() as u64 != self.episode {
+            return Err(inconsistent(format!(
+                "metrics.csv has {} episodes up to the checkpoint's, which has {}",
+                metrics.len(),
+                self.episode
+            )));
         }
+        let timing = up_to::<TimingRow>(&self.dir, self.episode, |r| r.episode)?;
+        let wall = timing.last().map_or(0.0, |(r, _)| r.wall_seconds);
+        let evals = up_to::<EvalRow>(&self.dir, self.episode, |r| r.episode)?;
+        let mut best_eval_mean = None;
+        for (row, _) in &evals {
+            if best::improves(best_eval_mean, row.mean) {
+                best_eval_mean = Some(row.mean);
+            }
+        }
+        fn keep<R: csv::Row>(dir: &Path, rows: &[(R, String)]) -> Result<(), TrainError> {
+            csv::rewrite::<R>(dir, rows.iter().map(|(_, text)| text.as_str()))
+                .map_err(io(&csv::path::<R>(dir)))
+        }
+        keep(&self.dir, &metrics)?;
+        keep(&self.dir, &timing)?;
+        keep(&self.dir, &evals)?;
         Ok((wall, best_eval_mean))
     }
 }

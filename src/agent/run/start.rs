@@ -51,8 +51,7 @@ fn claim(dir: &Path, force: bool) -> Result<(FolderLock, bool), TrainError> {
 /// values not checked: a run configured before a rule was added is still a run), as
 /// every run folder has from its start, planned ones included.
 fn is_run(dir: &Path) -> bool {
-    fs::read_to_string(dir.join("config.toml"))
-        .is_ok_and(|text| toml::from_str::<RunConfig>(&text).is_ok())
+    RunConfig::read(dir).is_ok()
 }
 
 /// The folders `create_dir_all(dir)` would create, `dir` first.
@@ -81,14 +80,9 @@ fn undo_claim(dir: &Path, created: &[PathBuf], lock_was_there: bool, error: &Tra
 }
 
 fn write_csv_headers(dir: &Path) -> Result<(), TrainError> {
-    for (name, header) in [
-        ("metrics.csv", METRICS_HEADER),
-        ("timing.csv", TIMING_HEADER),
-        ("eval.csv", EVAL_HEADER),
-    ] {
-        write_atomic(&dir.join(name), format!("{header}\n").as_bytes())?;
-    }
-    Ok(())
+    csv::start::<MetricsRow>(dir).map_err(io(&csv::path::<MetricsRow>(dir)))?;
+    csv::start::<TimingRow>(dir).map_err(io(&csv::path::<TimingRow>(dir)))?;
+    csv::start::<EvalRow>(dir).map_err(io(&csv::path::<EvalRow>(dir)))
 }
 
 impl Trainer {
@@ -134,7 +128,7 @@ impl Trainer {
             checkpoint: source.display().to_string(),
             sha256: Default::default(),
         });
-        write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        write_atomic(&RunConfig::path(dir), config.to_toml().as_bytes())?;
         write_csv_headers(dir)
     }
 
@@ -246,12 +240,9 @@ fn require_finished(source: &Path) -> Result<(), TrainError> {
     let ckpt =
         checkpoint::locate(source).ok_or_else(|| TrainError::NoCheckpoint(source.to_path_buf()))?;
     let state = checkpoint::read_state(&ckpt).map_err(TrainError::Load)?;
-    let path = source.join("config.toml");
-    let text = fs::read_to_string(&path).map_err(|e| TrainError::ReadConfig {
-        path: path.clone(),
-        source: e,
-    })?;
-    let config = RunConfig::from_toml(&text, &path.display().to_string())?;
+    // A source configured before a rule was added is still a source: its values are not
+    // what the new run trains with.
+    let config = RunConfig::read(source)?;
     let done = config.finished(
         config.episodes,
         state.episode,
