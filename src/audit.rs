@@ -11,7 +11,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use crate::agent::verify::{self, Depth, Progress, Verified, VerifyError};
+use crate::agent::verify::{self, Depth, RunState, Verified, VerifyError};
 use crate::agent::{best, evaluate, RunConfig, TrainedActor, Trainer};
 use crate::experiment::{run_dir, ComparePlan, ExperimentError, RunSpec, PLAN_FILE};
 use crate::report::{self, Machine, RunData, Summary, REPORT_FILE};
@@ -258,7 +258,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     // from the first step). Runs of one seed may: grid points a short run never tells apart.
     let mut seen: Vec<(String, &RunSpec)> = Vec::new();
     for (run, folder, v) in &checked {
-        if v.progress == Progress::Planned {
+        if v.progress == RunState::Planned {
             continue;
         }
         let metrics = crate::agent::csv::path::<crate::agent::csv::MetricsRow>(folder);
@@ -420,10 +420,7 @@ fn replay_note(dir: &Path, config: &RunConfig) -> String {
 /// None when it cannot be replayed here: another physics backend, or initial networks
 /// the folder does not keep.
 fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> ReplayedWhole {
-    let done = match verified.progress {
-        Progress::Planned => 0,
-        Progress::Partial { episode } | Progress::Complete { episode } => episode,
-    };
+    let done = verified.progress.checkpointed();
     if episodes == 0 {
         return Ok(None);
     }
@@ -474,7 +471,8 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> ReplayedWhole {
             .run(&AtomicBool::new(false), &mut |_| {})
             .map_err(replay)?;
         drop(trainer);
-        for name in ["metrics.csv", "eval.csv"] {
+        use crate::agent::csv::{EvalRow, MetricsRow, Row};
+        for name in [MetricsRow::FILE, EvalRow::FILE] {
             let (ours, theirs) = (scratch.join(name), dir.join(name));
             let read = |p: &Path| {
                 fs::read_to_string(p).map_err(|source| AuditError::Io {

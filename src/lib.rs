@@ -5,7 +5,8 @@
 //! * [`env`](mod@env): Gymnasium's BipedalWalker-v3, normal and hardcore.
 //! * [`agent`]: TD3 and DDPG runs; [`experiment`]: many runs of a comparison, on this
 //!   machine or a Slurm cluster; [`report`]: what the comparison's runs say; [`audit`]:
-//!   whether a run or comparison folder is what it says (`walker verify`).
+//!   whether a run or comparison folder is what it says (`walker verify`); [`study`]: a
+//!   whole comparison as one library call (plan, folder, engine, report).
 //!
 //! The `walker` command's flags, output and exit codes live in the binary (`src/cli/`), not
 //! here: the library runs studies, the command line only asks for them.
@@ -25,6 +26,7 @@ pub mod policy;
 pub mod report;
 pub mod rng;
 pub mod stats;
+pub mod study;
 
 /// The version, the commit and the physics backend, as `walker --version` prints them and
 /// reports record them.

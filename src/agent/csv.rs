@@ -70,6 +70,17 @@ pub struct TimingRow {
     pub updates_per_s: f64,
 }
 
+/// The mean of the last `n` values (of all, when fewer): metrics.csv's `mean_10` and
+/// `mean_100`, and the stop rule.
+pub fn mean_last(values: &[f64], n: usize) -> f64 {
+    let tail = &values[values.len().saturating_sub(n)..];
+    if tail.is_empty() {
+        0.0
+    } else {
+        tail.iter().sum::<f64>() / tail.len() as f64
+    }
+}
+
 fn count(field: &str) -> Result<u64, String> {
     field
         .parse()

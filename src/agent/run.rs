@@ -10,7 +10,7 @@ use std::time::Instant;
 use super::best::{self, BestEval};
 use super::checkpoint::{self, CheckpointError, RngStates, TrainState};
 use super::config::{AgentConfig, Algo, ConfigError, InitFrom, ReadError, RunConfig};
-use super::csv::{self, EvalRow, MetricsRow, TimingRow};
+use super::csv::{self, mean_last, EvalRow, MetricsRow, TimingRow};
 use super::evaluate;
 use super::learner::Learner;
 use super::lock::{FolderLock, LockError, LOCK_FILE};
@@ -193,16 +193,6 @@ pub struct Trainer {
     best_eval_mean: Option<f64>,
     /// Held for the trainer's life: one writer per run folder.
     _lock: FolderLock,
-}
-
-/// The mean of the last `n` values (of all, when fewer): the rolling means and the stop rule.
-pub(crate) fn mean_last(values: &[f64], n: usize) -> f64 {
-    let tail = &values[values.len().saturating_sub(n)..];
-    if tail.is_empty() {
-        0.0
-    } else {
-        tail.iter().sum::<f64>() / tail.len() as f64
-    }
 }
 
 /// Episodes a run's metrics.csv holds (0 without one): rows past the checkpoint included.

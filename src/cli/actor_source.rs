@@ -52,11 +52,8 @@ impl ActorSource {
                         walker::agent::best::BEST_ACTOR_FILE
                     ));
                 }
-                let config_path = dir.join("config.toml");
-                let text = std::fs::read_to_string(&config_path)
-                    .map_err(|e| bad_input!("{}: {e}", config_path.display()))?;
-                let config = RunConfig::from_toml(&text, &config_path.display().to_string())
-                    .map_err(|e| bad_input!("{e}"))?;
+                let config =
+                    RunConfig::read(dir).map_err(|e| bad_input!("{}", walker::one_line(&e)))?;
                 Ok((TrainedActor::from_file(config.algo, &file)?, Some(config)))
             }
             (Some(dir), _, _) => Ok(TrainedActor::from_checkpoint(dir)?),

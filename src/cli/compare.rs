@@ -10,12 +10,12 @@ use clap::Args;
 use super::progress::{interrupt_flag, Progress, RunProgress};
 use super::train::{classify, RunOptions};
 use crate::bad_input;
-use walker::agent::lock::{FolderLock, LOCK_FILE};
-use walker::agent::{Algo, Trainer};
+use walker::agent::Algo;
 use walker::experiment::local::{Ended, Event, LocalEngine};
 use walker::experiment::plan::GridAxis;
-use walker::experiment::{run_dir, state, ComparePlan, Phase};
+use walker::experiment::{run_dir, state, ComparePlan, ExperimentError};
 use walker::report;
+use walker::study::{Study, StudyError};
 
 #[derive(Debug, Args)]
 #[command(
@@ -258,231 +258,75 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     }
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
-    let (dir, plan, fresh) = match &args.resume {
+    let (study, slurm, fresh) = match &args.resume {
         Some(dir) => {
-            let mut plan = ComparePlan::read(dir).context("--resume")?;
-            refuse_published(dir, &plan, "--resume")?;
-            if let Some(episodes) = args.run.episodes.filter(|&e| e != plan.episodes) {
-                // A run published alone (the rest kept their checkpoints) cannot go on.
-                if let Some(run) = plan
-                    .runs()
-                    .into_iter()
-                    .find(|r| walker::agent::verify::is_published(&run_dir(dir, r)))
-                {
-                    return Err(bad_input!(
-                        "--episodes {episodes}: {} is a published copy, without the checkpoint a run goes on from; only a comparison that kept its checkpoints can train further",
-                        run_dir(dir, &run).display()
-                    ));
-                }
-                plan.episodes = episodes;
+            let slurm = walker::experiment::slurm::is_slurm(dir);
+            if !slurm && args.wait {
+                return Err(bad_input!(
+                    "--wait: {} is a local comparison (it trains here and always waits)",
+                    dir.display()
+                ));
             }
-            (dir.clone(), plan, false)
+            if slurm && args.jobs.is_some() {
+                return Err(bad_input!(
+                    "--jobs: {} is a Slurm comparison (its array's throttle was set when it was submitted)",
+                    dir.display()
+                ));
+            }
+            if slurm {
+                super::compare_slurm::check_usable(dir, false)?;
+            }
+            let study =
+                Study::resume(dir, args.run.episodes).map_err(|e| flagged(e, "--resume", args))?;
+            (study, slurm, false)
         }
         None => {
-            let episodes = args
-                .run
-                .episodes
-                .ok_or_else(|| bad_input!("--episodes is required"))?;
-            // Each algorithm once, in the order given.
-            let mut algos: Vec<Algo> = Vec::new();
-            for &a in &args.algos {
-                if !algos.contains(&a) {
-                    algos.push(a);
+            let (dir, plan) = new_plan(args)?;
+            Study::check(&plan).map_err(|e| flagged(e, "--force", args))?;
+            let slurm = args.engine == EngineName::Slurm;
+            if slurm {
+                super::compare_slurm::check_usable(&dir, !args.dry_run)?;
+                if args.dry_run {
+                    // Nothing is written: the script as it would be, for a comparison in `dir`.
+                    return super::compare_slurm::dry_run(&dir, &plan, args);
                 }
             }
-            // Every run's configuration is valid before anything on disk is touched.
-            args.run.check_presets(&algos)?;
-            let mut settings = std::collections::BTreeMap::new();
-            for &algo in &algos {
-                let config = args.run.run_config(algo, 0, episodes)?;
-                walker::agent::replay::Replay::check_size(config.agent.buffer_size)
-                    .map_err(|e| bad_input!("config field 'buffer_size': {e}"))?;
-                settings.insert(algo.name().to_string(), config.settings());
-            }
-            let dir = args.out.clone().unwrap_or_else(|| {
-                // Named by the presets, each once in the algorithms' order.
-                let mut names: Vec<&str> = Vec::new();
-                for &algo in &algos {
-                    let name = args.run.preset_for(algo).name();
-                    if !names.contains(&name) {
-                        names.push(name);
-                    }
-                }
-                PathBuf::from(format!("runs/compare-{}", names.join("-")))
-            });
-            let plan = ComparePlan {
-                algos,
-                seeds: args.seeds.0.clone(),
-                episodes,
-                pretrain_episodes: args.pretrain_episodes,
-                test_episodes: args.test_episodes,
-                test_seed: super::eval::DEFAULT_TEST_SEED,
-                grid: args.grid.clone(),
-                settings,
-                reused: Default::default(),
-            };
-            for (k, axis) in args.grid.iter().enumerate() {
-                if args.grid[..k].iter().any(|a| a.field == axis.field) {
-                    return Err(bad_input!(
-                        "--grid {}: the field is swept twice",
-                        axis.field
-                    ));
-                }
-            }
-            // Every grid point's values are valid for every algorithm, and each point is a
-            // configuration (and a folder) of its own.
-            let mut seen: Vec<(Algo, String, String, Vec<String>)> = Vec::new();
-            for (algo, point, _) in plan.groups() {
-                let run = walker::experiment::RunSpec {
-                    algo,
-                    seed: 0,
-                    phase: Phase::Measured,
-                    point,
-                };
-                let agent = args
-                    .run
-                    .run_config(run.algo, 0, episodes)?
-                    .agent
-                    .with_overrides(&run.overrides())
-                    .map_err(|e| bad_input!("--grid {e}"))?;
-                agent
-                    .validate()
-                    .map_err(|e| bad_input!("--grid {}: {e}", run.algo))?;
-                // A buffer that cannot be allocated fails every point up front, as --set does.
-                walker::agent::replay::Replay::check_size(agent.buffer_size).map_err(|e| {
-                    bad_input!(
-                        "--grid {}: config field 'buffer_size': {e}",
-                        run.overrides().join(" ")
-                    )
-                })?;
-                let config = toml::to_string(&agent).unwrap_or_default();
-                if let Some(other) = seen
-                    .iter()
-                    .find(|s| s.0 == run.algo && (s.1 == config || s.2 == run.name()))
-                {
-                    return Err(bad_input!(
-                        "--grid: {} and {} are the same point for {} (the same configuration or folder name)",
-                        other.3.join(" "),
-                        run.overrides().join(" "),
-                        run.algo
-                    ));
-                }
-                seen.push((run.algo, config, run.name(), run.overrides()));
-            }
-            (dir, plan, true)
-        }
-    };
-    let slurm = if fresh {
-        args.engine == EngineName::Slurm
-    } else {
-        walker::experiment::slurm::is_slurm(&dir)
-    };
-    if !fresh && !slurm && args.wait {
-        return Err(bad_input!(
-            "--wait: {} is a local comparison (it trains here and always waits)",
-            dir.display()
-        ));
-    }
-    if !fresh && slurm && args.jobs.is_some() {
-        return Err(bad_input!(
-            "--jobs: {} is a Slurm comparison (its array's throttle was set when it was submitted)",
-            dir.display()
-        ));
-    }
-    // A mistyped source would otherwise be skipped silently and everything trained; refused
-    // before anything is written.
-    for source in &args.reuse {
-        if !source.join("compare.toml").is_file() {
-            return Err(bad_input!(
-                "--reuse {}: not a comparison's folder (it has no compare.toml)",
-                source.display()
-            ));
-        }
-    }
-    if slurm {
-        super::compare_slurm::check_usable(&dir, fresh && !args.dry_run)?;
-    }
-    if slurm && args.dry_run {
-        // Nothing is written: the script as it would be, for a comparison in `dir`.
-        return super::compare_slurm::dry_run(&dir, &plan, args);
-    }
-    if fresh && args.force {
-        if let Ok(existing) = ComparePlan::read(&dir) {
-            refuse_published(&dir, &existing, "--force")?;
-        }
-    }
-    let existed = dir.exists();
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| bad_input!("{}: cannot be a comparison's folder: {e}", dir.display()))?;
-    // One comparison at a time in a folder (each run also locks its own).
-    let _lock = FolderLock::acquire(&dir)?;
-    walker::experiment::clear_temporaries(&dir)?;
-    if fresh {
-        if args.force && walker::experiment::slurm::is_slurm(&dir) {
-            // Tasks still queued would train into the new comparison's folders.
-            let queued = walker::experiment::slurm::queue(&dir, &plan)?;
-            if !queued.is_empty() {
-                return Err(bad_input!(
-                    "--force {}: {} of its Slurm tasks are still queued or running (scancel them first)",
-                    dir.display(),
-                    queued.len()
-                ));
-            }
-        }
-        clear_for_a_new_comparison(&dir, args.force)?;
-        plan.write(&dir)?;
-        plan_runs(&dir, &plan, args)?;
-        if !args.reuse.is_empty() {
             let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
-            let mut reused_plan = plan.clone();
-            let reused =
-                match walker::experiment::reuse::reuse_runs(&dir, &mut reused_plan, &sources) {
-                    Ok(reused) => reused,
-                    Err(e) => {
-                        // All or nothing: a refused reuse leaves no half-made comparison
-                        // (a plan, empty run folders, runs copied without their record).
-                        remove_new_comparison(&dir, existed);
-                        return Err(anyhow::Error::new(e).context("--reuse"));
+            let (study, reused) = Study::create(&dir, plan, args.force, &sources)
+                .map_err(|e| flagged(e, "--force", args))?;
+            if !args.reuse.is_empty() {
+                progress.println(&format!(
+                    "reused {} finished or checkpointed runs{}",
+                    reused.len(),
+                    if reused.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {}", reused.join(", "))
                     }
-                };
-            reused_plan.write(&dir)?;
-            progress.println(&format!(
-                "reused {} finished or checkpointed runs{}",
-                reused.len(),
-                if reused.is_empty() {
-                    String::new()
-                } else {
-                    format!(": {}", reused.join(", "))
-                }
-            ));
-        }
-    } else {
-        // A resume may ask for more episodes, never fewer than a run already has.
-        for run in plan.measured_runs() {
-            let done = state::of_run(&run_dir(&dir, &run), plan.episodes).checkpointed();
-            if done > plan.episodes {
-                return Err(bad_input!(
-                    "--episodes {}: the run {} already has {done} episodes",
-                    plan.episodes,
-                    run_dir(&dir, &run).display()
                 ));
             }
+            (study, slurm, true)
         }
-        plan.write(&dir)?;
-        walker::experiment::replan_missing(&dir, &plan)?;
-    }
+    };
+    let dir = study.dir();
     if slurm {
-        let finished =
-            super::compare_slurm::submit_or_wait(&dir, &plan, args, fresh, &progress, &interrupt)?;
+        let finished = super::compare_slurm::submit_or_wait(
+            dir,
+            study.plan(),
+            args,
+            fresh,
+            &progress,
+            &interrupt,
+        )?;
         if !finished {
             return Ok(());
         }
     } else {
-        train_all(&dir, &plan, args, &progress, &interrupt)?;
+        train_all(&study, args, &progress, &interrupt)?;
     }
     progress.println("training done; solved tests, report, curves and GIFs next");
     let log = |line: &str| progress.println(line);
-    match report::write_all(&dir, &plan, &log, &interrupt) {
+    match study.report(&log, &interrupt) {
         Err(report::ReportError::Interrupted) => {
             return Err(anyhow::anyhow!(
                 "interrupted while writing the report; continue with: walker compare --resume {}",
@@ -497,79 +341,114 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     Ok(())
 }
 
-/// Undoes a new comparison that could not be made: its folder removed when this command
-/// created it, else emptied (it was empty, or emptied by `--force`, before). Best effort: the
-/// error that led here is the one reported.
-fn remove_new_comparison(dir: &Path, existed: bool) {
-    if !existed {
-        let _ = std::fs::remove_dir_all(dir);
-        return;
-    }
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for entry in entries.flatten() {
-            let path = entry.path();
-            let _ = if path.is_dir() && !path.is_symlink() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
-            };
+/// A new comparison's plan from the flags, and its folder (`--out`, or named by the
+/// presets). Every run's configuration is valid before anything on disk is touched.
+fn new_plan(args: &CompareArgs) -> Result<(PathBuf, ComparePlan)> {
+    let episodes = args
+        .run
+        .episodes
+        .ok_or_else(|| bad_input!("--episodes is required"))?;
+    // Each algorithm once, in the order given.
+    let mut algos: Vec<Algo> = Vec::new();
+    for &a in &args.algos {
+        if !algos.contains(&a) {
+            algos.push(a);
         }
     }
+    args.run.check_presets(&algos)?;
+    let mut settings = std::collections::BTreeMap::new();
+    for &algo in &algos {
+        let config = args.run.run_config(algo, 0, episodes)?;
+        settings.insert(algo.name().to_string(), config.settings());
+    }
+    let dir = args.out.clone().unwrap_or_else(|| {
+        // Named by the presets, each once in the algorithms' order.
+        let mut names: Vec<&str> = Vec::new();
+        for &algo in &algos {
+            let name = args.run.preset_for(algo).name();
+            if !names.contains(&name) {
+                names.push(name);
+            }
+        }
+        PathBuf::from(format!("runs/compare-{}", names.join("-")))
+    });
+    let plan = ComparePlan {
+        algos,
+        seeds: args.seeds.0.clone(),
+        episodes,
+        pretrain_episodes: args.pretrain_episodes,
+        test_episodes: args.test_episodes,
+        test_seed: super::eval::DEFAULT_TEST_SEED,
+        grid: args.grid.clone(),
+        settings,
+        reused: Default::default(),
+    };
+    Ok((dir, plan))
 }
 
-/// A new comparison's folder must be empty, or is emptied with `force`: everything in it
-/// removed, but only once every run folder's lock is held (not while a `train --resume`
-/// A published copy (`scripts/publish_results.sh`: every run without its checkpoint) is
-/// a record: no command but `walker verify` writes in it. Refused before anything is
-/// written, the flag named.
-fn refuse_published(dir: &Path, plan: &ComparePlan, flag: &str) -> Result<()> {
-    if walker::experiment::is_published(dir, plan) {
-        return Err(bad_input!(
-            "{flag} {}: a published copy of a comparison (its runs keep no checkpoints), which walker never changes; `walker verify` checks it, and `walker compare --reuse {} --out NEW` builds on it",
+/// The study's refusals in the command's words: the flag each came from (`published` is
+/// the flag that asked to write in a published copy).
+fn flagged(e: StudyError, published: &str, args: &CompareArgs) -> anyhow::Error {
+    match e {
+        StudyError::Buffer { source, .. } => bad_input!("config field 'buffer_size': {source}"),
+        StudyError::GridFieldTwice(field) => {
+            bad_input!("--grid {field}: the field is swept twice")
+        }
+        StudyError::GridValue(e) => bad_input!("--grid {e}"),
+        StudyError::GridInvalid { algo, source } => bad_input!("--grid {algo}: {source}"),
+        StudyError::GridBuffer { point, source } => {
+            bad_input!("--grid {point}: config field 'buffer_size': {source}")
+        }
+        StudyError::SamePoint {
+            first,
+            second,
+            algo,
+        } => bad_input!(
+            "--grid: {first} and {second} are the same point for {algo} (the same configuration or folder name)"
+        ),
+        StudyError::NotASource(source) => bad_input!(
+            "--reuse {}: not a comparison's folder (it has no compare.toml)",
+            source.display()
+        ),
+        StudyError::Published(dir) => bad_input!(
+            "{published} {}: a published copy of a comparison (its runs keep no checkpoints), which walker never changes; `walker verify` checks it, and `walker compare --reuse {} --out NEW` builds on it",
             dir.display(),
             dir.display()
-        ));
-    }
-    Ok(())
-}
-
-/// writes there), and nothing at all when one is held.
-fn clear_for_a_new_comparison(dir: &Path, force: bool) -> Result<()> {
-    let others: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name() != LOCK_FILE)
-        .map(|e| e.path())
-        .collect();
-    if !others.is_empty() && !force {
-        return Err(bad_input!(
+        ),
+        StudyError::PublishedRun(run) => bad_input!(
+            "--episodes {}: {} is a published copy, without the checkpoint a run goes on from; only a comparison that kept its checkpoints can train further",
+            args.run.episodes.unwrap_or_default(),
+            run.display()
+        ),
+        StudyError::Folder { dir, source } => {
+            bad_input!("{}: cannot be a comparison's folder: {source}", dir.display())
+        }
+        StudyError::NotEmpty(dir) => bad_input!(
             "--out {}: the folder exists and is not empty (--resume {0} continues it, --force starts over)",
             dir.display()
-        ));
-    }
-    if !others.is_empty() && !dir.join(walker::experiment::PLAN_FILE).is_file() {
-        // --force starts a comparison over; it does not empty folders that are not one.
-        return Err(bad_input!(
+        ),
+        StudyError::NotAStudy(dir) => bad_input!(
             "--force: {} is not a comparison's folder (no {}); nothing was deleted",
             dir.display(),
             walker::experiment::PLAN_FILE
-        ));
+        ),
+        StudyError::Queued { dir, queued } => bad_input!(
+            "--force {}: {queued} of its Slurm tasks are still queued or running (scancel them first)",
+            dir.display()
+        ),
+        StudyError::FewerEpisodes { run, done, asked } => bad_input!(
+            "--episodes {asked}: the run {} already has {done} episodes",
+            run.display()
+        ),
+        StudyError::Clearing { path, source } => {
+            anyhow::Error::new(source).context(format!("clearing {}", path.display()))
+        }
+        StudyError::Lock(e) => anyhow::Error::new(e),
+        StudyError::Reuse(e) => anyhow::Error::new(e).context("--reuse"),
+        StudyError::Plan(e) => anyhow::Error::new(e).context("--resume"),
+        StudyError::Experiment(ExperimentError::PlanRun { source, .. }) => classify(*source),
+        StudyError::Experiment(e) => anyhow::Error::new(e),
     }
-    let run_locks = others
-        .iter()
-        .filter(|p| p.join(LOCK_FILE).is_file())
-        .map(|p| FolderLock::acquire(p))
-        .collect::<Result<Vec<_>, _>>()?;
-    for p in &others {
-        let removed = if p.is_dir() {
-            std::fs::remove_dir_all(p)
-        } else {
-            std::fs::remove_file(p)
-        };
-        removed.with_context(|| format!("clearing {}", p.display()))?;
-    }
-    drop(run_locks);
-    Ok(())
 }
 
 /// The array's options from the flags.
@@ -585,47 +464,15 @@ pub fn array_options(
     }
 }
 
-/// Writes every run's config.toml: the first run of each chain from the flags, a measured
-/// run after pretraining the same, starting from its pretraining run's final networks.
-pub fn plan_runs(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
-    for run in plan.runs() {
-        let mut config = args
-            .run
-            .run_config(run.algo, run.seed, plan.episodes_of(&run))?;
-        config.agent = config
-            .agent
-            .with_overrides(&run.overrides())
-            .map_err(|e| bad_input!("--grid {e}"))?;
-        // Relative to the run's folder: the comparison may be moved or reached by another path.
-        let source = (run.phase == Phase::Measured && plan.pretrain_episodes > 0)
-            .then(|| run.pretraining_source());
-        Trainer::plan(&run_dir(dir, &run), config, source.as_deref()).map_err(classify)?;
-    }
-    Ok(())
-}
-
 /// Trains what is left of every run, each in its own `walker train` process.
 fn train_all(
-    dir: &Path,
-    plan: &ComparePlan,
+    study: &Study,
     args: &CompareArgs,
     progress: &Progress,
     interrupt: &AtomicBool,
 ) -> Result<()> {
-    let runs = plan.runs();
-    let total: u64 = runs.iter().map(|r| plan.episodes_of(r)).sum();
-    let done: u64 = runs
-        .iter()
-        .map(|r| {
-            let now = state::of_run(&run_dir(dir, r), plan.episodes_of(r));
-            // A run the stop rule ended counts as all its episodes.
-            if now.is_complete() {
-                plan.episodes_of(r)
-            } else {
-                now.checkpointed()
-            }
-        })
-        .sum();
+    let dir = study.dir();
+    let (done, total) = study.episodes_done();
     let total_bar = progress.total(total, done);
     let workers = args
         .jobs
@@ -637,7 +484,7 @@ fn train_all(
         interrupt,
     };
     let mut bars: HashMap<String, (RunProgress, u64, u64)> = HashMap::new();
-    let outcome = engine.run(dir, plan, &mut |event| match event {
+    let outcome = study.train(&engine, &mut |event| match event {
         Event::Started { run, done, of } => {
             bars.insert(run.name(), (progress.run(&run.label(), of, done), done, of));
         }

@@ -45,6 +45,9 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if let Some(e) = cause.downcast_ref::<walker::report::ReportError>() {
         return Some(e.is_bad_input());
     }
+    if let Some(e) = cause.downcast_ref::<walker::study::StudyError>() {
+        return Some(e.is_bad_input());
+    }
     // Read by eval, act and render: a checkpoint or file that cannot be used; a run folder
     // that is not what it says.
     if cause.downcast_ref::<CheckpointError>().is_some()

@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 
 use super::output::Out;
-use walker::agent::verify::Progress;
+use walker::agent::verify::RunState;
 use walker::audit::{self, ReportText};
 
 #[derive(Debug, Args)]
@@ -50,9 +50,9 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
             "ok  {:<28} {}",
             run.name,
             match v.progress {
-                Progress::Planned => "planned".to_string(),
-                Progress::Partial { episode } => format!("checkpointed at episode {episode}"),
-                Progress::Complete { episode } => format!("finished, {episode} episodes"),
+                RunState::Missing | RunState::Planned => "planned".to_string(),
+                RunState::Partial { episode } => format!("checkpointed at episode {episode}"),
+                RunState::Complete { episode } => format!("finished, {episode} episodes"),
             }
         );
         if v.published {
@@ -60,7 +60,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         }
         if let Some(n) = run.replayed {
             // A finished run replayed to its last episode has its actors compared too.
-            if matches!(v.progress, Progress::Complete { episode } if episode == n) {
+            if matches!(v.progress, RunState::Complete { episode } if episode == n) {
                 line.push_str(&format!(
                     "; all {n} episodes replayed byte for byte, and {} actor file{} the same bits",
                     run.replayed_actors,

@@ -6,6 +6,7 @@
 //! keeps unsynchronised global counters). What a run has done is read from its folder
 //! ([`state`]); the report reads the same folders.
 
+pub mod in_process;
 pub mod local;
 pub mod plan;
 pub mod reuse;
@@ -46,6 +47,13 @@ pub enum ExperimentError {
         #[source]
         source: Box<TrainError>,
     },
+    /// A run trained in this process ([`in_process`]) that failed.
+    #[error("training {run}")]
+    Train {
+        run: String,
+        #[source]
+        source: Box<TrainError>,
+    },
     #[error("cannot start `walker train` for {run}")]
     Spawn {
         run: String,
@@ -76,7 +84,9 @@ impl ExperimentError {
             | ExperimentError::BadPlan { .. }
             | ExperimentError::Invalid(_)
             | ExperimentError::Busy { .. } => true,
-            ExperimentError::PlanRun { source, .. } => source.is_bad_input(),
+            ExperimentError::PlanRun { source, .. } | ExperimentError::Train { source, .. } => {
+                source.is_bad_input()
+            }
             ExperimentError::Io { .. }
             | ExperimentError::Spawn { .. }
             | ExperimentError::Slurm { .. }
@@ -131,10 +141,14 @@ pub fn plan_from_pretraining(
     let relative = run.pretraining_source();
     let mut config = RunConfig::read(&source).map_err(|e| match e {
         ReadError::Io { path, source } => ExperimentError::Io { path, source },
-        ReadError::Invalid(e) => ExperimentError::BadPlan {
-            path: RunConfig::path(&source),
-            reason: e.to_string(),
-        },
+        ReadError::Invalid(e) => {
+            let path = RunConfig::path(&source);
+            let prefix = format!("{}: ", path.display());
+            ExperimentError::BadPlan {
+                reason: e.0.strip_prefix(&prefix).unwrap_or(&e.0).to_string(),
+                path,
+            }
+        }
     })?;
     config.episodes = episodes;
     config.init_from = None;

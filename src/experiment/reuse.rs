@@ -10,7 +10,7 @@ use std::path::Path;
 use super::plan::{run_dir, ComparePlan};
 use super::ExperimentError;
 use crate::agent::lock::LOCK_FILE;
-use crate::agent::verify::{self, Depth, Progress, VerifyError};
+use crate::agent::verify::{self, Depth, RunState, VerifyError};
 use crate::agent::RunConfig;
 
 /// Copies into the comparison in `dir` (already planned) each run that a folder of
@@ -84,8 +84,8 @@ pub fn reuse_runs(
                 .into());
             }
             match verified.progress {
-                Progress::Planned => continue,
-                Progress::Partial { .. } if verified.published => {
+                RunState::Missing | RunState::Planned => continue,
+                RunState::Partial { .. } if verified.published => {
                     return Err(VerifyError {
                         file: from,
                         what:
@@ -94,7 +94,7 @@ pub fn reuse_runs(
                     }
                     .into())
                 }
-                Progress::Partial { .. } | Progress::Complete { .. } => {}
+                RunState::Partial { .. } | RunState::Complete { .. } => {}
             }
             let aside = aside(dir, &run.name());
             if aside.exists() {

@@ -5,36 +5,12 @@ use std::path::Path;
 
 use crate::agent::checkpoint;
 use crate::agent::csv::{self, MetricsRow};
-use crate::agent::verify::{self, Depth, Progress, VerifyError};
+use crate::agent::verify::{self, Depth, VerifyError};
 use crate::agent::RunConfig;
 
 use super::plan::{run_dir, ComparePlan, RunSpec};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RunState {
-    /// No folder, or no configuration in it.
-    Missing,
-    /// Configured, no checkpoint yet (it starts from episode 0).
-    Planned,
-    /// Checkpointed at `episode`, more to do.
-    Partial { episode: u64 },
-    /// All episodes done, the stop rule met, or the env-step bound reached.
-    Complete { episode: u64 },
-}
-
-impl RunState {
-    pub fn is_complete(self) -> bool {
-        matches!(self, RunState::Complete { .. })
-    }
-
-    /// Episodes a restart keeps.
-    pub fn checkpointed(self) -> u64 {
-        match self {
-            RunState::Partial { episode } | RunState::Complete { episode } => episode,
-            RunState::Missing | RunState::Planned => 0,
-        }
-    }
-}
+pub use crate::agent::verify::RunState;
 
 /// Run `run` of the comparison in `dir`, verified against the plan (config.toml, metrics,
 /// checkpoint, best actor, solved tests: [`verify::run_folder`]). What the engines decide
@@ -49,12 +25,7 @@ pub fn check(dir: &Path, plan: &ComparePlan, run: &RunSpec) -> Result<RunState, 
         file: dir.join(super::PLAN_FILE),
         what: e.to_string(),
     })?;
-    let verified = verify::run_folder(&folder, Some(&expected), Depth::Files)?;
-    Ok(match verified.progress {
-        Progress::Planned => RunState::Planned,
-        Progress::Partial { episode } => RunState::Partial { episode },
-        Progress::Complete { episode } => RunState::Complete { episode },
-    })
+    Ok(verify::run_folder(&folder, Some(&expected), Depth::Files)?.progress)
 }
 
 /// Quick, unverified: the run in `dir`, for a plan of `episodes` episodes (a resume may ask for more than the

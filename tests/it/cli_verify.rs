@@ -1031,3 +1031,41 @@ fn a_reuse_killed_mid_copy_counts_only_the_copies_its_plan_recorded() {
         .unwrap()
         .contains("[reused]"));
 }
+
+/// Reading apart from validating: a run whose config.toml breaks a rule of today's walker
+/// (as a run configured before the rule was added would) still verifies, with a note that
+/// names the rule; what would train with it again, a replay or a resume, refuses it.
+#[test]
+fn a_run_that_breaks_a_newer_rule_still_verifies_and_never_trains_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    ok(&common::cli::train("td3", &run, 2, &[]));
+    let config = run.join("config.toml");
+    edit(&config, |t| {
+        assert!(t.contains("tau = 0.005\n"), "{t}");
+        t.replace("tau = 0.005\n", "tau = 5.0\n")
+    });
+    let out = verify(&run, &[]);
+    ok(&out);
+    let text = stdout(&out);
+    assert!(
+        text.contains("config field 'tau' = 5: must lie in (0, 1]")
+            && text.contains("cannot be replayed or resumed here"),
+        "{text}"
+    );
+    refused(&verify(&run, &["--replay", "1"]), "tau");
+    refused(
+        &walker()
+            .args(["train", "--quiet", "--episodes", "3", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap(),
+        "tau",
+    );
+    // The report of a comparison reads such a run too: `walker eval` of its checkpoint.
+    ok(&walker()
+        .args(["eval", "--episodes", "1", "--checkpoint"])
+        .arg(&run)
+        .output()
+        .unwrap());
+}

@@ -21,6 +21,7 @@ mod learner;
 mod learning;
 mod reliability;
 mod slurm;
+mod study;
 mod torch_parity;
 mod torch_sac;
 mod torch_update;

@@ -26,10 +26,10 @@ impl Trainer {
         // The folder is what it says before anything in it is trusted or rewritten: the
         // checks every engine and the report make (rows past the checkpoint, written before
         // a kill, are allowed: they are dropped below and played again).
-        if RunConfig::path(dir).is_file() {
-            super::super::verify::run_folder(dir, None, super::super::verify::Depth::Files)?;
-        }
+        // Settings this walker refuses are never trained on (verify reads them, and does not
+        // check what they would imply).
         let mut config = RunConfig::read_valid(dir)?;
+        super::super::verify::run_folder(dir, None, super::super::verify::Depth::Files)?;
         if let Some(asked) = algo.filter(|&a| a != config.algo) {
             return Err(TrainError::NotThisAlgo {
                 dir: dir.to_path_buf(),
@@ -163,8 +163,10 @@ impl Trainer {
             dir: self.dir.clone(),
             what,
         };
-        // The rows up to the checkpoint, as the files hold them; a row that does not parse
-        // is one a kill left half-written, past the checkpoint.
+        // The rows up to the checkpoint, as the files hold them. A last line that does not
+        // parse is one a kill (or a full disk) left half-written, past the checkpoint, and
+        // dropped; so is any row past the checkpoint. One that does not parse before them,
+        // of an episode up to the checkpoint's, is refused.
         fn up_to<R: csv::Row>(
             dir: &Path,
             episode: u64,
@@ -178,14 +180,33 @@ impl Trainer {
                 }
                 other => other.map_err(|e| TrainError::Inconsistent {
                     dir: dir.to_path_buf(),
-                    what: e.to_string(),
+                    what: format!("{}: {}", R::FILE, e.what()),
                 })?,
             };
-            Ok(lines
-                .into_iter()
-                .filter_map(|l| l.row.ok().map(|row| (row, l.text)))
-                .filter(|(row, _)| number(row) <= episode)
-                .collect())
+            let mut kept = Vec::new();
+            let last = lines.len();
+            for (k, line) in lines.into_iter().enumerate() {
+                match line.row {
+                    Ok(row) if number(&row) <= episode => kept.push((row, line.text)),
+                    Ok(_) => {}
+                    Err(why) => {
+                        let before = k + 1 < last
+                            && line
+                                .text
+                                .split(',')
+                                .next()
+                                .and_then(|f| f.parse::<u64>().ok())
+                                .is_some_and(|e| e <= episode);
+                        if before {
+                            return Err(TrainError::Inconsistent {
+                                dir: dir.to_path_buf(),
+                                what: format!("{} line {}: {why}", R::FILE, line.number),
+                            });
+                        }
+                    }
+                }
+            }
+            Ok(kept)
         }
         let metrics = up_to::<MetricsRow>(&self.dir, self.episode, |r| r.episode)?;
         for (k, (row, _)) in metrics.iter().enumerate() {
