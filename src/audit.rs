@@ -563,7 +563,10 @@ fn retest_run(dir: &Path, verified: &Verified, episodes: u64) -> Result<Option<u
         return Ok(None);
     }
     let mut tested: Option<u64> = None;
-    for (name, best_actor) in [("solved.json", false), ("solved-best.json", true)] {
+    for (name, best_actor) in [
+        (evaluate::SolvedFile::FINAL_FILE, false),
+        (evaluate::SolvedFile::BEST_FILE, true),
+    ] {
         let path = dir.join(name);
         if !path.is_file() {
             continue;

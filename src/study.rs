@@ -285,10 +285,7 @@ impl Study {
     /// than a run has, never fewer; runs whose folders went missing are planned again. A
     /// published copy is refused: it is a record.
     pub fn resume(dir: &Path, episodes: Option<u64>) -> Result<Study, StudyError> {
-        let mut plan = ComparePlan::read(dir).map_err(StudyError::Plan)?;
-        if is_published(dir, &plan) {
-            return Err(StudyError::Published(dir.to_path_buf()));
-        }
+        let mut plan = Self::resumable(dir)?;
         if let Some(episodes) = episodes.filter(|&e| e != plan.episodes) {
             // A run published alone (the rest kept their checkpoints) cannot go on.
             if let Some(run) = plan
@@ -320,6 +317,17 @@ impl Study {
             plan,
             _lock: lock,
         })
+    }
+
+    /// The plan of the study in `dir`, if it is one to go on with (not a published copy):
+    /// asked before anything else looks at the folder (a published copy of a Slurm
+    /// comparison is never sent to the queue).
+    pub fn resumable(dir: &Path) -> Result<ComparePlan, StudyError> {
+        let plan = ComparePlan::read(dir).map_err(StudyError::Plan)?;
+        if is_published(dir, &plan) {
+            return Err(StudyError::Published(dir.to_path_buf()));
+        }
+        Ok(plan)
     }
 
     /// The folder made (if it is not there), locked, and cleared of what a killed writer

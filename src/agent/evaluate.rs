@@ -75,6 +75,22 @@ pub struct SolvedFile {
     pub actor_sha256: Option<String>,
 }
 
+/// Why a solved test's file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum SolvedFileError {
+    #[error("{}: cannot read it: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {what}", path.display())]
+    Invalid {
+        path: std::path::PathBuf,
+        what: String,
+    },
+}
+
 pub const SOLVED_MEAN: f64 = 300.0;
 
 /// The solved test's courses and length unless a comparison says otherwise: `walker eval`'s
@@ -90,6 +106,22 @@ impl SolvedFile {
             Some(recorded) => Ok(*recorded != crate::files::sha256_of(actor)?),
             None => Ok(false),
         }
+    }
+
+    /// The final actor's solved test in a run folder, and the kept actor's.
+    pub const FINAL_FILE: &'static str = "solved.json";
+    pub const BEST_FILE: &'static str = "solved-best.json";
+
+    /// The solved test in `path`, as written (what it claims is for its readers to check).
+    pub fn read(path: &std::path::Path) -> Result<SolvedFile, SolvedFileError> {
+        let bytes = std::fs::read(path).map_err(|source| SolvedFileError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_slice(&bytes).map_err(|e| SolvedFileError::Invalid {
+            path: path.to_path_buf(),
+            what: e.to_string(),
+        })
     }
 
     /// Writes it aside and renames it into `path`.

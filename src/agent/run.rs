@@ -142,8 +142,8 @@ const RUN_OUTPUTS: [&str; 6] = [
     "checkpoint",
     "checkpoint.tmp",
     "checkpoint.old",
-    "solved.json",
-    "solved-best.json",
+    evaluate::SolvedFile::FINAL_FILE,
+    evaluate::SolvedFile::BEST_FILE,
     best::BEST_ACTOR_FILE,
 ];
 
@@ -436,7 +436,7 @@ impl Trainer {
     /// (any earlier one was another actor's and is removed). Whether the test reached it too,
     /// which ends the run.
     fn test_kept_actor(&mut self, eval_mean: f64) -> Result<bool, TrainError> {
-        let path = self.dir.join("solved-best.json");
+        let path = self.dir.join(evaluate::SolvedFile::BEST_FILE);
         if path.exists() {
             fs::remove_file(&path).map_err(io(&path))?;
         }

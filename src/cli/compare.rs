@@ -260,6 +260,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let interrupt = interrupt_flag();
     let (study, slurm, fresh) = match &args.resume {
         Some(dir) => {
+            Study::resumable(dir).map_err(|e| flagged(e, "--resume", args))?;
             let slurm = walker::experiment::slurm::is_slurm(dir);
             if !slurm && args.wait {
                 return Err(bad_input!(

@@ -84,11 +84,7 @@ impl InProcess<'_> {
                 }
             }
         }
-        let interrupted = self.interrupt.load(Ordering::SeqCst)
-            && plan
-                .runs()
-                .iter()
-                .any(|r| !state::of_run(&run_dir(dir, r), plan.episodes_of(r)).is_complete());
+        let interrupted = self.interrupt.load(Ordering::SeqCst) && state::any_left(dir, plan);
         Ok(Outcome {
             interrupted,
             failures,

@@ -49,6 +49,14 @@ pub fn of_run(dir: &Path, episodes: u64) -> RunState {
     }
 }
 
+/// Whether any run of `plan` in `dir` is not complete (quick, unverified): what an engine
+/// stopped by an interrupt says it left.
+pub fn any_left(dir: &Path, plan: &ComparePlan) -> bool {
+    plan.runs()
+        .iter()
+        .any(|r| !of_run(&run_dir(dir, r), plan.episodes_of(r)).is_complete())
+}
+
 /// Episodes the run's metrics.csv holds now: the live count while it trains (rows past
 /// the checkpoint included).
 pub fn episodes_written(dir: &Path) -> u64 {

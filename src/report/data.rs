@@ -1,6 +1,5 @@
 //! A finished run as the report reads it: its CSV files, config and solved test.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use std::sync::atomic::AtomicBool;
@@ -52,8 +51,8 @@ impl Tested {
     /// Where its solved test is cached.
     fn cache(self) -> &'static str {
         match self {
-            Tested::Final => "solved.json",
-            Tested::Best => "solved-best.json",
+            Tested::Final => SolvedFile::FINAL_FILE,
+            Tested::Best => SolvedFile::BEST_FILE,
         }
     }
 
@@ -90,12 +89,16 @@ impl RunData {
             if !path.is_file() {
                 return Ok(None);
             }
-            let text = fs::read_to_string(&path).map_err(ReportError::io("reading", &path))?;
-            let file: SolvedFile =
-                serde_json::from_str(&text).map_err(|e| ReportError::Unreadable {
-                    path: path.clone(),
-                    what: e.to_string(),
-                })?;
+            let file = SolvedFile::read(&path).map_err(|e| match e {
+                evaluate::SolvedFileError::Io { path, source } => ReportError::Io {
+                    doing: "reading",
+                    path,
+                    source,
+                },
+                evaluate::SolvedFileError::Invalid { path, what } => {
+                    ReportError::Unreadable { path, what }
+                }
+            })?;
             // A test of another actor than the run's (its file swapped since) is no test
             // of this one: played again. A copy published without the actor keeps its test.
             if let Some(actor) = actor_path(dir, tested).filter(|a| a.is_file()) {

@@ -620,6 +620,20 @@ fn status_of_a_published_slurm_copy_never_asks_the_queue() {
         !String::from_utf8_lossy(&out.stderr).contains("squeue"),
         "{out:?}"
     );
+    // Going on with it is refused as a published copy before anything Slurm-specific is
+    // looked at (its path, here with a space no #SBATCH line takes; the queue).
+    let spaced = dir.path().join("a copy");
+    copy_dir(&published, &spaced);
+    let err = refused(
+        &walker()
+            .args(["compare", "--quiet", "--resume"])
+            .arg(&spaced)
+            .env("SLURM_CONF", dir.path().join("no-such-slurm.conf"))
+            .output()
+            .unwrap(),
+        "a published copy of a comparison",
+    );
+    assert!(!err.contains("squeue") && !err.contains("sinfo"), "{err}");
 }
 
 /// `solved.json`'s returns moved by `by`, its summary recomputed to match, as a forger would.

@@ -144,7 +144,10 @@ impl Trainer {
         }
         trainer.write_config()?;
         // A cached solved test belongs to the actor it tested: gone once training goes on.
-        for name in ["solved.json", "solved-best.json"] {
+        for name in [
+            evaluate::SolvedFile::FINAL_FILE,
+            evaluate::SolvedFile::BEST_FILE,
+        ] {
             let solved = dir.join(name);
             if !trainer.is_complete() && solved.exists() {
                 fs::remove_file(&solved).map_err(io(&solved))?;

@@ -52,8 +52,12 @@ pub(super) fn full_checkpoint(
 
 /// A solved test's file (`solved.json`, `solved-best.json`), as written.
 pub fn read_solved(path: &Path) -> Result<SolvedFile, VerifyError> {
-    let bytes = read(path)?;
-    serde_json::from_slice(&bytes).map_err(|e| bad(path, e.to_string()))
+    SolvedFile::read(path).map_err(|e| match e {
+        evaluate::SolvedFileError::Io { source, .. } => {
+            bad(path, format!("cannot read it: {source}"))
+        }
+        evaluate::SolvedFileError::Invalid { what, .. } => bad(path, what),
+    })
 }
 
 /// `solved.json` and `solved-best.json`: their summary recomputed from their returns; those
@@ -67,9 +71,12 @@ pub(super) fn solved_tests(
 ) -> Result<Vec<PathBuf>, VerifyError> {
     let mut stale = Vec::new();
     let actors = [TrainedActor::final_path(dir), Some(best::path(dir))];
-    for ((name, wanted), actor) in [("solved.json", true), ("solved-best.json", has_best)]
-        .into_iter()
-        .zip(actors)
+    for ((name, wanted), actor) in [
+        (evaluate::SolvedFile::FINAL_FILE, true),
+        (evaluate::SolvedFile::BEST_FILE, has_best),
+    ]
+    .into_iter()
+    .zip(actors)
     {
         let path = dir.join(name);
         if !path.is_file() {
