@@ -2,8 +2,7 @@
 //! they print; the engine itself is `experiment::slurm`.
 
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 
@@ -12,22 +11,15 @@ use super::output::Out;
 use super::progress::Progress;
 use crate::bad_input;
 use walker::experiment::local::TAIL_LINES;
-use walker::experiment::slurm::{self, Status};
+use walker::experiment::slurm;
+use walker::experiment::slurm_engine::{absolute, SlurmEngine, Submitted};
 use walker::experiment::{run_dir, state, ComparePlan, RunState};
-
-/// How often --wait looks at the queue and the run folders.
-const WAIT_POLL: Duration = Duration::from_secs(2);
 
 /// The walker executable the array runs: this one, by its absolute path (nodes see it on
 /// the shared filesystem).
 fn executable() -> Result<std::path::PathBuf> {
     let exe = std::env::current_exe().context("locating the walker executable")?;
     Ok(exe.canonicalize().unwrap_or(exe))
-}
-
-/// The comparison's folder as the nodes will see it: absolute.
-fn absolute(dir: &Path) -> std::path::PathBuf {
-    std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf())
 }
 
 /// Slurm must be installed to submit (not to print a script), and the comparison's path
@@ -94,118 +86,57 @@ pub fn submit_or_wait(
         "follow it with: walker compare --status {0}; when it is done: walker compare --resume {0}",
         dir.display()
     );
-    if fresh {
-        let options = array_options(args, plan);
-        slurm::write_array(&absolute(dir), plan, &executable()?, &options)?;
-        let job = slurm::submit(dir, None)?;
-        progress.println(&format!(
-            "submitted job array {job} ({} tasks) from {}",
-            plan.chains().len(),
-            slurm::slurm_dir(dir).join(slurm::SCRIPT_FILE).display()
-        ));
-    } else {
-        // The plan's episodes may have changed (--resume --episodes).
-        slurm::write_runs(dir, plan)?;
-        let rows = slurm::status(dir, plan)?;
-        refuse_invalid(&rows)?;
-        let tasks = slurm::to_resubmit(&rows);
-        if !tasks.is_empty() {
-            let job = slurm::submit(dir, Some(&tasks))?;
-            progress.println(&format!(
-                "resubmitted tasks {tasks:?} (runs failed or missing) as job {job}"
-            ));
-        } else if rows
-            .iter()
-            .all(|(_, _, s)| matches!(s, Status::Done { .. }))
-        {
-            return Ok(true);
-        }
+    let engine = SlurmEngine {
+        exe: executable()?,
+        options: array_options(args, plan),
+    };
+    match engine.submit(dir, plan, fresh)? {
+        Submitted::Array { job, tasks, script } => progress.println(&format!(
+            "submitted job array {job} ({tasks} tasks) from {}",
+            script.display()
+        )),
+        Submitted::Resubmitted { job, tasks } => progress.println(&format!(
+            "resubmitted tasks {tasks:?} (runs failed or missing) as job {job}"
+        )),
+        Submitted::AllDone => return Ok(true),
+        Submitted::InQueue => {}
     }
     if !args.wait {
         progress.println(&hint);
         return Ok(false);
     }
-    wait(dir, plan, progress, interrupt)?;
-    let rows = slurm::status(dir, plan)?;
-    refuse_invalid(&rows)?;
-    if rows
-        .iter()
-        .all(|(_, _, s)| matches!(s, Status::Done { .. }))
-    {
-        return Ok(true);
-    }
-    Err(anyhow::anyhow!(
-        "the array finished without every run done:\n{}walker compare --resume {} resubmits the failed runs",
-        slurm::status_text(dir, &rows, TAIL_LINES),
-        dir.display()
-    ))
-}
-
-/// A run folder that is not what the plan says stops the comparison: it is bad input,
-/// neither reported nor resubmitted.
-fn refuse_invalid(rows: &[(walker::experiment::RunSpec, usize, Status)]) -> Result<()> {
-    for (_, _, status) in rows {
-        if let Status::Invalid { what } = status {
-            return Err(bad_input!("{what}"));
-        }
-    }
-    Ok(())
-}
-
-/// Until none of the comparison's tasks is queued; progress from the run folders.
-fn wait(dir: &Path, plan: &ComparePlan, progress: &Progress, interrupt: &AtomicBool) -> Result<()> {
-    let runs = plan.runs();
-    let total: u64 = runs.iter().map(|r| plan.episodes_of(r)).sum();
-    let written = || -> u64 {
-        runs.iter()
-            .map(|r| {
-                let folder = run_dir(dir, r);
-                let of = plan.episodes_of(r);
-                if state::of_run(&folder, of).is_complete() {
-                    of
-                } else {
-                    state::episodes_written(&folder).min(of)
-                }
-            })
-            .sum()
-    };
-    let bar = progress.total(total, written());
+    let total: u64 = plan.runs().iter().map(|r| plan.episodes_of(r)).sum();
+    let bar = progress.total(total, 0);
     let mut last_line = String::new();
-    loop {
-        if interrupt.load(Ordering::SeqCst) {
-            return Err(anyhow::anyhow!(
-                "stopped waiting; the array goes on in Slurm (walker compare --status {0}; --resume {0} --wait waits again)",
-                dir.display()
-            ));
-        }
-        let queued = slurm::queue(dir, plan)?;
-        let done = written();
-        match &bar {
-            Some(bar) => bar.set_position(done),
-            None => {
-                let running = queued
-                    .iter()
-                    .filter(|q| q.1 == slurm::Queued::Running)
-                    .count();
-                let line = format!(
-                    "slurm: {running} tasks running, {} pending; {done} of {total} episodes",
-                    queued.len() - running
-                );
-                if line != last_line {
-                    progress.println(&line);
-                    last_line = line;
-                }
+    let waited = engine.wait(dir, plan, interrupt, &mut |w| match &bar {
+        Some(bar) => bar.set_position(w.done),
+        None => {
+            let line = format!(
+                "slurm: {} tasks running, {} pending; {} of {} episodes",
+                w.running, w.pending, w.done, w.total
+            );
+            if line != last_line {
+                progress.println(&line);
+                last_line = line;
             }
         }
-        if queued.is_empty() {
-            break;
-        }
-        std::thread::sleep(WAIT_POLL);
+    })?;
+    if !waited {
+        return Err(anyhow::anyhow!(
+            "stopped waiting; the array goes on in Slurm (walker compare --status {0}; --resume {0} --wait waits again)",
+            dir.display()
+        ));
     }
     if let Some(bar) = &bar {
         bar.finish();
     }
-    Ok(())
+    match engine.finished(dir, plan)? {
+        Ok(()) => Ok(true),
+        Err(status) => Err(anyhow::anyhow!(
+            "the array finished without every run done:\n{status}walker compare --resume {} resubmits the failed runs",
+            dir.display()
+        )),
+    }
 }
 
 /// `walker compare --status DIR`, for either engine.

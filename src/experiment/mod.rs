@@ -11,6 +11,7 @@ pub mod local;
 pub mod plan;
 pub mod reuse;
 pub mod slurm;
+pub mod slurm_engine;
 pub mod state;
 
 use std::fs;
@@ -66,6 +67,9 @@ pub enum ExperimentError {
     Invalid(#[from] crate::agent::verify::VerifyError),
     #[error("{}: {what}", dir.display())]
     Busy { dir: PathBuf, what: String },
+    /// A run folder of a Slurm study that is not what the plan says (`what` names its file).
+    #[error("{what}")]
+    InvalidRun { dir: PathBuf, what: String },
     #[error("{run} failed ({status}); the end of its log {}:\n{tail}", log.display())]
     RunFailed {
         run: String,
@@ -83,7 +87,8 @@ impl ExperimentError {
             ExperimentError::NoPlan { .. }
             | ExperimentError::BadPlan { .. }
             | ExperimentError::Invalid(_)
-            | ExperimentError::Busy { .. } => true,
+            | ExperimentError::Busy { .. }
+            | ExperimentError::InvalidRun { .. } => true,
             ExperimentError::PlanRun { source, .. } | ExperimentError::Train { source, .. } => {
                 source.is_bad_input()
             }
