@@ -327,7 +327,11 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         });
     }
     let complete = runs.iter().all(|r| r.verified.progress.is_complete());
-    let report = if complete { summary(dir, &plan)? } else { None };
+    let report = if complete {
+        summary(dir, &plan, &runs)?
+    } else {
+        None
+    };
     // A finished comparison's report: a report.md with no summary.json to check it against
     // is refused, and so is a published copy without its report.
     let published = crate::experiment::is_published(dir, &plan);
@@ -667,7 +671,11 @@ const ADDED_LATER: [&str; 11] = [
 /// the bit, every label, verdict and setting, no field extra, and report.md's text. Only the
 /// machine that wrote them is taken from summary.json itself. A summary.json that lacks
 /// fields this walker writes is an older walker's: said, and its report.md not compared.
-fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditError> {
+fn summary(
+    dir: &Path,
+    plan: &ComparePlan,
+    audited: &[RunAudit],
+) -> Result<Option<ReportCheck>, AuditError> {
     let path = dir.join("summary.json");
     if !path.is_file() {
         return Ok(None);
@@ -681,15 +689,22 @@ fn summary(dir: &Path, plan: &ComparePlan) -> Result<Option<ReportCheck>, AuditE
         file: path.clone(),
         what: e.to_string(),
     })?;
-    let load = |run: &RunSpec| -> Result<RunData, AuditError> {
-        let mut data =
-            RunData::load(&run_dir(dir, run), run.algo, run.seed).map_err(|e| VerifyError {
-                file: run_dir(dir, run),
-                what: crate::one_line(&e),
-            })?;
-        data.group = run.group();
-        Ok(data)
-    };
+    // Each run's data as its verification above read it.
+    let load =
+        |run: &RunSpec| -> Result<RunData, AuditError> {
+            let verified = &audited
+                .iter()
+                .find(|a| a.name == run.label())
+                .expect("every run of the plan was verified")
+                .verified;
+            let mut data = RunData::load(&run_dir(dir, run), run.algo, run.seed, verified)
+                .map_err(|e| VerifyError {
+                    file: run_dir(dir, run),
+                    what: crate::one_line(&e),
+                })?;
+            data.group = run.group();
+            Ok(data)
+        };
     let runs = plan
         .measured_runs()
         .iter()

@@ -40,6 +40,9 @@ pub enum TrainError {
     NotARun(PathBuf),
     #[error("{}: a published copy of a run (no checkpoint), which is never written over", .0.display())]
     Published(PathBuf),
+    /// A published copy asked to train on: it keeps no checkpoint to go on from.
+    #[error("{}: a published copy of a run (no checkpoint), which is never written over: it cannot train further", .0.display())]
+    PublishedResume(PathBuf),
     #[error(transparent)]
     Lock(#[from] LockError),
     #[error("{}: no checkpoint in this folder", .0.display())]
@@ -115,6 +118,7 @@ impl TrainError {
             | TrainError::NotEmpty(_)
             | TrainError::NotARun(_)
             | TrainError::Published(_)
+            | TrainError::PublishedResume(_)
             | TrainError::NoCheckpoint(_)
             | TrainError::ReadConfig(_)
             | TrainError::AlgoMismatch { .. }

@@ -114,6 +114,10 @@ pub struct Verified {
     /// What the folder's files do not allow to check (e.g. a published run's source
     /// networks), said so rather than passed over.
     pub unchecked: Vec<String>,
+    /// metrics.csv's and eval.csv's rows up to the checkpoint (all of a finished run's), as
+    /// read and checked: what the report then uses, read once.
+    pub metrics: Vec<MetricsRow>,
+    pub evals: Vec<EvalRow>,
 }
 
 mod artifacts;
@@ -278,7 +282,7 @@ pub fn run_folder(
     if progress.is_complete() && by_config {
         timing(dir, episodes_done)?;
     }
-    let best = evaluations(
+    let (best, evals) = evaluations(
         dir,
         &config,
         &rows[..episodes_done as usize],
@@ -337,12 +341,16 @@ pub fn run_folder(
     }
     let stale = solved_tests(dir, expected.and_then(|e| e.test), progress, best.is_some())?;
     init_sources(dir, &config, progress, &mut unchecked)?;
+    let mut metrics = rows;
+    metrics.truncate(episodes_done as usize);
     Ok(Verified {
         config,
         progress,
         published,
         stale,
         unchecked,
+        metrics,
+        evals,
     })
 }
 

@@ -191,6 +191,10 @@ pub fn classify(e: TrainError) -> anyhow::Error {
             "--force: {} is not a run's folder (no config.toml of a run); nothing was deleted",
             dir.display()
         ),
+        TrainError::PublishedResume(dir) => bad_input!(
+            "--resume {}: a published copy of a run (no checkpoint), which walker never writes over: it cannot train further",
+            dir.display()
+        ),
         TrainError::Published(dir) => bad_input!(
             "--force: {} is a published copy of a run (no checkpoint), which walker never writes over; nothing was deleted",
             dir.display()
@@ -231,9 +235,14 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let progress = Progress::new(args.run.quiet);
     let interrupt = interrupt_flag();
     stop_with_parent(&interrupt);
-    if let Some(dir) = &args.resume {
-        // A published copy of a finished run (taken over by `compare --reuse`) has no
-        // checkpoint to continue from, and nothing left to do.
+    // A published copy of a finished run (taken over by `compare --reuse`) has no
+    // checkpoint to continue from, and nothing left to do. Only such a copy is verified
+    // here: any other run is verified once, as it resumes.
+    if let Some(dir) = args
+        .resume
+        .as_ref()
+        .filter(|d| walker::agent::verify::is_published(d))
+    {
         if let Ok(v) =
             walker::agent::verify::run_folder(dir, None, walker::agent::verify::Depth::Files)
         {

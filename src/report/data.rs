@@ -8,6 +8,7 @@ use super::error::ReportError;
 use crate::agent::best::{self, BestEval};
 use crate::agent::csv::{self, CsvError, EvalRow, MetricsRow, TimingRow};
 use crate::agent::evaluate::{self, SolvedFile, Summary};
+use crate::agent::verify::Verified;
 use crate::agent::{Algo, RunConfig, TrainedActor};
 
 type Result<T> = std::result::Result<T, ReportError>;
@@ -65,18 +66,16 @@ impl Tested {
 }
 
 impl RunData {
-    pub fn load(dir: &Path, algo: Algo, seed: u64) -> Result<RunData> {
-        let config = RunConfig::read(dir)?;
+    /// The finished run in `dir`, from what verifying it read (its config and CSV rows)
+    /// and the files verification does not hold (the wall clock, the solved tests).
+    pub fn load(dir: &Path, algo: Algo, seed: u64, verified: &Verified) -> Result<RunData> {
+        let config = verified.config.clone();
         let unreadable = |e: CsvError| ReportError::Unreadable {
             path: e.path().to_path_buf(),
             what: e.what(),
         };
-        let episodes = csv::read::<MetricsRow>(dir).map_err(unreadable)?;
-        let evals = if csv::path::<EvalRow>(dir).is_file() {
-            csv::read::<EvalRow>(dir).map_err(unreadable)?
-        } else {
-            Vec::new()
-        };
+        let episodes = verified.metrics.clone();
+        let evals = verified.evals.clone();
         let wall_seconds = csv::read::<TimingRow>(dir)
             .map_err(unreadable)?
             .last()

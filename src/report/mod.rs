@@ -20,7 +20,7 @@ pub use summary::{AlgoSummary, Machine, Summary};
 
 use crate::agent::verify::{self, Depth, VerifyError};
 use crate::agent::Algo;
-use crate::experiment::{run_dir, ComparePlan};
+use crate::experiment::{run_dir, ComparePlan, RunSpec};
 
 /// Everything after training: solved tests (cached per run in `solved.json`), summary.json,
 /// report.md, curves.png/svg and `walk-ALGO.gif`, each written whole or not at all. Stops
@@ -35,6 +35,7 @@ pub fn write_all(
 ) -> Result<(), ReportError> {
     // Every run verified against the plan first: a folder that is not what it says is
     // never reported, and a solved test of another test or actor is run again.
+    let mut checked = std::collections::HashMap::new();
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
         let expected = plan.expected(&run)?;
@@ -52,18 +53,28 @@ pub fn write_all(
         for stale in &verified.stale {
             std::fs::remove_file(stale).map_err(ReportError::io("removing the stale", stale))?;
         }
+        checked.insert(run.name(), verified);
     }
+    // Each run's data as its verification read it.
+    let load = |run: &RunSpec| -> Result<RunData, ReportError> {
+        let mut data = RunData::load(
+            &run_dir(dir, run),
+            run.algo,
+            run.seed,
+            &checked[&run.name()],
+        )?;
+        data.group = run.group();
+        Ok(data)
+    };
     let mut runs = Vec::new();
     for run in plan.measured_runs() {
-        let mut data = RunData::load(&run_dir(dir, &run), run.algo, run.seed)?;
-        data.group = run.group();
-        runs.push(data);
+        runs.push(load(&run)?);
     }
     let mut pretraining = Vec::new();
     if plan.pretrain_episodes > 0 {
         for run in plan.measured_runs() {
-            let before = run.pretraining();
-            let mut data = RunData::load(&run_dir(dir, &before), run.algo, run.seed)?;
+            // Grouped with the run it pretrains.
+            let mut data = load(&run.pretraining())?;
             data.group = run.group();
             pretraining.push(data);
         }

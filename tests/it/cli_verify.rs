@@ -870,6 +870,11 @@ fn a_published_copy_is_written_by_no_command() {
             &run,
             "--force",
         ),
+        (
+            vec!["train", "--quiet", "--episodes", "9999", "--resume"],
+            &run,
+            "--resume",
+        ),
     ];
     for (args, target, flag) in attempts {
         let out = walker().args(&args).arg(target).output().unwrap();

@@ -21,6 +21,10 @@ impl Trainer {
         if !dir.is_dir() {
             return Err(TrainError::NoCheckpoint(dir.to_path_buf()));
         }
+        // A published copy is a record: nothing, not even a lock file, is written in it.
+        if super::super::verify::is_published(dir) {
+            return Err(TrainError::PublishedResume(dir.to_path_buf()));
+        }
         let lock = FolderLock::acquire(dir)?;
         remove_stale_temporaries(dir)?;
         // The folder is what it says before anything in it is trusted or rewritten: the

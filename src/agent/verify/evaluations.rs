@@ -5,14 +5,15 @@ use super::*;
 
 /// eval.csv: an evaluation after each episode `RunConfig::evaluates_after` names, of
 /// `eval_episodes` episodes, at the env steps metrics.csv gives; and the best actor is the
-/// first best of them. Returns the best evaluation the folder's best actor records.
+/// first best of them. Returns the best evaluation the folder's best actor records, and
+/// the rows read (the checkpoint's).
 pub(super) fn evaluations(
     dir: &Path,
     config: &RunConfig,
     rows: &[MetricsRow],
     progress: RunState,
     unchecked: &mut Vec<String>,
-) -> Result<Option<BestEval>, VerifyError> {
+) -> Result<(Option<BestEval>, Vec<EvalRow>), VerifyError> {
     let path = csv::path::<EvalRow>(dir);
     let best_path = best::path(dir);
     // The episodes after which the run evaluated, from the env steps of each.
@@ -32,6 +33,7 @@ pub(super) fn evaluations(
         (k, n) => format!("the run evaluates every {k} episodes and every {n} env steps"),
     };
     let mut evals: Vec<BestEval> = Vec::new();
+    let mut read: Vec<EvalRow> = Vec::new();
     if path.is_file() {
         let lines = csv::read_lines::<EvalRow>(dir).map_err(|e| bad(&path, e.what()))?;
         for (i, line) in lines.into_iter().enumerate() {
@@ -93,6 +95,7 @@ pub(super) fn evaluations(
                 ));
             }
             evals.push(eval);
+            read.push(row);
         }
     }
     if evals.len() != expected.len() {
@@ -150,9 +153,9 @@ pub(super) fn evaluations(
     }
     if let Some(r) = recorded {
         actor_file(&best_path, config.algo)?;
-        return Ok(Some(r));
+        return Ok((Some(r), read));
     }
-    Ok(None)
+    Ok((None, read))
 }
 
 /// Two records of one evaluation: the CSV prints with `{}`, the metadata with serde_json,
