@@ -169,12 +169,11 @@ impl Study {
     /// valid settings for every algorithm, each point a configuration (and folder) of its
     /// own.
     pub fn check(plan: &ComparePlan) -> Result<(), StudyError> {
-        for (name, settings) in &plan.settings {
-            let algo: Algo = name
-                .parse()
-                .map_err(|e: ConfigError| StudyError::GridValue(e))?;
-            Replay::check_size(settings.agent.buffer_size)
-                .map_err(|source| StudyError::Buffer { algo, source })?;
+        for &algo in &plan.algos {
+            if let Some(settings) = plan.settings.get(algo.name()) {
+                Replay::check_size(settings.agent.buffer_size)
+                    .map_err(|source| StudyError::Buffer { algo, source })?;
+            }
         }
         for (k, axis) in plan.grid.iter().enumerate() {
             if plan.grid[..k].iter().any(|a| a.field == axis.field) {
@@ -231,10 +230,7 @@ impl Study {
         reuse: &[&Path],
     ) -> Result<(Study, Vec<String>), StudyError> {
         Self::check(&plan)?;
-        // A mistyped source would otherwise be skipped silently and everything trained.
-        if let Some(source) = reuse.iter().find(|s| !s.join(PLAN_FILE).is_file()) {
-            return Err(StudyError::NotASource(source.to_path_buf()));
-        }
+        Self::check_sources(reuse)?;
         if force {
             if let Ok(existing) = ComparePlan::read(dir) {
                 if is_published(dir, &existing) {
@@ -243,6 +239,23 @@ impl Study {
             }
         }
         let existed = dir.exists();
+        // Refused before the folder's lock file is written: a folder that holds something
+        // is started over only with `force`, and only if it is a comparison's.
+        let held: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map(|entries| {
+                entries
+                    .filter_map(|e| e.ok())
+                    .filter(|e| e.file_name() != LOCK_FILE)
+                    .map(|e| e.path())
+                    .collect()
+            })
+            .unwrap_or_default();
+        if !held.is_empty() && !force {
+            return Err(StudyError::NotEmpty(dir.to_path_buf()));
+        }
+        if !held.is_empty() && !dir.join(PLAN_FILE).is_file() {
+            return Err(StudyError::NotAStudy(dir.to_path_buf()));
+        }
         let lock = Self::claim(dir)?;
         if force && slurm::is_slurm(dir) {
             // Tasks still queued would train into the new comparison's folders.
@@ -317,6 +330,15 @@ impl Study {
             plan,
             _lock: lock,
         })
+    }
+
+    /// Each folder to reuse runs from is a comparison's: a mistyped source would otherwise
+    /// be skipped silently and everything trained.
+    pub fn check_sources(reuse: &[&Path]) -> Result<(), StudyError> {
+        match reuse.iter().find(|s| !s.join(PLAN_FILE).is_file()) {
+            Some(source) => Err(StudyError::NotASource(source.to_path_buf())),
+            None => Ok(()),
+        }
     }
 
     /// The plan of the study in `dir`, if it is one to go on with (not a published copy):

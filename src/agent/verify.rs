@@ -114,8 +114,10 @@ pub struct Verified {
     /// What the folder's files do not allow to check (e.g. a published run's source
     /// networks), said so rather than passed over.
     pub unchecked: Vec<String>,
-    /// metrics.csv's and eval.csv's rows up to the checkpoint (all of a finished run's), as
-    /// read and checked: what the report then uses, read once.
+    /// metrics.csv's and eval.csv's rows up to the checkpoint, as read and checked: what the
+    /// report then uses, read once. A finished run's are all its rows, but for a plan
+    /// lowered to a run's checkpoint: the rows a kill left past it, which a resume trims, are
+    /// not the run's.
     pub metrics: Vec<MetricsRow>,
     pub evals: Vec<EvalRow>,
 }

@@ -284,6 +284,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         None => {
             let (dir, plan) = new_plan(args)?;
             Study::check(&plan).map_err(|e| flagged(e, "--force", args))?;
+            let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
+            Study::check_sources(&sources).map_err(|e| flagged(e, "--force", args))?;
             let slurm = args.engine == EngineName::Slurm;
             if slurm {
                 super::compare_slurm::check_usable(&dir, !args.dry_run)?;
@@ -292,7 +294,6 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                     return super::compare_slurm::dry_run(&dir, &plan, args);
                 }
             }
-            let sources: Vec<&Path> = args.reuse.iter().map(PathBuf::as_path).collect();
             let (study, reused) = Study::create(&dir, plan, args.force, &sources)
                 .map_err(|e| flagged(e, "--force", args))?;
             if !args.reuse.is_empty() {
@@ -388,7 +389,8 @@ fn new_plan(args: &CompareArgs) -> Result<(PathBuf, ComparePlan)> {
 }
 
 /// The study's refusals in the command's words: the flag each came from (`published` is
-/// the flag that asked to write in a published copy).
+/// the flag that asked to write in a published copy: `--force` for a new comparison,
+/// `--resume` for one going on).
 fn flagged(e: StudyError, published: &str, args: &CompareArgs) -> anyhow::Error {
     match e {
         StudyError::Buffer { source, .. } => bad_input!("config field 'buffer_size': {source}"),
@@ -447,7 +449,12 @@ fn flagged(e: StudyError, published: &str, args: &CompareArgs) -> anyhow::Error 
         StudyError::Lock(e) => anyhow::Error::new(e),
         StudyError::Reuse(e) => anyhow::Error::new(e).context("--reuse"),
         StudyError::Plan(e) => anyhow::Error::new(e).context("--resume"),
-        StudyError::Experiment(ExperimentError::PlanRun { source, .. }) => classify(*source),
+        // A new comparison's runs are planned from the flags: their refusals name them.
+        StudyError::Experiment(ExperimentError::PlanRun { source, .. })
+            if published == "--force" =>
+        {
+            classify(*source)
+        }
         StudyError::Experiment(e) => anyhow::Error::new(e),
     }
 }

@@ -1,5 +1,5 @@
 //! `walker compare --engine slurm`, `--status`, `--dry-run` and `--wait`: the flags and what
-//! they print; the engine itself is `experiment::slurm`.
+//! they print; the engine itself is `experiment::slurm_engine` over `experiment::slurm`.
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;

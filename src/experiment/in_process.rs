@@ -27,6 +27,7 @@ impl InProcess<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
+        super::local::before_training(dir, plan)?;
         let mut failures = Vec::new();
         for chain in plan.chains() {
             for (step, run) in chain.iter().enumerate() {
@@ -65,10 +66,29 @@ impl InProcess<'_> {
                         });
                         break;
                     }
-                    Ok(_) => events(Event::Ended {
-                        run,
-                        how: Ended::Complete,
-                    }),
+                    // Done only as its verified folder says.
+                    Ok(_) => match state::check(dir, plan, run) {
+                        Ok(s) if s.is_complete() => events(Event::Ended {
+                            run,
+                            how: Ended::Complete,
+                        }),
+                        other => {
+                            events(Event::Ended {
+                                run,
+                                how: Ended::Failed,
+                            });
+                            failures.push(match other {
+                                Err(e) => e.into(),
+                                Ok(s) => {
+                                    ExperimentError::Invalid(crate::agent::verify::VerifyError {
+                                        file: folder.clone(),
+                                        what: format!("trained, yet not complete ({s:?})"),
+                                    })
+                                }
+                            });
+                            break;
+                        }
+                    },
                     Err(e) => {
                         events(Event::Ended {
                             run,

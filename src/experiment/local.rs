@@ -60,6 +60,27 @@ pub struct LocalEngine<'a> {
     pub interrupt: &'a AtomicBool,
 }
 
+/// Before an engine starts anything: no run is held by a live process (an orphan of a
+/// killed comparison would train beside the new one), and every folder is what the plan
+/// says.
+pub fn before_training(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentError> {
+    for run in plan.runs() {
+        let folder = run_dir(dir, &run);
+        if crate::agent::lock::is_held(&folder) {
+            return Err(ExperimentError::Busy {
+                dir: folder.clone(),
+                what: format!(
+                    "still in use by {} (a training of this comparison still runs); wait for it or stop it, then resume",
+                    crate::agent::lock::last_holder(&folder)
+                        .map_or("another process".to_string(), |pid| format!("process {pid}"))
+                ),
+            });
+        }
+        state::check(dir, plan, &run)?;
+    }
+    Ok(())
+}
+
 /// The log of a run's process: `DIR/logs/NAME.log` (outside the run folder, which stays
 /// what `walker train` wrote whichever engine ran it).
 pub fn log_path(dir: &Path, run: &RunSpec) -> PathBuf {
@@ -82,22 +103,7 @@ impl LocalEngine<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
-        // Before anything starts: no run is held by a live process (an orphan of a killed
-        // comparison would train beside the new one), and every folder is what the plan says.
-        for run in plan.runs() {
-            let folder = run_dir(dir, &run);
-            if crate::agent::lock::is_held(&folder) {
-                return Err(ExperimentError::Busy {
-                    dir: folder.clone(),
-                    what: format!(
-                        "still in use by {} (a training of this comparison still runs); wait for it or stop it, then resume",
-                        crate::agent::lock::last_holder(&folder)
-                            .map_or("another process".to_string(), |pid| format!("process {pid}"))
-                    ),
-                });
-            }
-            state::check(dir, plan, &run)?;
-        }
+        before_training(dir, plan)?;
         let mut slots: Vec<Slot> = Vec::new();
         let result = self.pool(dir, plan, events, &mut slots);
         if result.is_err() {

@@ -1,10 +1,11 @@
 //! A comparison as an experiment: its plan (algorithms x seeds, with an optional
-//! pretraining phase), the run folders, and the engines that train them. Every engine runs
-//! each training run as its own `walker train --resume RUN` process, so a run trained here
-//! and one trained on a cluster node are the same thing by construction, one run's crash
-//! cannot take the others down, and no two threads ever step Box2D worlds at once (Box2D
-//! keeps unsynchronised global counters). What a run has done is read from its folder
-//! ([`state`]); the report reads the same folders.
+//! pretraining phase), the run folders, and the engines that train them. The local and
+//! Slurm engines run each training run as its own `walker train --resume RUN` process, so a
+//! run trained here and one trained on a cluster node are the same thing by construction,
+//! one run's crash cannot take the others down, and no two threads ever step Box2D worlds
+//! at once (Box2D keeps unsynchronised global counters); the in-process engine trains the
+//! same runs one at a time in its own thread, for a program that wants no processes. What a
+//! run has done is read from its folder ([`state`]); the report reads the same folders.
 
 pub mod in_process;
 pub mod local;

@@ -117,6 +117,59 @@ fn a_two_seed_study_runs_through_the_library_as_through_the_command() {
     ));
 }
 
+/// The study's protocol through the library: a pretraining run, then the measured run from
+/// its final networks, each chain in order; the same bits as `walker compare`'s processes.
+#[test]
+fn a_pretrained_study_runs_its_chains_in_process_as_the_command_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = dir.path().join("api");
+    let stop = AtomicBool::new(false);
+    let mut protocol = plan(vec![0], 2);
+    protocol.pretrain_episodes = 2;
+    let (study, _) = Study::create(&ours, protocol, false, &[]).unwrap();
+    let outcome = study
+        .train(&InProcess { interrupt: &stop }, &mut |_| {})
+        .unwrap();
+    assert!(outcome.failures.is_empty(), "{outcome:?}");
+    assert_eq!(study.episodes_done(), (4, 4));
+    drop(study);
+    let theirs = dir.path().join("cli");
+    ok(&walker()
+        .args([
+            "compare",
+            "td3",
+            "--episodes",
+            "2",
+            "--pretrain-episodes",
+            "2",
+        ])
+        .args([
+            "--test-episodes",
+            "2",
+            "--checkpoint-every",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&theirs)
+        .args(SMALL)
+        .output()
+        .unwrap());
+    for run in ["td3-seed0-pretrain", "td3-seed0"] {
+        for file in ["config.toml", "metrics.csv"] {
+            let (a, b) = (ours.join(run).join(file), theirs.join(run).join(file));
+            assert_eq!(
+                fs::read(&a).unwrap(),
+                fs::read(&b).unwrap(),
+                "{} differs",
+                Path::new(run).join(file).display()
+            );
+        }
+    }
+    let measured = fs::read_to_string(ours.join("td3-seed0/config.toml")).unwrap();
+    assert!(measured.contains("[init_from]"), "{measured}");
+}
+
 #[test]
 fn a_plan_that_cannot_be_a_study_is_refused_before_anything_is_written() {
     let dir = tempfile::tempdir().unwrap();
