@@ -258,7 +258,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
     // from the first step). Runs of one seed may: grid points a short run never tells apart.
     let mut seen: Vec<(String, &RunSpec)> = Vec::new();
     for (run, folder, v) in &checked {
-        if v.progress == RunState::Planned {
+        if v.state == RunState::Planned {
             continue;
         }
         let metrics = crate::agent::csv::path::<crate::agent::csv::MetricsRow>(folder);
@@ -326,7 +326,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
             retested,
         });
     }
-    let complete = runs.iter().all(|r| r.verified.progress.is_complete());
+    let complete = runs.iter().all(|r| r.verified.state.is_complete());
     let report = if complete {
         summary(dir, &plan, &runs)?
     } else {
@@ -424,7 +424,7 @@ fn replay_note(dir: &Path, config: &RunConfig) -> String {
 /// None when it cannot be replayed here: another physics backend, or initial networks
 /// the folder does not keep.
 fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> ReplayedWhole {
-    let done = verified.progress.checkpointed();
+    let done = verified.state.checkpointed();
     if episodes == 0 {
         return Ok(None);
     }
@@ -432,7 +432,7 @@ fn replay_run(dir: &Path, verified: &Verified, episodes: u64) -> ReplayedWhole {
     if episodes == 0 {
         return Ok(Some((0, 0))); // planned: nothing trained to compare with
     }
-    let whole = episodes == done && verified.progress.is_complete();
+    let whole = episodes == done && verified.state.is_complete();
     let mut config = verified.config.clone();
     if config.physics != crate::physics::backend_name() {
         return Ok(None);

@@ -14,7 +14,7 @@ use crate::agent::config::ConfigError;
 use crate::agent::lock::{FolderLock, LockError, LOCK_FILE};
 use crate::agent::replay::{Replay, ReplayError};
 use crate::agent::Algo;
-use crate::experiment::local::{Event, Outcome};
+use crate::experiment::engine::{Event, Outcome};
 use crate::experiment::{
     self, is_published, run_dir, slurm, state, ComparePlan, ExperimentError, Phase, RunSpec,
     RunState, PLAN_FILE,
@@ -118,42 +118,8 @@ impl StudyError {
     }
 }
 
-/// An engine trains a study's runs: each run that is not complete, chain by chain (a
-/// pretraining run before its measured run), telling `events` as runs start, advance and
-/// end. The local engine runs each as a `walker train` process
-/// ([`experiment::local::LocalEngine`]); [`InProcess`] trains them here, one at a time.
-pub trait Engine {
-    fn train(
-        &self,
-        dir: &Path,
-        plan: &ComparePlan,
-        events: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Outcome, ExperimentError>;
-}
-
-impl Engine for experiment::local::LocalEngine<'_> {
-    fn train(
-        &self,
-        dir: &Path,
-        plan: &ComparePlan,
-        events: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Outcome, ExperimentError> {
-        self.run(dir, plan, events)
-    }
-}
-
+pub use experiment::engine::Engine;
 pub use experiment::in_process::InProcess;
-
-impl Engine for InProcess<'_> {
-    fn train(
-        &self,
-        dir: &Path,
-        plan: &ComparePlan,
-        events: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Outcome, ExperimentError> {
-        self.run(dir, plan, events)
-    }
-}
 
 /// A study in its folder, which it holds (one comparison at a time in a folder; each run
 /// also locks its own while it trains).

@@ -424,7 +424,7 @@ fn stop_test_mean_ends_the_run_once_a_kept_actor_passes_its_test() {
     assert_eq!((test.seed, test.returns.len()), (1000, 100));
     let depth = crate::agent::verify::Depth::Full;
     let v = crate::agent::verify::run_folder(dir.path(), None, depth).unwrap();
-    assert!(v.progress.is_complete());
+    assert!(v.state.is_complete());
     // Without the test that ended it, the stop is not explained.
     fs::rename(
         dir.path().join("solved-best.json"),

@@ -104,7 +104,8 @@ impl RunState {
 #[derive(Debug, Clone)]
 pub struct Verified {
     pub config: RunConfig,
-    pub progress: RunState,
+    /// Where the run stands (never `Missing`).
+    pub state: RunState,
     /// Whether the folder is a published copy (no checkpoint; the final actor beside the
     /// CSV files, as `scripts/publish_results.sh` leaves it).
     pub published: bool,
@@ -347,7 +348,7 @@ pub fn run_folder(
     metrics.truncate(episodes_done as usize);
     Ok(Verified {
         config,
-        progress,
+        state: progress,
         published,
         stale,
         unchecked,

@@ -71,7 +71,7 @@ fn a_finished_run_passes_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let c = trained(dir.path(), 6);
     let v = check(dir.path(), &c).unwrap();
-    assert_eq!(v.progress, RunState::Complete { episode: 6 });
+    assert_eq!(v.state, RunState::Complete { episode: 6 });
     assert!(v.stale.is_empty() && v.unchecked.is_empty() && !v.published);
 }
 
@@ -213,7 +213,7 @@ fn a_run_ended_by_its_env_step_bound_is_complete_and_one_that_ran_past_it_is_ref
     t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
     drop(t);
     assert_eq!(
-        check(dir.path(), &c).unwrap().progress,
+        check(dir.path(), &c).unwrap().state,
         RunState::Complete { episode: 2 }
     );
 }
@@ -382,7 +382,7 @@ fn a_run_killed_between_its_first_interval_and_its_checkpoint_starts_again() {
     drop(t);
     fs::remove_dir_all(dir.path().join("checkpoint")).unwrap();
     fs::remove_file(dir.path().join(best::BEST_ACTOR_FILE)).unwrap();
-    assert_eq!(check(dir.path(), &c).unwrap().progress, RunState::Planned);
+    assert_eq!(check(dir.path(), &c).unwrap().state, RunState::Planned);
 }
 
 #[test]
@@ -415,7 +415,7 @@ fn a_planned_run_passes_as_planned() {
     let dir = tempfile::tempdir().unwrap();
     let c = config(3);
     Trainer::plan(dir.path(), c.clone(), None).unwrap();
-    assert_eq!(check(dir.path(), &c).unwrap().progress, RunState::Planned);
+    assert_eq!(check(dir.path(), &c).unwrap().state, RunState::Planned);
     fs::write(dir.path().join("config.toml"), "garbage").unwrap();
     let e = err(dir.path(), &c);
     assert!(e.contains("config.toml"), "{e}");

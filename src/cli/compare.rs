@@ -11,7 +11,8 @@ use super::progress::{interrupt_flag, Progress, RunProgress};
 use super::train::{classify, RunOptions};
 use crate::bad_input;
 use walker::agent::Algo;
-use walker::experiment::local::{Ended, Event, LocalEngine};
+use walker::experiment::engine::{Ended, Event};
+use walker::experiment::local::LocalEngine;
 use walker::experiment::plan::GridAxis;
 use walker::experiment::{run_dir, state, ComparePlan, ExperimentError};
 use walker::report;
@@ -291,7 +292,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
                 super::compare_slurm::check_usable(&dir, !args.dry_run)?;
                 if args.dry_run {
                     // Nothing is written: the script as it would be, for a comparison in `dir`.
-                    return super::compare_slurm::dry_run(&dir, &plan, args);
+                    return super::compare_slurm::dry_run(&dir, &plan, &array_options(args, &plan));
                 }
             }
             let (study, reused) = Study::create(&dir, plan, args.force, &sources)
@@ -315,7 +316,8 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         let finished = super::compare_slurm::submit_or_wait(
             dir,
             study.plan(),
-            args,
+            array_options(args, study.plan()),
+            args.wait,
             fresh,
             &progress,
             &interrupt,

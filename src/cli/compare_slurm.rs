@@ -6,12 +6,11 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 
-use super::compare::{array_options, CompareArgs};
 use super::output::Out;
 use super::progress::Progress;
 use crate::bad_input;
 use walker::experiment::local::TAIL_LINES;
-use walker::experiment::slurm;
+use walker::experiment::slurm::{self, ArrayOptions};
 use walker::experiment::slurm_engine::{absolute, SlurmEngine, Submitted};
 use walker::experiment::{run_dir, state, ComparePlan, RunState};
 
@@ -50,14 +49,8 @@ pub fn check_usable(dir: &Path, submitting: bool) -> Result<()> {
     Ok(())
 }
 
-pub fn dry_run(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()> {
-    let options = array_options(args, plan);
-    let script = slurm::script(
-        &absolute(dir),
-        &executable()?,
-        plan.chains().len(),
-        &options,
-    );
+pub fn dry_run(dir: &Path, plan: &ComparePlan, options: &ArrayOptions) -> Result<()> {
+    let script = slurm::script(&absolute(dir), &executable()?, plan.chains().len(), options);
     let mut out = Out::stdout();
     out.text(&format!(
         "# {} (not written: --dry-run)\n{script}",
@@ -77,7 +70,8 @@ pub fn dry_run(dir: &Path, plan: &ComparePlan, args: &CompareArgs) -> Result<()>
 pub fn submit_or_wait(
     dir: &Path,
     plan: &ComparePlan,
-    args: &CompareArgs,
+    options: ArrayOptions,
+    wait: bool,
     fresh: bool,
     progress: &Progress,
     interrupt: &AtomicBool,
@@ -88,7 +82,7 @@ pub fn submit_or_wait(
     );
     let engine = SlurmEngine {
         exe: executable()?,
-        options: array_options(args, plan),
+        options,
     };
     match engine.submit(dir, plan, fresh)? {
         Submitted::Array { job, tasks, script } => progress.println(&format!(
@@ -101,7 +95,7 @@ pub fn submit_or_wait(
         Submitted::AllDone => return Ok(true),
         Submitted::InQueue => {}
     }
-    if !args.wait {
+    if !wait {
         progress.println(&hint);
         return Ok(false);
     }

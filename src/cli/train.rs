@@ -247,7 +247,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             walker::agent::verify::run_folder(dir, None, walker::agent::verify::Depth::Files)
         {
             let more = args.run.episodes.is_some_and(|n| n > v.config.episodes);
-            if v.published && v.progress.is_complete() && !more {
+            if v.published && v.state.is_complete() && !more {
                 progress.println(&format!(
                     "{}: finished (a published copy); nothing to do",
                     dir.display()

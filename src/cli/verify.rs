@@ -49,7 +49,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         let mut line = format!(
             "ok  {:<28} {}",
             run.name,
-            match v.progress {
+            match v.state {
                 RunState::Missing | RunState::Planned => "planned".to_string(),
                 RunState::Partial { episode } => format!("checkpointed at episode {episode}"),
                 RunState::Complete { episode } => format!("finished, {episode} episodes"),
@@ -60,7 +60,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
         }
         if let Some(n) = run.replayed {
             // A finished run replayed to its last episode has its actors compared too.
-            if matches!(v.progress, RunState::Complete { episode } if episode == n) {
+            if matches!(v.state, RunState::Complete { episode } if episode == n) {
                 line.push_str(&format!(
                     "; all {n} episodes replayed byte for byte, and {} actor file{} the same bits",
                     run.replayed_actors,

@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::local::{Ended, Event, Outcome};
+use super::engine::{Ended, Engine, Event, Outcome};
 use super::state::{self, RunState};
 use super::{run_dir, ComparePlan, ExperimentError, Phase};
 use crate::agent::run::Outcome as RunOutcome;
@@ -109,5 +109,16 @@ impl InProcess<'_> {
             interrupted,
             failures,
         })
+    }
+}
+
+impl Engine for InProcess<'_> {
+    fn train(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        events: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Outcome, ExperimentError> {
+        self.run(dir, plan, events)
     }
 }

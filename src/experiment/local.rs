@@ -10,6 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use super::engine::{Ended, Engine, Event, Outcome};
 use super::state::{self, RunState};
 use super::{log_tail, run_dir, ComparePlan, ExperimentError, Phase, RunSpec};
 
@@ -20,36 +21,6 @@ const POLL: Duration = Duration::from_millis(200);
 pub const PARENT_ENV: &str = "WALKER_STOP_WITH_PARENT";
 /// Log lines a failure report shows.
 pub const TAIL_LINES: usize = 12;
-
-/// What the pool tells whoever shows progress.
-pub enum Event<'a> {
-    /// `run` (episodes `of`) started at episode `done`.
-    Started {
-        run: &'a RunSpec,
-        done: u64,
-        of: u64,
-    },
-    /// `run` has written `done` episodes.
-    Progress { run: &'a RunSpec, done: u64 },
-    /// `run` ended: complete, interrupted (checkpoint saved) or failed.
-    Ended { run: &'a RunSpec, how: Ended },
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Ended {
-    Complete,
-    Interrupted,
-    Failed,
-}
-
-/// How the pool's work ended.
-#[derive(Debug)]
-pub struct Outcome {
-    /// Interrupted before every run completed (checkpoints saved).
-    pub interrupted: bool,
-    /// Runs that failed, each with its log's end; their chains stopped there.
-    pub failures: Vec<ExperimentError>,
-}
 
 pub struct LocalEngine<'a> {
     /// The `walker` executable the runs are started with.
@@ -320,4 +291,15 @@ fn ask_to_stop(child: &Child) {
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status();
+}
+
+impl Engine for LocalEngine<'_> {
+    fn train(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        events: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Outcome, ExperimentError> {
+        self.run(dir, plan, events)
+    }
 }

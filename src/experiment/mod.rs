@@ -7,6 +7,7 @@
 //! same runs one at a time in its own thread, for a program that wants no processes. What a
 //! run has done is read from its folder ([`state`]); the report reads the same folders.
 
+pub mod engine;
 pub mod in_process;
 pub mod local;
 pub mod plan;

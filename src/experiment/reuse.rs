@@ -47,7 +47,7 @@ pub fn reuse_runs(
                 let pre = run_dir(source, &before);
                 let finished = RunConfig::path(&pre).is_file()
                     && verify::run_folder(&pre, Some(&plan.expected(&before)?), Depth::Files)
-                        .is_ok_and(|v| v.progress.is_complete());
+                        .is_ok_and(|v| v.state.is_complete());
                 if !finished {
                     continue;
                 }
@@ -83,7 +83,7 @@ pub fn reuse_runs(
                 }
                 .into());
             }
-            match verified.progress {
+            match verified.state {
                 RunState::Missing | RunState::Planned => continue,
                 RunState::Partial { .. } if verified.published => {
                     return Err(VerifyError {

@@ -25,7 +25,7 @@ pub fn check(dir: &Path, plan: &ComparePlan, run: &RunSpec) -> Result<RunState, 
         file: dir.join(super::PLAN_FILE),
         what: e.to_string(),
     })?;
-    Ok(verify::run_folder(&folder, Some(&expected), Depth::Files)?.progress)
+    Ok(verify::run_folder(&folder, Some(&expected), Depth::Files)?.state)
 }
 
 /// Quick, unverified: the run in `dir`, for a plan of `episodes` episodes (a resume may ask for more than the

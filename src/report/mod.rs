@@ -40,12 +40,12 @@ pub fn write_all(
         let folder = run_dir(dir, &run);
         let expected = plan.expected(&run)?;
         let verified = verify::run_folder(&folder, Some(&expected), Depth::Files)?;
-        if !verified.progress.is_complete() {
+        if !verified.state.is_complete() {
             return Err(VerifyError {
                 file: folder.clone(),
                 what: format!(
                     "not finished ({:?}); the report needs every run done",
-                    verified.progress
+                    verified.state
                 ),
             }
             .into());
