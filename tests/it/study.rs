@@ -42,6 +42,21 @@ fn plan(seeds: Vec<u64>, episodes: u64) -> ComparePlan {
     }
 }
 
+/// Each of `files` of each of `runs` the same bytes in both comparisons.
+fn same_files(ours: &Path, theirs: &Path, runs: &[&str], files: &[&str]) {
+    for run in runs {
+        for file in files {
+            let (a, b) = (ours.join(run).join(file), theirs.join(run).join(file));
+            assert_eq!(
+                fs::read(&a).unwrap(),
+                fs::read(&b).unwrap(),
+                "{} differs",
+                Path::new(run).join(file).display()
+            );
+        }
+    }
+}
+
 #[test]
 fn a_two_seed_study_runs_through_the_library_as_through_the_command() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,17 +99,12 @@ fn a_two_seed_study_runs_through_the_library_as_through_the_command() {
         .args(SMALL)
         .output()
         .unwrap());
-    for run in ["td3-seed0", "td3-seed1"] {
-        for file in ["config.toml", "metrics.csv", "eval.csv", "solved.json"] {
-            let (a, b) = (ours.join(run).join(file), theirs.join(run).join(file));
-            assert_eq!(
-                fs::read(&a).unwrap(),
-                fs::read(&b).unwrap(),
-                "{} differs",
-                Path::new(run).join(file).display()
-            );
-        }
-    }
+    same_files(
+        &ours,
+        &theirs,
+        &["td3-seed0", "td3-seed1"],
+        &["config.toml", "metrics.csv", "eval.csv", "solved.json"],
+    );
 
     // Going on: more episodes, never fewer; the folder is held while a study is open.
     let study = Study::resume(&ours, Some(3)).unwrap();
@@ -155,17 +165,12 @@ fn a_pretrained_study_runs_its_chains_in_process_as_the_command_does() {
         .args(SMALL)
         .output()
         .unwrap());
-    for run in ["td3-seed0-pretrain", "td3-seed0"] {
-        for file in ["config.toml", "metrics.csv"] {
-            let (a, b) = (ours.join(run).join(file), theirs.join(run).join(file));
-            assert_eq!(
-                fs::read(&a).unwrap(),
-                fs::read(&b).unwrap(),
-                "{} differs",
-                Path::new(run).join(file).display()
-            );
-        }
-    }
+    same_files(
+        &ours,
+        &theirs,
+        &["td3-seed0-pretrain", "td3-seed0"],
+        &["config.toml", "metrics.csv"],
+    );
     let measured = fs::read_to_string(ours.join("td3-seed0/config.toml")).unwrap();
     assert!(measured.contains("[init_from]"), "{measured}");
 }
