@@ -225,7 +225,7 @@ impl Study {
         let lock = Self::claim(dir)?;
         if force && slurm::is_slurm(dir) {
             // Tasks still queued would train into the new comparison's folders.
-            let queued = slurm::queue(dir, &plan)?;
+            let queued = slurm::queue(dir, &plan, None)?;
             if !queued.is_empty() {
                 return Err(StudyError::Queued {
                     dir: dir.to_path_buf(),

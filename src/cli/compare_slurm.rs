@@ -83,6 +83,8 @@ pub fn submit_or_wait(
     let engine = SlurmEngine {
         exe: executable()?,
         options,
+        conf: None,
+        interrupt,
     };
     match engine.submit(dir, plan, fresh)? {
         Submitted::Array { job, tasks, script } => progress.println(&format!(
@@ -102,7 +104,7 @@ pub fn submit_or_wait(
     let total: u64 = plan.runs().iter().map(|r| plan.episodes_of(r)).sum();
     let bar = progress.total(total, 0);
     let mut last_line = String::new();
-    let waited = engine.wait(dir, plan, interrupt, &mut |w| match &bar {
+    let waited = engine.wait(dir, plan, &mut |w| match &bar {
         Some(bar) => bar.set_position(w.done),
         None => {
             let line = format!(
@@ -138,7 +140,7 @@ pub fn print_status(dir: &Path) -> Result<()> {
     let plan = ComparePlan::read(dir).context("--status")?;
     let mut out = Out::stdout();
     if slurm::is_slurm(dir) {
-        let rows = slurm::status(dir, &plan)?;
+        let rows = slurm::status(dir, &plan, None)?;
         out.print(&slurm::status_text(dir, &rows, TAIL_LINES))?;
         let jobs = slurm::jobs(dir);
         out.text(&format!(

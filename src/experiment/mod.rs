@@ -69,6 +69,9 @@ pub enum ExperimentError {
     Invalid(#[from] crate::agent::verify::VerifyError),
     #[error("{}: {what}", dir.display())]
     Busy { dir: PathBuf, what: String },
+    /// A Slurm array that ended with runs not done: their status, as `--status` shows it.
+    #[error("the array finished without every run done:\n{status}")]
+    ArrayUnfinished { status: String },
     /// A run folder of a Slurm study that is not what the plan says (`what` names its file).
     #[error("{what}")]
     InvalidRun { dir: PathBuf, what: String },
@@ -97,6 +100,7 @@ impl ExperimentError {
             ExperimentError::Io { .. }
             | ExperimentError::Spawn { .. }
             | ExperimentError::Slurm { .. }
+            | ExperimentError::ArrayUnfinished { .. }
             | ExperimentError::RunFailed { .. } => false,
         }
     }

@@ -204,10 +204,25 @@ fn run_command(cmd: &mut Command, what: &str) -> Result<String, ExperimentError>
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
-/// Submits the array (all its tasks, or only `tasks`); records and returns the job id.
-pub fn submit(dir: &Path, tasks: Option<&[usize]>) -> Result<String, ExperimentError> {
+/// A Slurm command, asking the cluster whose configuration is `conf` (None: the one the
+/// environment's `SLURM_CONF` names, or the default).
+fn slurm_command(program: &str, conf: Option<&Path>) -> Command {
+    let mut cmd = Command::new(program);
+    if let Some(conf) = conf {
+        cmd.env("SLURM_CONF", conf);
+    }
+    cmd
+}
+
+/// Submits the array (all its tasks, or only `tasks`) to the cluster of `conf`; records and
+/// returns the job id.
+pub fn submit(
+    dir: &Path,
+    tasks: Option<&[usize]>,
+    conf: Option<&Path>,
+) -> Result<String, ExperimentError> {
     let slurm = slurm_dir(dir);
-    let mut cmd = Command::new("sbatch");
+    let mut cmd = slurm_command("sbatch", conf);
     cmd.arg("--parsable");
     let list = tasks.map(|t| {
         t.iter()
@@ -287,6 +302,7 @@ pub enum Queued {
 pub fn queue(
     dir: &Path,
     plan: &ComparePlan,
+    conf: Option<&Path>,
 ) -> Result<Vec<(usize, Queued, String)>, ExperimentError> {
     let jobs = jobs(dir);
     if jobs.is_empty() || super::is_published(dir, plan) {
@@ -294,7 +310,7 @@ pub fn queue(
     }
     // One line per array task (-r), `TASK STATE JOBID_TASK`.
     let out = run_command(
-        Command::new("squeue")
+        slurm_command("squeue", conf)
             .arg("-h")
             .arg("-r")
             .arg("-j")
@@ -372,8 +388,9 @@ pub fn task_log(dir: &Path, task: usize) -> Option<PathBuf> {
 pub fn status(
     dir: &Path,
     plan: &ComparePlan,
+    conf: Option<&Path>,
 ) -> Result<Vec<(super::RunSpec, usize, Status)>, ExperimentError> {
-    let queued = queue(dir, plan)?;
+    let queued = queue(dir, plan, conf)?;
     let mut out = Vec::new();
     for (task, chain) in plan.chains().iter().enumerate() {
         let in_queue = queued.iter().find(|q| q.0 == task).map(|q| q.1);

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use super::engine::{Engine, Event, Outcome};
 use super::local::TAIL_LINES;
 use super::slurm::{self, ArrayOptions, Queued, Status};
 use super::{run_dir, state, ComparePlan, ExperimentError};
@@ -32,12 +33,18 @@ pub enum Submitted {
 }
 
 /// A study's runs on a Slurm cluster, one array task per chain (a shared filesystem is
-/// assumed: the nodes run `exe` in the study's folder).
-pub struct SlurmEngine {
+/// assumed: the nodes run `exe` in the study's folder). As an [`Engine`] it submits (or
+/// resubmits what is left), waits for the queue to empty and says which runs failed; the
+/// command line also submits without waiting.
+pub struct SlurmEngine<'a> {
     /// The `walker` executable the tasks run, by a path the nodes see.
     pub exe: PathBuf,
     /// The array's options (new arrays only; a resumed one keeps its script's).
     pub options: ArrayOptions,
+    /// The cluster's configuration (None: the environment's `SLURM_CONF`, or the default).
+    pub conf: Option<PathBuf>,
+    /// Stops a wait (the array goes on in Slurm).
+    pub interrupt: &'a AtomicBool,
 }
 
 /// Where a wait stands: the comparison's tasks in the queue, and its episodes written.
@@ -54,7 +61,7 @@ pub fn absolute(dir: &Path) -> PathBuf {
     std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf())
 }
 
-impl SlurmEngine {
+impl SlurmEngine<'_> {
     /// Submits the study in `dir`: a new array when `fresh`, else the runs a resumed one
     /// left. A run folder that is not what the plan says stops it: never resubmitted.
     pub fn submit(
@@ -65,7 +72,7 @@ impl SlurmEngine {
     ) -> Result<Submitted, ExperimentError> {
         if fresh {
             slurm::write_array(&absolute(dir), plan, &self.exe, &self.options)?;
-            let job = slurm::submit(dir, None)?;
+            let job = slurm::submit(dir, None, self.conf.as_deref())?;
             return Ok(Submitted::Array {
                 job,
                 tasks: plan.chains().len(),
@@ -74,11 +81,11 @@ impl SlurmEngine {
         }
         // The plan's episodes may have changed (a resume asking for more).
         slurm::write_runs(dir, plan)?;
-        let rows = slurm::status(dir, plan)?;
+        let rows = slurm::status(dir, plan, self.conf.as_deref())?;
         refuse_invalid(dir, &rows)?;
         let tasks = slurm::to_resubmit(&rows);
         if !tasks.is_empty() {
-            let job = slurm::submit(dir, Some(&tasks))?;
+            let job = slurm::submit(dir, Some(&tasks), self.conf.as_deref())?;
             return Ok(Submitted::Resubmitted { job, tasks });
         }
         Ok(if all_done(&rows) {
@@ -94,16 +101,15 @@ impl SlurmEngine {
         &self,
         dir: &Path,
         plan: &ComparePlan,
-        interrupt: &AtomicBool,
         progress: &mut dyn FnMut(Waiting),
     ) -> Result<bool, ExperimentError> {
         let runs = plan.runs();
         let total: u64 = runs.iter().map(|r| plan.episodes_of(r)).sum();
         loop {
-            if interrupt.load(Ordering::SeqCst) {
+            if self.interrupt.load(Ordering::SeqCst) {
                 return Ok(false);
             }
-            let queued = slurm::queue(dir, plan)?;
+            let queued = slurm::queue(dir, plan, self.conf.as_deref())?;
             let done = runs
                 .iter()
                 .map(|r| {
@@ -137,7 +143,7 @@ impl SlurmEngine {
         dir: &Path,
         plan: &ComparePlan,
     ) -> Result<Result<(), String>, ExperimentError> {
-        let rows = slurm::status(dir, plan)?;
+        let rows = slurm::status(dir, plan, self.conf.as_deref())?;
         refuse_invalid(dir, &rows)?;
         Ok(if all_done(&rows) {
             Ok(())
@@ -167,4 +173,47 @@ fn refuse_invalid(
         }
     }
     Ok(())
+}
+
+impl Engine for SlurmEngine<'_> {
+    /// Submits a new array, or what a resumed one left, and waits until none of its tasks
+    /// is queued; runs not done then are the outcome's failure.
+    fn train(
+        &self,
+        dir: &Path,
+        plan: &ComparePlan,
+        events: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Outcome, ExperimentError> {
+        let done = Outcome {
+            interrupted: false,
+            failures: Vec::new(),
+        };
+        if self.submit(dir, plan, !slurm::is_slurm(dir))? == Submitted::AllDone {
+            return Ok(done);
+        }
+        let runs = plan.runs();
+        let mut shown = vec![None; runs.len()];
+        let waited = self.wait(dir, plan, &mut |_| {
+            for (run, shown) in runs.iter().zip(shown.iter_mut()) {
+                let written = state::episodes_written(&run_dir(dir, run));
+                if *shown != Some(written) {
+                    *shown = Some(written);
+                    events(Event::Progress { run, done: written });
+                }
+            }
+        })?;
+        if !waited {
+            return Ok(Outcome {
+                interrupted: true,
+                failures: Vec::new(),
+            });
+        }
+        Ok(match self.finished(dir, plan)? {
+            Ok(()) => done,
+            Err(status) => Outcome {
+                interrupted: false,
+                failures: vec![ExperimentError::ArrayUnfinished { status }],
+            },
+        })
+    }
 }

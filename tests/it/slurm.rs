@@ -369,3 +369,55 @@ fn a_failed_run_is_shown_with_its_log_and_resume_resubmits_only_it() {
     assert!(jobs.trim_end().ends_with("\t1"), "{jobs}");
     assert!(array.join("report.md").is_file());
 }
+
+/// A study through the library on Slurm: `SlurmEngine` as the study's engine submits the
+/// array, waits for it and reports each run's episodes; the runs are the in-process
+/// engine's bits.
+#[test]
+fn a_study_through_the_library_trains_on_slurm_as_in_process() {
+    use std::sync::atomic::AtomicBool;
+    use walker::experiment::slurm::ArrayOptions;
+    use walker::experiment::slurm_engine::SlurmEngine;
+    use walker::study::{InProcess, Study};
+
+    let Some(cluster) = cluster() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (here, there) = (dir.path().join("here"), dir.path().join("slurm"));
+    let stop = AtomicBool::new(false);
+    let (study, _) = Study::create(&here, crate::study::plan(vec![0, 1], 2), false, &[]).unwrap();
+    study
+        .train(&InProcess { interrupt: &stop }, &mut |_| {})
+        .unwrap();
+    drop(study);
+    let (study, _) = Study::create(&there, crate::study::plan(vec![0, 1], 2), false, &[]).unwrap();
+    let engine = SlurmEngine {
+        exe: PathBuf::from(env!("CARGO_BIN_EXE_walker")),
+        options: ArrayOptions {
+            parallel: 2,
+            cpus_per_task: 1,
+            time: "10:00".into(),
+            sbatch: Vec::new(),
+        },
+        conf: Some(PathBuf::from(cluster.conf())),
+        interrupt: &stop,
+    };
+    let mut shown = 0;
+    let outcome = study
+        .train(&engine, &mut |e| {
+            if let walker::experiment::engine::Event::Progress { done, .. } = e {
+                shown = shown.max(done);
+            }
+        })
+        .unwrap();
+    assert!(
+        outcome.failures.is_empty() && !outcome.interrupted,
+        "{outcome:?}"
+    );
+    assert_eq!(study.episodes_done(), (4, 4));
+    assert_eq!(shown, 2, "the wait reported each run's episodes");
+    study.report(&|_| {}, &stop).unwrap();
+    for seed in 0..2 {
+        let run = format!("td3-seed{seed}");
+        same(&run_files(&here, &run), &run_files(&there, &run));
+    }
+}

@@ -14,7 +14,8 @@ use walker::experiment::plan::GridAxis;
 use walker::experiment::ComparePlan;
 use walker::study::{InProcess, Study, StudyError};
 
-fn plan(seeds: Vec<u64>, episodes: u64) -> ComparePlan {
+/// A small TD3 study of `seeds`, `episodes` each: the thesis preset at 32-32 (`SMALL`).
+pub fn plan(seeds: Vec<u64>, episodes: u64) -> ComparePlan {
     let overrides: Vec<String> = SMALL.chunks(2).map(|pair| pair[1].to_string()).collect();
     let agent = AgentConfig::preset(Preset::Thesis, Algo::Td3)
         .with_overrides(&overrides)
