@@ -57,3 +57,43 @@ pub fn one_line(error: &(dyn std::error::Error + 'static)) -> String {
     }
     line
 }
+
+/// Whether `cause`, one of this library's errors, says that what it was given cannot be used
+/// (Some(true): a flag, file or folder; the command exits 2), that the work failed on its
+/// way (Some(false)), or neither (None: not one of walker's, look further down its chain).
+/// Each error type decides for itself; this is the one place that knows them all.
+pub fn is_bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
+    use agent::{checkpoint::CheckpointError, config::ConfigError, lock::LockError};
+    if let Some(e) = cause.downcast_ref::<agent::TrainError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<experiment::ExperimentError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<audit::AuditError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<LockError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<report::ReportError>() {
+        return Some(e.is_bad_input());
+    }
+    if let Some(e) = cause.downcast_ref::<study::StudyError>() {
+        return Some(e.is_bad_input());
+    }
+    // Read by eval, act and render: a checkpoint or file that cannot be used; a run folder
+    // that is not what it says.
+    let unusable = cause.downcast_ref::<CheckpointError>().is_some()
+        || cause.downcast_ref::<agent::verify::VerifyError>().is_some()
+        || cause
+            .downcast_ref::<nn::serialize::SerializeError>()
+            .is_some()
+        || cause.downcast_ref::<ConfigError>().is_some()
+        || cause.downcast_ref::<agent::config::ReadError>().is_some()
+        || cause
+            .downcast_ref::<report::results_table::TableError>()
+            .is_some()
+        || cause.downcast_ref::<nn::kernel::KernelError>().is_some();
+    unusable.then_some(true)
+}

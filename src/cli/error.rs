@@ -3,12 +3,6 @@
 
 use std::process::ExitCode;
 
-use walker::agent::checkpoint::CheckpointError;
-use walker::agent::config::ConfigError;
-use walker::agent::lock::LockError;
-use walker::agent::TrainError;
-use walker::nn::serialize::SerializeError;
-
 /// A flag, value or file the user gave that cannot be used. Exits with code 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -30,42 +24,7 @@ fn bad_input(cause: &(dyn std::error::Error + 'static)) -> Option<bool> {
     if cause.downcast_ref::<BadInput>().is_some() {
         return Some(true);
     }
-    if let Some(e) = cause.downcast_ref::<TrainError>() {
-        return Some(e.is_bad_input());
-    }
-    if let Some(e) = cause.downcast_ref::<walker::experiment::ExperimentError>() {
-        return Some(e.is_bad_input());
-    }
-    if let Some(e) = cause.downcast_ref::<walker::audit::AuditError>() {
-        return Some(e.is_bad_input());
-    }
-    if let Some(e) = cause.downcast_ref::<LockError>() {
-        return Some(e.is_bad_input());
-    }
-    if let Some(e) = cause.downcast_ref::<walker::report::ReportError>() {
-        return Some(e.is_bad_input());
-    }
-    if let Some(e) = cause.downcast_ref::<walker::study::StudyError>() {
-        return Some(e.is_bad_input());
-    }
-    // Read by eval, act and render: a checkpoint or file that cannot be used; a run folder
-    // that is not what it says.
-    if cause.downcast_ref::<CheckpointError>().is_some()
-        || cause
-            .downcast_ref::<walker::agent::verify::VerifyError>()
-            .is_some()
-        || cause.downcast_ref::<SerializeError>().is_some()
-        || cause.downcast_ref::<ConfigError>().is_some()
-        || cause
-            .downcast_ref::<walker::report::results_table::TableError>()
-            .is_some()
-        || cause
-            .downcast_ref::<walker::nn::kernel::KernelError>()
-            .is_some()
-    {
-        return Some(true);
-    }
-    None
+    walker::is_bad_input(cause)
 }
 
 pub fn exit_code(error: &anyhow::Error) -> ExitCode {
@@ -88,6 +47,7 @@ pub fn report(error: &anyhow::Error) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use walker::agent::{checkpoint::CheckpointError, TrainError};
 
     #[test]
     fn causes_are_joined_once_and_the_outermost_kind_decides_the_exit_code() {
