@@ -27,7 +27,7 @@ impl InProcess<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
-        super::local::before_training(dir, plan)?;
+        let mut known = super::local::before_training(dir, plan)?;
         let mut failures = Vec::new();
         for chain in plan.chains() {
             for (step, run) in chain.iter().enumerate() {
@@ -36,7 +36,10 @@ impl InProcess<'_> {
                 }
                 let folder = run_dir(dir, run);
                 let episodes = plan.episodes_of(run);
-                let mut now = state::check(dir, plan, run)?;
+                let mut now = match known.remove(&run.name()) {
+                    Some(checked) => checked,
+                    None => state::check(dir, plan, run)?,
+                };
                 if now.is_complete() {
                     continue;
                 }

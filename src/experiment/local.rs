@@ -3,6 +3,7 @@
 //! child processes, one after the other. The pool only starts processes and watches
 //! their folders; everything a run does is `walker train`'s.
 
+use std::collections::HashMap;
 use std::fs::{self, File, OpenOptions};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -33,8 +34,14 @@ pub struct LocalEngine<'a> {
 
 /// Before an engine starts anything: no run is held by a live process (an orphan of a
 /// killed comparison would train beside the new one), and every folder is what the plan
-/// says.
-pub fn before_training(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentError> {
+/// says. Returns where each run stands, by name: what the engine goes by when it first
+/// comes to a run (nothing but the engine writes in them meanwhile), so that a folder is
+/// verified once before its training.
+pub fn before_training(
+    dir: &Path,
+    plan: &ComparePlan,
+) -> Result<HashMap<String, RunState>, ExperimentError> {
+    let mut states = HashMap::new();
     for run in plan.runs() {
         let folder = run_dir(dir, &run);
         if crate::agent::lock::is_held(&folder) {
@@ -47,9 +54,9 @@ pub fn before_training(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentE
                 ),
             });
         }
-        state::check(dir, plan, &run)?;
+        states.insert(run.name(), state::check(dir, plan, &run)?);
     }
-    Ok(())
+    Ok(states)
 }
 
 /// The log of a run's process: `DIR/logs/NAME.log` (outside the run folder, which stays
@@ -74,9 +81,9 @@ impl LocalEngine<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
     ) -> Result<Outcome, ExperimentError> {
-        before_training(dir, plan)?;
+        let mut known = before_training(dir, plan)?;
         let mut slots: Vec<Slot> = Vec::new();
-        let result = self.pool(dir, plan, events, &mut slots);
+        let result = self.pool(dir, plan, events, &mut slots, &mut known);
         if result.is_err() {
             // Nothing is left running (and holding its run's lock) behind an error.
             for slot in &slots {
@@ -95,6 +102,7 @@ impl LocalEngine<'_> {
         plan: &ComparePlan,
         events: &mut dyn FnMut(Event<'_>),
         slots: &mut Vec<Slot>,
+        known: &mut HashMap<String, RunState>,
     ) -> Result<Outcome, ExperimentError> {
         let logs = dir.join("logs");
         fs::create_dir_all(&logs).map_err(|source| ExperimentError::Io {
@@ -109,7 +117,7 @@ impl LocalEngine<'_> {
             let stopping = self.interrupt.load(Ordering::SeqCst);
             while !stopping && slots.len() < self.workers {
                 let Some(chain) = queue.pop() else { break };
-                if let Some(slot) = self.start_chain(dir, plan, chain, 0, events)? {
+                if let Some(slot) = self.start_chain(dir, plan, chain, 0, events, known)? {
                     slots.push(slot);
                 }
             }
@@ -157,7 +165,9 @@ impl LocalEngine<'_> {
                     });
                     let next = slot.step + 1;
                     if !self.interrupt.load(Ordering::SeqCst) && next < slot.chain.len() {
-                        if let Some(s) = self.start_chain(dir, plan, slot.chain, next, events)? {
+                        if let Some(s) =
+                            self.start_chain(dir, plan, slot.chain, next, events, known)?
+                        {
                             slots.push(s);
                         }
                     }
@@ -204,12 +214,16 @@ impl LocalEngine<'_> {
         chain: Vec<RunSpec>,
         mut step: usize,
         events: &mut dyn FnMut(Event<'_>),
+        known: &mut HashMap<String, RunState>,
     ) -> Result<Option<Slot>, ExperimentError> {
         while step < chain.len() {
             let run = chain[step].clone();
             let folder = run_dir(dir, &run);
             let episodes = plan.episodes_of(&run);
-            let mut now = state::check(dir, plan, &run)?;
+            let mut now = match known.remove(&run.name()) {
+                Some(checked) => checked,
+                None => state::check(dir, plan, &run)?,
+            };
             if now.is_complete() {
                 step += 1;
                 continue;
