@@ -19,9 +19,9 @@ pub struct InProcess<'a> {
     pub interrupt: &'a AtomicBool,
 }
 
-impl InProcess<'_> {
+impl Engine for InProcess<'_> {
     /// Trains every run of `plan` in `dir` that is not complete.
-    pub fn run(
+    fn train(
         &self,
         dir: &Path,
         plan: &ComparePlan,
@@ -112,16 +112,5 @@ impl InProcess<'_> {
             interrupted,
             failures,
         })
-    }
-}
-
-impl Engine for InProcess<'_> {
-    fn train(
-        &self,
-        dir: &Path,
-        plan: &ComparePlan,
-        events: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Outcome, ExperimentError> {
-        self.run(dir, plan, events)
     }
 }

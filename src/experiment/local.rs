@@ -59,23 +59,10 @@ pub fn before_training(
     Ok(states)
 }
 
-/// The log of a run's process: `DIR/logs/NAME.log` (outside the run folder, which stays
-/// what `walker train` wrote whichever engine ran it).
-pub fn log_path(dir: &Path, run: &RunSpec) -> PathBuf {
-    dir.join("logs").join(format!("{}.log", run.name()))
-}
-
-struct Slot {
-    chain: Vec<RunSpec>,
-    step: usize,
-    child: Child,
-    shown: u64,
-}
-
-impl LocalEngine<'_> {
+impl Engine for LocalEngine<'_> {
     /// Trains every run of `plan` in `dir` that is not complete. Each run must be planned
     /// (its config.toml written) or checkpointed before.
-    pub fn run(
+    fn train(
         &self,
         dir: &Path,
         plan: &ComparePlan,
@@ -95,7 +82,22 @@ impl LocalEngine<'_> {
         }
         result
     }
+}
 
+/// The log of a run's process: `DIR/logs/NAME.log` (outside the run folder, which stays
+/// what `walker train` wrote whichever engine ran it).
+pub fn log_path(dir: &Path, run: &RunSpec) -> PathBuf {
+    dir.join("logs").join(format!("{}.log", run.name()))
+}
+
+struct Slot {
+    chain: Vec<RunSpec>,
+    step: usize,
+    child: Child,
+    shown: u64,
+}
+
+impl LocalEngine<'_> {
     fn pool(
         &self,
         dir: &Path,
@@ -305,15 +307,4 @@ fn ask_to_stop(child: &Child) {
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status();
-}
-
-impl Engine for LocalEngine<'_> {
-    fn train(
-        &self,
-        dir: &Path,
-        plan: &ComparePlan,
-        events: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Outcome, ExperimentError> {
-        self.run(dir, plan, events)
-    }
 }
