@@ -1,5 +1,6 @@
-//! Timing of whole training steps (`walker bench learner`): act, explore, step the env,
-//! store, sample and update, as the trainer's loop does them, without its files.
+//! Timing of whole training steps (`walker bench learner`): explore, step the env, store
+//! (through the trainer's own `store`), sample and update, as the trainer's loop does them
+//! once learning has started, without its files.
 
 use std::time::Instant;
 
@@ -45,13 +46,7 @@ pub fn training_steps_per_s(
         }
         let action = learner.explore(&obs, &mut rng);
         let s = env.step(&action)?;
-        replay.push(
-            &obs,
-            &action.map(|a| a as f32),
-            s.reward as f32,
-            &s.obs,
-            s.terminated,
-        );
+        super::run::store(config, &mut replay, &obs, &action, &s);
         if step >= warmup {
             replay.sample_into(&mut batch, &mut rng);
             learner.update(&batch, &mut rng);

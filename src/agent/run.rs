@@ -16,7 +16,7 @@ use super::learner::Learner;
 use super::lock::{FolderLock, LockError, LOCK_FILE};
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
-use crate::env::{BipedalWalker, EnvError};
+use crate::env::{Action, BipedalWalker, EnvError, Observation, Step};
 use crate::learn::Batch;
 use crate::nn::serialize::Loaded;
 use crate::policy::Policy;
@@ -199,6 +199,28 @@ pub struct Trainer {
     _lock: FolderLock,
 }
 
+/// One env step's transition into the replay buffer as `agent` stores it: the reward that
+/// learning sees (`stored_reward`), and bootstrapping stopped at a termination, and at a
+/// time limit where the preset calls it terminal (the thesis's old Gym API). The trainer's
+/// and the step benchmark's one way of storing.
+pub(crate) fn store(
+    agent: &AgentConfig,
+    replay: &mut Replay,
+    obs: &Observation,
+    action: &Action,
+    step: &Step,
+) {
+    let stop_bootstrap = step.terminated || (agent.time_limit_is_terminal && step.truncated);
+    let reward = agent.stored_reward(step.reward, step.terminated);
+    replay.push(
+        obs,
+        &action.map(|a| a as f32),
+        reward as f32,
+        &step.obs,
+        stop_bootstrap,
+    );
+}
+
 /// Episodes a run's metrics.csv holds (0 without one): rows past the checkpoint included.
 pub fn episodes_written(dir: &Path) -> u64 {
     csv::lines_written::<MetricsRow>(dir)
@@ -317,12 +339,7 @@ impl Trainer {
                     self.learner.explore(&obs, &mut self.exploration_rng)
                 };
                 let step = self.env.step(&action)?;
-                let stop_bootstrap =
-                    step.terminated || (agent.time_limit_is_terminal && step.truncated);
-                let stored = action.map(|a| a as f32);
-                let reward = agent.stored_reward(step.reward, step.terminated);
-                self.replay
-                    .push(&obs, &stored, reward as f32, &step.obs, stop_bootstrap);
+                store(&agent, &mut self.replay, &obs, &action, &step);
                 if agent.updates_at(self.env_steps, self.replay.len()) {
                     self.replay
                         .sample_into(&mut self.batch, &mut self.replay_rng);
