@@ -205,23 +205,8 @@ impl Study {
             }
         }
         let existed = dir.exists();
-        // Refused before the folder's lock file is written: a folder that holds something
-        // is started over only with `force`, and only if it is a comparison's.
-        let held: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map(|entries| {
-                entries
-                    .filter_map(|e| e.ok())
-                    .filter(|e| e.file_name() != LOCK_FILE)
-                    .map(|e| e.path())
-                    .collect()
-            })
-            .unwrap_or_default();
-        if !held.is_empty() && !force {
-            return Err(StudyError::NotEmpty(dir.to_path_buf()));
-        }
-        if !held.is_empty() && !dir.join(PLAN_FILE).is_file() {
-            return Err(StudyError::NotAStudy(dir.to_path_buf()));
-        }
+        // Refused before the folder's lock file is written.
+        refuse_unless_startable(dir, force)?;
         let lock = Self::claim(dir)?;
         if force && slurm::is_slurm(dir) {
             // Tasks still queued would train into the new comparison's folders.
@@ -233,7 +218,7 @@ impl Study {
                 });
             }
         }
-        clear_for_a_new_study(dir, force)?;
+        clear_for_a_new_study(dir)?;
         plan.write(dir)?;
         experiment::replan_missing(dir, &plan)?;
         let mut study = Study {
@@ -387,27 +372,44 @@ impl Study {
     }
 }
 
-/// A new study's folder must be empty, or is emptied with `force`: everything in it
+/// The entries of `dir` but its lock file (none when it is not there).
+fn entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    match std::fs::read_dir(dir) {
+        Ok(entries) => Ok(entries
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name() != LOCK_FILE)
+            .map(|e| e.path())
+            .collect()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(e),
+    }
+}
+
+/// A new study's folder must be empty, or started over with `force`, and then only if it
+/// is a comparison's: nothing is deleted from a folder that is not one.
+fn refuse_unless_startable(dir: &Path, force: bool) -> Result<(), StudyError> {
+    let held = entries(dir).map_err(|source| StudyError::Clearing {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    if !held.is_empty() && !force {
+        return Err(StudyError::NotEmpty(dir.to_path_buf()));
+    }
+    if !held.is_empty() && !dir.join(PLAN_FILE).is_file() {
+        return Err(StudyError::NotAStudy(dir.to_path_buf()));
+    }
+    Ok(())
+}
+
+/// Empties a new study's folder ([`refuse_unless_startable`] allowed it): everything in it
 /// removed, but only once every run folder's lock is held (not while a `train --resume`
 /// writes there), and nothing at all when one is held.
-fn clear_for_a_new_study(dir: &Path, force: bool) -> Result<(), StudyError> {
+fn clear_for_a_new_study(dir: &Path) -> Result<(), StudyError> {
     let clearing = |path: &Path| {
         let path = path.to_path_buf();
         move |source| StudyError::Clearing { path, source }
     };
-    let others: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(clearing(dir))?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name() != LOCK_FILE)
-        .map(|e| e.path())
-        .collect();
-    if !others.is_empty() && !force {
-        return Err(StudyError::NotEmpty(dir.to_path_buf()));
-    }
-    if !others.is_empty() && !dir.join(PLAN_FILE).is_file() {
-        // Starting over starts a comparison over; it does not empty folders that are not one.
-        return Err(StudyError::NotAStudy(dir.to_path_buf()));
-    }
+    let others = entries(dir).map_err(clearing(dir))?;
     let run_locks = others
         .iter()
         .filter(|p| p.join(LOCK_FILE).is_file())

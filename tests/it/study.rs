@@ -190,6 +190,24 @@ fn a_plan_that_cannot_be_a_study_is_refused_before_anything_is_written() {
         Study::create(&out, bad, false, &[]),
         Err(StudyError::GridFieldTwice(f)) if f == "tau"
     ));
+    // A folder that holds something is started over only when asked, and only if it is a
+    // comparison's: nothing deleted, not even a lock file written, when refused.
+    let other = dir.path().join("other");
+    fs::create_dir_all(&other).unwrap();
+    fs::write(other.join("notes.txt"), "mine").unwrap();
+    assert!(matches!(
+        Study::create(&other, plan(vec![0], 1), false, &[]),
+        Err(StudyError::NotEmpty(_))
+    ));
+    assert!(matches!(
+        Study::create(&other, plan(vec![0], 1), true, &[]),
+        Err(StudyError::NotAStudy(_))
+    ));
+    let left: Vec<_> = fs::read_dir(&other)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, vec![std::ffi::OsString::from("notes.txt")]);
     let missing = dir.path().join("no-such-comparison");
     assert!(matches!(
         Study::create(&out, plan(vec![0], 1), false, &[missing.as_path()]),
