@@ -2,12 +2,18 @@
 //! to load its actor alone, what its checkpoint holds, and how reports show it. Adding an
 //! algorithm is its file in `learn/`, its preset section and a row here.
 
+use serde::Serialize;
+
 use super::config::{AgentConfig, Algo, ConfigError, Preset};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
-use crate::learn::noisy_actor::{self, ActorAlone, NoisyActorCritic};
-use crate::learn::sac::{self, SacActorAlone, SacAgent};
+use crate::learn::algorithm::Refused;
+use crate::learn::noise::NoiseConfig;
+use crate::learn::noisy_actor::{
+    self, ActorAlone, DdpgSettings, ExploreSettings, NoisyActorCritic, Td3Settings,
+};
+use crate::learn::sac::{self, SacActorAlone, SacAgent, SacSettings};
 use crate::learn::squashed_gaussian::SquashedGaussianActor;
-use crate::learn::study;
+use crate::learn::study::{self, LearnerConfig, SacLearnerConfig};
 use crate::learn::{Algorithm, DeterministicActor, Network, SequentialActor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
@@ -48,17 +54,18 @@ pub struct AlgorithmInfo {
     pub stream: u64,
     /// Its networks as a checkpoint saves them (`NAME.safetensors`), the actor first.
     pub networks: &'static [&'static str],
-    /// Whether it reads the entropy temperature's fields (`alpha_lr`, ...).
-    pub reads_temperature: bool,
     /// What the dissertation reports of it (None: the study did not run it).
     pub study: Option<StudyClaims>,
-    /// A learner, its networks initialised from `rng`.
-    pub build: fn(&AgentConfig, &mut Pcg64) -> Box<dyn Algorithm>,
+    /// Its own settings' fields, as config files and `--set` spell them.
+    pub fields: &'static [&'static str],
+    /// Drops from its part of a table what files written before each algorithm had its own
+    /// settings carry of other algorithms' fields at values that change nothing; refuses
+    /// such a field at a value that would.
+    pub drop_inert: fn(&mut toml::Table) -> Result<(), Refused>,
+    /// Its own settings from its part of a table (every field one of `fields`).
+    pub parse: fn(toml::Table) -> Result<AlgoSettings, ConfigError>,
     /// Its actor alone from a state dict, the hidden widths those of the file.
     pub load_actor: fn(&Loaded, [usize; 2]) -> LoadedActor,
-    /// The step counts its optimizers have after `updates` updates, in the order of
-    /// `Algorithm::optimizers`: what verify expects of a checkpoint.
-    pub optimizer_steps: fn(&AgentConfig, u64) -> Vec<u64>,
 }
 
 pub const ALGORITHMS: [AlgorithmInfo; 3] = [
@@ -69,14 +76,14 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
         colour: (31, 119, 180),
         stream: 2,
         networks: &noisy_actor::NETWORKS,
-        reads_temperature: false,
         study: Some(StudyClaims {
             early_score_episode: 100,
             after_pretraining: AfterPretraining::FirstScoreOf300,
         }),
-        build: build_td3,
+        fields: &Td3Settings::FIELDS,
+        drop_inert: Td3Settings::drop_inert,
+        parse: |own| Ok(AlgoSettings::Td3(own_settings(own)?)),
         load_actor: load_td3_actor,
-        optimizer_steps: delayed_actor_steps,
     },
     AlgorithmInfo {
         algo: Algo::Ddpg,
@@ -85,14 +92,14 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
         colour: (214, 39, 40),
         stream: 1,
         networks: &noisy_actor::NETWORKS,
-        reads_temperature: false,
         study: Some(StudyClaims {
             early_score_episode: 200,
             after_pretraining: AfterPretraining::BestMean100,
         }),
-        build: build_ddpg,
+        fields: &DdpgSettings::FIELDS,
+        drop_inert: DdpgSettings::drop_inert,
+        parse: |own| Ok(AlgoSettings::Ddpg(own_settings(own)?)),
         load_actor: load_ddpg_actor,
-        optimizer_steps: delayed_actor_steps,
     },
     AlgorithmInfo {
         algo: Algo::Sac,
@@ -101,11 +108,11 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
         colour: (44, 160, 44),
         stream: 3,
         networks: &sac::NETWORKS,
-        reads_temperature: true,
         study: None,
-        build: build_sac,
+        fields: &SacSettings::FIELDS,
+        drop_inert: SacSettings::drop_inert,
+        parse: |own| Ok(AlgoSettings::Sac(own_settings(own)?)),
         load_actor: load_sac_actor,
-        optimizer_steps: sac_steps,
     },
 ];
 
@@ -119,32 +126,155 @@ impl Algo {
     }
 }
 
-/// Refuses a configuration that sets fields `algo` does not read (SAC's temperature on
-/// another algorithm), which would otherwise be silently ignored.
-pub fn check_fields(algo: Algo, config: &AgentConfig) -> Result<(), ConfigError> {
-    if algo.info().reads_temperature {
-        return Ok(());
+/// An algorithm's own settings, beside the shared ones in [`AgentConfig`]; in a file, its
+/// fields in the same table as theirs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum AlgoSettings {
+    Td3(Td3Settings),
+    Ddpg(DdpgSettings),
+    Sac(SacSettings),
+}
+
+impl AlgoSettings {
+    pub fn algo(&self) -> Algo {
+        match self {
+            AlgoSettings::Td3(_) => Algo::Td3,
+            AlgoSettings::Ddpg(_) => Algo::Ddpg,
+            AlgoSettings::Sac(_) => Algo::Sac,
+        }
     }
-    match config.temperature_fields_set().first() {
-        Some(field) => Err(ConfigError(format!(
-            "config field '{field}' is an entropy temperature's, which {algo} does not have"
-        ))),
-        None => Ok(()),
+
+    /// `algo`'s settings from the fields of a table that are not shared ones.
+    pub fn from_table(algo: Algo, mut own: toml::Table) -> Result<AlgoSettings, ConfigError> {
+        let row = algo.info();
+        (row.drop_inert)(&mut own)?;
+        if let Some(key) = own.keys().find(|k| !row.fields.contains(&k.as_str())) {
+            return Err(not_read(algo, key));
+        }
+        (row.parse)(own)
+    }
+
+    /// Its rules (the shared settings' are `AgentConfig::validate`'s).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        Ok(match self {
+            AlgoSettings::Td3(own) => own.check(),
+            AlgoSettings::Ddpg(own) => own.check(),
+            AlgoSettings::Sac(own) => own.check(),
+        }?)
     }
 }
 
-fn build_td3(config: &AgentConfig, rng: &mut Pcg64) -> Box<dyn Algorithm> {
-    let core = study::td3(&config.learner(), rng);
-    Box::new(NoisyActorCritic::new(core, config.explore()))
+fn own_settings<S: serde::de::DeserializeOwned>(own: toml::Table) -> Result<S, ConfigError> {
+    toml::Value::Table(own)
+        .try_into()
+        .map_err(|e| ConfigError(e.to_string()))
 }
 
-fn build_ddpg(config: &AgentConfig, rng: &mut Pcg64) -> Box<dyn Algorithm> {
-    let core = study::ddpg(&config.learner(), rng);
-    Box::new(NoisyActorCritic::new(core, config.explore()))
+/// Why `algo` refuses the field `key`: another algorithm's, one it reads only with other
+/// settings of its own (the Ornstein-Uhlenbeck fields beside Gaussian noise), or no field
+/// at all.
+pub fn not_read(algo: Algo, key: &str) -> ConfigError {
+    let owners: Vec<&str> = ALGORITHMS
+        .iter()
+        .filter(|row| row.fields.contains(&key))
+        .map(|row| row.label)
+        .collect();
+    let label = algo.info().label;
+    ConfigError(if owners.contains(&label) {
+        format!("config field '{key}' is not read by {label} with these settings (the Ornstein-Uhlenbeck fields need exploration = \"ou\")")
+    } else if owners.is_empty() {
+        format!("unknown config field '{key}'")
+    } else {
+        format!(
+            "config field '{key}' is {}'s, which {label} does not read",
+            owners.join("'s and ")
+        )
+    })
 }
 
-fn build_sac(config: &AgentConfig, rng: &mut Pcg64) -> Box<dyn Algorithm> {
-    Box::new(SacAgent::new(study::sac(&config.sac(), rng)))
+impl AgentConfig {
+    /// Its algorithm.
+    pub fn algo(&self) -> Algo {
+        self.algo.algo()
+    }
+
+    /// A learner of these settings, its networks initialised from `rng`.
+    pub fn build(&self, rng: &mut Pcg64) -> Box<dyn Algorithm> {
+        match &self.algo {
+            AlgoSettings::Td3(own) => {
+                let core = study::td3(
+                    &self.learner_with(own.policy_delay, own.target_noise()),
+                    rng,
+                );
+                Box::new(NoisyActorCritic::new(core, own.explore.config()))
+            }
+            AlgoSettings::Ddpg(own) => {
+                let core = study::ddpg(&self.learner_with(1, None), rng);
+                Box::new(NoisyActorCritic::new(core, own.explore.config()))
+            }
+            AlgoSettings::Sac(own) => Box::new(SacAgent::new(study::sac(&self.sac_with(own), rng))),
+        }
+    }
+
+    /// The step counts its optimizers have after `updates` updates, in the order of
+    /// `Algorithm::optimizers`: what verify expects of a checkpoint. TD3 steps its actor
+    /// every `policy_delay` updates, DDPG at every one; SAC steps its actor and critics at
+    /// every update, its temperature when it is learned.
+    pub fn optimizer_steps(&self, updates: u64) -> Vec<u64> {
+        match &self.algo {
+            AlgoSettings::Td3(own) => vec![updates / own.policy_delay, updates],
+            AlgoSettings::Ddpg(_) => vec![updates, updates],
+            AlgoSettings::Sac(own) => {
+                vec![updates, updates, if own.autotune { updates } else { 0 }]
+            }
+        }
+    }
+
+    /// TD3's or DDPG's learner configuration (benchmarks and tests build one alone).
+    ///
+    /// # Panics
+    /// On SAC's settings.
+    pub fn learner(&self) -> LearnerConfig {
+        match &self.algo {
+            AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
+            AlgoSettings::Ddpg(_) => self.learner_with(1, None),
+            AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
+        }
+    }
+
+    /// SAC's learner configuration.
+    ///
+    /// # Panics
+    /// On another algorithm's settings.
+    pub fn sac(&self) -> SacLearnerConfig {
+        match &self.algo {
+            AlgoSettings::Sac(own) => self.sac_with(own),
+            other => panic!("{}'s settings make no SAC learner", other.algo()),
+        }
+    }
+
+    /// How TD3's or DDPG's actor explores (None: SAC samples its policy).
+    pub fn explore(&self) -> Option<&ExploreSettings> {
+        match &self.algo {
+            AlgoSettings::Td3(own) => Some(&own.explore),
+            AlgoSettings::Ddpg(own) => Some(&own.explore),
+            AlgoSettings::Sac(_) => None,
+        }
+    }
+
+    pub fn explore_mut(&mut self) -> Option<&mut ExploreSettings> {
+        match &mut self.algo {
+            AlgoSettings::Td3(own) => Some(&mut own.explore),
+            AlgoSettings::Ddpg(own) => Some(&mut own.explore),
+            AlgoSettings::Sac(_) => None,
+        }
+    }
+
+    /// The exploration noise of TD3's or DDPG's actor (None: SAC samples its policy).
+    pub fn noise(&self) -> Option<NoiseConfig> {
+        self.explore().map(ExploreSettings::noise)
+    }
 }
 
 fn load_td3_actor(file: &Loaded, hidden: [usize; 2]) -> LoadedActor {
@@ -163,21 +293,6 @@ fn load_sac_actor(file: &Loaded, hidden: [usize; 2]) -> LoadedActor {
     let mut net = SquashedGaussianActor::new(OBS_DIM, ACT_DIM, hidden, &mut Pcg64::new(0, 0));
     net.load_state_dict(file, "", Match::Strict)?;
     Ok(Box::new(SacActorAlone::new(net)))
-}
-
-/// TD3's and DDPG's: the actor every `policy_delay` updates, the critic every update.
-fn delayed_actor_steps(config: &AgentConfig, updates: u64) -> Vec<u64> {
-    vec![updates / config.policy_delay, updates]
-}
-
-/// SAC's: actor and critics every update, the temperature when it is learned.
-fn sac_steps(config: &AgentConfig, updates: u64) -> Vec<u64> {
-    let alpha = if config.sac().update.autotune {
-        updates
-    } else {
-        0
-    };
-    vec![updates, updates, alpha]
 }
 
 #[cfg(test)]
@@ -202,12 +317,13 @@ mod tests {
     fn each_row_builds_a_learner_with_the_networks_and_optimizers_it_names() {
         for row in &ALGORITHMS {
             let config = AgentConfig::preset(row.default_preset, row.algo);
-            let learner = (row.build)(&config, &mut Pcg64::new(1, 0));
+            assert_eq!(config.algo(), row.algo);
+            let learner = config.build(&mut Pcg64::new(1, 0));
             assert_eq!(learner.network_names(), row.networks, "{}", row.label);
             assert_eq!(row.networks[0], "actor");
             assert_eq!(
                 learner.optimizers().len(),
-                (row.optimizer_steps)(&config, 10).len(),
+                config.optimizer_steps(10).len(),
                 "{}",
                 row.label
             );
@@ -215,13 +331,99 @@ mod tests {
     }
 
     #[test]
-    fn temperature_fields_are_refused_where_nothing_reads_them() {
-        let mut td3 = AgentConfig::preset(Preset::Corrected, Algo::Td3);
-        assert!(check_fields(Algo::Td3, &td3).is_ok());
-        td3.alpha_lr = Some(1e-3);
-        let e = check_fields(Algo::Td3, &td3).unwrap_err().to_string();
-        assert!(e.contains("'alpha_lr'") && e.contains("td3"), "{e}");
+    fn each_rows_fields_are_what_its_settings_write() {
+        // Every field a row names is one its settings write (the Ornstein-Uhlenbeck ones
+        // where the noise is), and each is written by exactly the rows naming it.
+        for row in &ALGORITHMS {
+            let mut config = AgentConfig::preset(row.default_preset, row.algo);
+            if let Some(explore) = config.explore_mut() {
+                explore.exploration = crate::learn::noise::Exploration::Ou;
+                explore.ou_theta = Some(0.15);
+                explore.ou_increments = Some(crate::learn::noise::Increments::Normal);
+                explore.ou_reset_each_episode = Some(true);
+            }
+            let own = toml::Table::try_from(config.algo).unwrap();
+            let mut written: Vec<&str> = own.keys().map(String::as_str).collect();
+            let mut named = row.fields.to_vec();
+            written.sort();
+            named.sort();
+            assert_eq!(written, named, "{}", row.label);
+        }
+    }
+
+    #[test]
+    fn another_algorithms_field_is_refused_by_name() {
+        let td3 = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+        let e = td3
+            .with_overrides(&["alpha_lr=0.001".into()])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "'alpha_lr=0.001': config field 'alpha_lr' is SAC's, which TD3 does not read"
+        );
+        let ddpg = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
+        let e = ddpg
+            .with_overrides(&["policy_delay=2".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("'policy_delay' = 2: DDPG updates its actor at every update"),
+            "{e}"
+        );
+        let e = ddpg
+            .with_overrides(&["target_noise=0".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("'target_noise' is TD3's, which DDPG does not read"),
+            "{e}"
+        );
         let sac = AgentConfig::preset(Preset::Paper, Algo::Sac);
-        assert!(check_fields(Algo::Sac, &sac).is_ok());
+        let e = sac
+            .with_overrides(&["clip_actions=false".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("'clip_actions' is TD3's and DDPG's, which SAC does not read"),
+            "{e}"
+        );
+        let e = td3
+            .with_overrides(&["ou_theta=0.15".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not read by TD3 with these settings"), "{e}");
+        let e = td3
+            .with_overrides(&["bogus=1".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown config field 'bogus'"), "{e}");
+    }
+
+    #[test]
+    fn td3_switches_to_ou_noise_with_its_fields_in_any_order() {
+        let td3 = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+        let ou = [
+            "ou_theta=0.15",
+            "exploration=\"ou\"",
+            "ou_increments=\"normal\"",
+            "ou_reset_each_episode=true",
+        ]
+        .map(String::from);
+        let set = td3.with_overrides(&ou).unwrap();
+        let explore = set.explore().unwrap();
+        assert_eq!(explore.ou_theta, Some(0.15));
+        assert_eq!(explore.exploration, crate::learn::noise::Exploration::Ou);
+        let e = td3.with_overrides(&ou[1..2]).unwrap_err().to_string();
+        assert!(
+            e.contains("Ornstein-Uhlenbeck noise needs 'ou_theta'"),
+            "{e}"
+        );
+        // Back to Gaussian: the base's Ornstein-Uhlenbeck fields go with its noise.
+        let ddpg = AgentConfig::preset(Preset::Thesis, Algo::Ddpg);
+        let gaussian = ddpg
+            .with_overrides(&["exploration=\"gaussian\"".into()])
+            .unwrap();
+        assert_eq!(gaussian.explore().unwrap().ou_theta, None);
     }
 }

@@ -110,11 +110,17 @@ mod run;
 mod settings;
 
 pub use run::{InitFrom, ReadError, RunConfig, RunSettings};
-pub use settings::{AgentConfig, ENV_FALL_REWARD, TEMPERATURE_FIELDS};
+pub use settings::{AgentConfig, UnresolvedAgent, ENV_FALL_REWARD};
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{0}")]
 pub struct ConfigError(pub String);
+
+impl From<crate::learn::algorithm::Refused> for ConfigError {
+    fn from(refused: crate::learn::algorithm::Refused) -> ConfigError {
+        ConfigError(refused.to_string())
+    }
+}
 
 fn bad(field: &str, value: impl fmt::Display, why: &str) -> ConfigError {
     ConfigError(format!("config field '{field}' = {value}: {why}"))

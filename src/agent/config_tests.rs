@@ -129,8 +129,8 @@ fn fields_at_their_defaults_stay_out_of_config_toml_and_can_be_set() {
         .is_err());
     let text = toml::to_string(&set).unwrap();
     assert!(text.contains("random_steps = 10000") && text.contains("fall_reward = -10.0"));
-    let read: AgentConfig = toml::from_str(&text).unwrap();
-    assert_eq!(read, set);
+    let read: crate::agent::config::UnresolvedAgent = toml::from_str(&text).unwrap();
+    assert_eq!(read.resolve(Algo::Td3).unwrap(), set);
     let merged = agent
         .merge_toml(
             Algo::Td3,
@@ -147,20 +147,23 @@ random_steps = 500
 fn presets_carry_the_study_settings() {
     let td3 = AgentConfig::preset(Preset::Thesis, Algo::Td3);
     assert_eq!(td3.buffer_size, 50_000);
-    assert_eq!(td3.policy_delay, 2);
+    assert_eq!(td3.optimizer_steps(10), [5, 10], "policy_delay = 2");
     assert!(td3.time_limit_is_terminal);
     let ddpg = AgentConfig::preset(Preset::Thesis, Algo::Ddpg);
     assert_eq!(ddpg.buffer_size, 1_000_000);
-    assert_eq!(ddpg.ou_increments, Increments::Uniform);
-    assert!(!ddpg.clip_actions);
+    let noise = ddpg.explore().unwrap();
+    assert_eq!(noise.ou_increments, Some(Increments::Uniform));
+    assert!(!noise.clip_actions);
     let fixed = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
-    assert_eq!(fixed.ou_increments, Increments::Normal);
-    assert!(fixed.ou_reset_each_episode && !fixed.time_limit_is_terminal);
+    let fixed_noise = fixed.explore().unwrap();
+    assert_eq!(fixed_noise.ou_increments, Some(Increments::Normal));
+    assert!(fixed_noise.ou_reset_each_episode == Some(true) && !fixed.time_limit_is_terminal);
     // Corrected differs from thesis only where the bugs were.
     let mut expect = ddpg.clone();
-    expect.ou_increments = Increments::Normal;
-    expect.ou_reset_each_episode = true;
-    expect.clip_actions = true;
+    let e = expect.explore_mut().unwrap();
+    e.ou_increments = Some(Increments::Normal);
+    e.ou_reset_each_episode = Some(true);
+    e.clip_actions = true;
     expect.time_limit_is_terminal = false;
     assert_eq!(fixed, expect);
     let mut t = td3.clone();
@@ -306,4 +309,106 @@ fn run_config_round_trips_through_toml() {
     };
     let text = run.to_toml();
     assert_eq!(RunConfig::from_toml(&text, "c").unwrap(), run);
+}
+
+#[test]
+fn every_preset_section_names_only_fields_its_algorithm_reads() {
+    for preset in [
+        Preset::Thesis,
+        Preset::Corrected,
+        Preset::Tuned,
+        Preset::Paper,
+    ] {
+        let table: toml::Table = preset.toml().parse().unwrap();
+        for (name, section) in &table {
+            let algo: Algo = name.parse().unwrap();
+            let keys: Vec<String> = section.as_table().unwrap().keys().cloned().collect();
+            AgentConfig::preset(preset, algo)
+                .check_given(&keys)
+                .unwrap_or_else(|e| panic!("preset '{}' [{name}]: {e}", preset.name()));
+        }
+    }
+}
+
+/// A published run's folder.
+fn published(folder: &str, run: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts/results")
+        .join(folder)
+        .join(run)
+}
+
+#[test]
+fn configs_written_before_each_algorithm_had_its_own_settings_read_as_they_trained() {
+    // Published runs list every algorithm's fields; each reads as its algorithm's settings
+    // (the preset it trained on), and a config.toml written now lists only those.
+    for (folder, run, preset, stale) in [
+        (
+            "compare-td3-sac-3seeds",
+            "td3-seed0",
+            Preset::Corrected,
+            "ou_theta",
+        ),
+        (
+            "compare-corrected-5seeds",
+            "ddpg-seed0",
+            Preset::Corrected,
+            "policy_delay",
+        ),
+        (
+            "compare-td3-sac-3seeds",
+            "sac-seed0",
+            Preset::Paper,
+            "clip_actions",
+        ),
+    ] {
+        let (config, text) = RunConfig::read_with_text(&published(folder, run)).unwrap();
+        assert!(text.contains(&format!("\n{stale} = ")), "{run}");
+        assert_eq!(
+            config.agent,
+            AgentConfig::preset(preset, config.algo),
+            "{run}"
+        );
+        let now = config.to_toml();
+        assert!(!now.contains(&format!("\n{stale} = ")), "{run}: {now}");
+        assert_eq!(RunConfig::parse(&now, "now").unwrap(), config, "{run}");
+        // What a report shows is the file as written.
+        assert_eq!(
+            format!(
+                "{}{}",
+                &text[..text.find('\n').unwrap() + 1],
+                RunConfig::recorded(&text)
+            ),
+            text
+        );
+    }
+    // A DDPG that a file gives a delayed actor or target noise is not this walker's DDPG.
+    let (_, text) =
+        RunConfig::read_with_text(&published("compare-corrected-5seeds", "ddpg-seed0")).unwrap();
+    for (from, to, why) in [
+        (
+            "policy_delay = 1",
+            "policy_delay = 2",
+            "'policy_delay' = 2: DDPG updates its actor at every update",
+        ),
+        (
+            "target_noise = 0.0",
+            "target_noise = 0.2",
+            "'target_noise' = 0.2: DDPG's target policy is not smoothed",
+        ),
+    ] {
+        assert!(text.contains(from));
+        let e = RunConfig::parse(&text.replace(from, to), "old.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("old.toml: config field ") && e.contains(why),
+            "{e}"
+        );
+    }
+    // A field no algorithm has is still refused in a run's file.
+    let e = RunConfig::parse(&text.replace("[agent]\n", "[agent]\ntua = 1\n"), "old.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown config field 'tua'"), "{e}");
 }

@@ -27,9 +27,10 @@ impl Learner {
     /// Networks initialised from `rng` in the algorithm's order (actor first), targets as
     /// copies.
     pub fn new(algo: Algo, config: &AgentConfig, rng: &mut Pcg64) -> Learner {
+        assert_eq!(algo, config.algo(), "a learner of its own settings' algorithm");
         Learner {
             algo,
-            core: (algo.info().build)(config, rng),
+            core: config.build(rng),
             pool: None,
         }
     }

@@ -95,7 +95,7 @@ fn ddpg_noise_run(preset: Preset) -> (Trainer, tempfile::TempDir, RunConfig) {
     // learning_starts, which a configuration that can never learn is refused for.
     c.agent.buffer_size = 1001;
     c.agent.learning_starts = 1000;
-    c.agent.exploration_sigma = 2.0;
+    c.agent.explore_mut().unwrap().exploration_sigma = 2.0;
     let dir = tempfile::tempdir().unwrap();
     let mut t = trainer(dir.path(), c.clone());
     run(&mut t);
@@ -111,10 +111,10 @@ fn ddpg_noise_carries_over_under_thesis_and_resets_under_corrected() {
         // The noise the loop should have drawn, from a replica of its generator, with the
         // Ornstein-Uhlenbeck process reset at episode starts only under `corrected`.
         let mut rng = Pcg64::for_purpose(c.seed, EXPLORATION_STREAM);
-        let mut replica = crate::learn::noise::Noise::new(c.agent.noise());
+        let mut replica = crate::learn::noise::Noise::new(c.agent.noise().unwrap());
         let mut expected = Vec::new();
         for &len in &lengths {
-            if c.agent.ou_reset_each_episode {
+            if c.agent.explore().unwrap().ou_reset_each_episode == Some(true) {
                 replica.reset();
             }
             for _ in 0..len {
@@ -129,7 +129,7 @@ fn ddpg_noise_carries_over_under_thesis_and_resets_under_corrected() {
             let det = t.learner.act(&o);
             for k in 0..ACT_DIM {
                 let mut a = det[k] as f64 + noise[k];
-                if c.agent.clip_actions {
+                if c.agent.explore().unwrap().clip_actions {
                     a = a.clamp(-1.0, 1.0);
                 }
                 let got = actions[i * ACT_DIM + k];

@@ -104,6 +104,8 @@ impl RunState {
 #[derive(Debug, Clone)]
 pub struct Verified {
     pub config: RunConfig,
+    /// config.toml's text, as the run wrote it.
+    pub config_text: String,
     /// Where the run stands (never `Missing`).
     pub state: RunState,
     /// Whether the folder is a published copy (no checkpoint; the final actor beside the
@@ -143,7 +145,7 @@ pub fn run_folder(
     depth: Depth,
 ) -> Result<Verified, VerifyError> {
     let config_path = RunConfig::path(dir);
-    let config = RunConfig::read(dir).map_err(|e| match e {
+    let (config, config_text) = RunConfig::read_with_text(dir).map_err(|e| match e {
         ReadError::Io { source, .. } => bad(&config_path, format!("cannot read it: {source}")),
         ReadError::Invalid(e) => bad_from(&config_path, e),
     })?;
@@ -348,6 +350,7 @@ pub fn run_folder(
     metrics.truncate(episodes_done as usize);
     Ok(Verified {
         config,
+        config_text,
         state: progress,
         published,
         stale,

@@ -128,8 +128,6 @@ impl RunOptions {
         let agent = agent
             .with_overrides(&self.set)
             .map_err(|e| bad_input!("--set {e}"))?;
-        walker::agent::algorithms::check_fields(algo, &agent)
-            .map_err(|e| bad_input!("--config/--set: {e}"))?;
         let settings = RunSettings {
             preset,
             hardcore: self.hardcore,

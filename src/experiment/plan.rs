@@ -7,15 +7,16 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::ExperimentError;
+use crate::agent::config::{ConfigError, UnresolvedAgent};
 use crate::agent::verify::Expected;
-use crate::agent::{Algo, RunSettings};
+use crate::agent::{AgentConfig, Algo, RunSettings};
 
 pub const PLAN_FILE: &str = "compare.toml";
 
 /// What the comparison was asked to do, kept in its folder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ComparePlan {
+#[serde(deny_unknown_fields, bound(deserialize = "A: Deserialize<'de>"))]
+pub struct ComparePlan<A = AgentConfig> {
     pub algos: Vec<Algo>,
     pub seeds: Vec<u64>,
     /// Episodes of each measured run.
@@ -35,7 +36,7 @@ pub struct ComparePlan {
     /// and what a run folder that went missing is planned again from. Empty in plans
     /// written before they were recorded.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub settings: BTreeMap<String, RunSettings>,
+    pub settings: BTreeMap<String, RunSettings<A>>,
     /// Runs copied from other comparisons (`--reuse`): run folder name -> where from.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub reused: BTreeMap<String, String>,
@@ -260,7 +261,12 @@ impl ComparePlan {
             path: path.clone(),
             source,
         })?;
-        let plan: ComparePlan = toml::from_str(&text).map_err(|e| ExperimentError::BadPlan {
+        let raw: ComparePlan<UnresolvedAgent> =
+            toml::from_str(&text).map_err(|e| ExperimentError::BadPlan {
+                path: path.clone(),
+                reason: e.to_string(),
+            })?;
+        let plan = raw.resolve().map_err(|e| ExperimentError::BadPlan {
             path: path.clone(),
             reason: e.to_string(),
         })?;
@@ -344,6 +350,28 @@ impl ComparePlan {
         let text = toml::to_string_pretty(self).expect("a plan serialises");
         crate::files::write_atomic(&path, text.as_bytes())
             .map_err(|source| ExperimentError::Io { path, source })
+    }
+}
+
+impl ComparePlan<UnresolvedAgent> {
+    /// The plan, each algorithm's settings read as that algorithm's.
+    fn resolve(self) -> Result<ComparePlan, ConfigError> {
+        let settings = self
+            .settings
+            .into_iter()
+            .map(|(name, s)| Ok((name.clone(), s.resolve(name.parse::<Algo>()?)?)))
+            .collect::<Result<_, ConfigError>>()?;
+        Ok(ComparePlan {
+            algos: self.algos,
+            seeds: self.seeds,
+            episodes: self.episodes,
+            pretrain_episodes: self.pretrain_episodes,
+            test_episodes: self.test_episodes,
+            test_seed: self.test_seed,
+            grid: self.grid,
+            settings,
+            reused: self.reused,
+        })
     }
 }
 

@@ -82,6 +82,44 @@ pub trait DeterministicActor: Send {
     fn act(&mut self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM];
 }
 
+/// A setting an algorithm refuses: the field, its value and why (the configuration layer
+/// reports it as it reports its own).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("config field '{field}' = {value}: {why}")]
+pub struct Refused {
+    pub field: &'static str,
+    pub value: String,
+    pub why: String,
+}
+
+impl Refused {
+    pub fn new(field: &'static str, value: impl std::fmt::Display, why: impl Into<String>) -> Self {
+        Refused {
+            field,
+            value: value.to_string(),
+            why: why.into(),
+        }
+    }
+}
+
+/// Checks that `value` (of `field`) is finite and at least 0.
+pub fn non_negative(field: &'static str, value: f64) -> Result<(), Refused> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(Refused::new(field, value, "must be a finite number >= 0"))
+    }
+}
+
+/// Checks that `value` (of `field`) is finite and above 0.
+pub fn positive(field: &'static str, value: f64) -> Result<(), Refused> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Refused::new(field, value, "must be a finite number > 0"))
+    }
+}
+
 /// A network's name that is not one of `names`: the caller asked for what the algorithm
 /// does not have.
 pub fn unknown_network(name: &str, names: &[&str]) -> ! {

@@ -88,7 +88,7 @@ mod tests {
     use crate::agent::config::{AgentConfig, Algo, Preset};
 
     fn long_run_mean(preset: Preset) -> f64 {
-        let mut noise = Noise::new(AgentConfig::preset(preset, Algo::Ddpg).noise());
+        let mut noise = Noise::new(AgentConfig::preset(preset, Algo::Ddpg).noise().unwrap());
         let mut rng = Pcg64::for_purpose(4, 4);
         let n = 20_000;
         (0..n).map(|_| noise.sample(&mut rng)[0]).sum::<f64>() / n as f64
@@ -105,7 +105,11 @@ mod tests {
 
     #[test]
     fn gaussian_noise_has_the_configured_spread() {
-        let mut noise = Noise::new(AgentConfig::preset(Preset::Thesis, Algo::Td3).noise());
+        let mut noise = Noise::new(
+            AgentConfig::preset(Preset::Thesis, Algo::Td3)
+                .noise()
+                .unwrap(),
+        );
         let mut rng = Pcg64::for_purpose(5, 5);
         let xs: Vec<f64> = (0..10_000).map(|_| noise.sample(&mut rng)[2]).collect();
         let var = xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64;

@@ -19,9 +19,10 @@
 
 use ndarray::{Array1, Array2, ArrayView2};
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 
 use super::algorithm::{
-    unknown_network, Algorithm, DeterministicActor, OptimizerSlot, OptimizerView,
+    positive, unknown_network, Algorithm, DeterministicActor, OptimizerSlot, OptimizerView, Refused,
 };
 use super::batch::Batch;
 use super::networks::{CriticNet, Network, Td3Critic};
@@ -32,6 +33,49 @@ use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::{load_state_dict, state_dict, Match};
 use crate::nn::{Adam, AdamConfig, Mode, Params, Real};
 use crate::rng::Pcg64;
+
+/// SAC's own settings (SB3's `ent_coef` and `target_entropy`, CleanRL's `autotune`): its
+/// entropy temperature. SAC explores by sampling its policy and updates its actor at every
+/// update, so TD3's and DDPG's fields are not its.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SacSettings {
+    /// The temperature's Adam learning rate (CleanRL's `q_lr`: the critics').
+    pub alpha_lr: f64,
+    /// The entropy it steers towards (the paper's: minus the action dimensions, -4).
+    pub target_entropy: f64,
+    /// Its start (1: `log_alpha = 0`).
+    pub initial_alpha: f64,
+    /// Whether it is learned; otherwise it stays at `initial_alpha`.
+    pub autotune: bool,
+}
+
+impl SacSettings {
+    pub const FIELDS: [&'static str; 4] =
+        ["alpha_lr", "target_entropy", "initial_alpha", "autotune"];
+
+    /// Drops what configurations written before each algorithm had its own settings gave
+    /// SAC at values it never read: TD3's and DDPG's fields (the delay, the target noise,
+    /// the exploration noise and the action clip).
+    pub fn drop_inert(table: &mut toml::Table) -> Result<(), Refused> {
+        for field in super::noisy_actor::Td3Settings::FIELDS {
+            table.remove(field);
+        }
+        Ok(())
+    }
+
+    pub fn check(&self) -> Result<(), Refused> {
+        positive("alpha_lr", self.alpha_lr)?;
+        positive("initial_alpha", self.initial_alpha)?;
+        if !self.target_entropy.is_finite() {
+            return Err(Refused::new(
+                "target_entropy",
+                self.target_entropy,
+                "must be finite",
+            ));
+        }
+        Ok(())
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SacConfig {

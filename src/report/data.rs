@@ -25,6 +25,8 @@ pub struct RunData {
     pub seed: u64,
     pub hardcore: bool,
     pub config: RunConfig,
+    /// Its settings as its config.toml records them (`RunConfig::recorded`).
+    pub recorded_config: String,
     /// metrics.csv's rows.
     pub episodes: Vec<MetricsRow>,
     /// eval.csv's rows (none without the file: a run that never evaluated).
@@ -126,6 +128,7 @@ impl RunData {
             seed,
             hardcore: config.hardcore,
             config,
+            recorded_config: RunConfig::recorded(&verified.config_text).to_string(),
             episodes,
             evals,
             wall_seconds,

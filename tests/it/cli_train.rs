@@ -353,7 +353,8 @@ fn usage_errors_name_the_flag_and_exit_2() {
         .output()
         .unwrap();
     refused(&out, "preset 'paper' has no settings for td3 (it has: sac)");
-    // SAC's temperature on TD3 would be ignored: refused instead.
+    // A field of another algorithm would be ignored: refused instead, naming whose it is,
+    // from `--set` and from a file alike.
     let out = train(
         "td3",
         &dir.path().join("z"),
@@ -362,7 +363,23 @@ fn usage_errors_name_the_flag_and_exit_2() {
     );
     refused(
         &out,
-        "'alpha_lr' is an entropy temperature's, which td3 does not have",
+        "--set 'alpha_lr=0.001': config field 'alpha_lr' is SAC's, which TD3 does not read",
+    );
+    let file = dir.path().join("ddpg.toml");
+    std::fs::write(&file, "[ddpg]\npolicy_delay = 2\n").unwrap();
+    let out = train(
+        "ddpg",
+        &dir.path().join("z"),
+        1,
+        &["--config", file.to_str().unwrap()],
+    );
+    refused(
+        &out,
+        "ddpg.toml: config field 'policy_delay' = 2: DDPG updates its actor at every update",
+    );
+    assert!(
+        !dir.path().join("z").exists(),
+        "a refused run writes nothing"
     );
     walker()
         .args(["train", "td3", "--episodes", "1", "--preset", "lazy"])

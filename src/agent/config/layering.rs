@@ -1,12 +1,14 @@
 //! Layering: a preset's section, then a TOML file's fields, then `--set` overrides, each
-//! field checked by name, the result validated.
+//! field checked by name, the result validated. What a file or `--set` names must be read
+//! by the algorithm: a field it does not read is refused, not ignored.
 
 use super::settings::optional_fields;
-use super::{AgentConfig, Algo, ConfigError, Preset, RunConfig, TEMPERATURE_FIELDS};
+use super::{AgentConfig, Algo, ConfigError, Preset, RunConfig, UnresolvedAgent};
+use crate::agent::algorithms::{not_read, ALGORITHMS};
 
 impl AgentConfig {
     /// Every field as TOML, those left out of config.toml at their defaults included.
-    fn table(&self) -> toml::Table {
+    pub(super) fn table(&self) -> toml::Table {
         let mut table = toml::Table::try_from(self).expect("a config serialises");
         for (key, value) in optional_fields(self) {
             table.entry(key).or_insert(value);
@@ -14,28 +16,58 @@ impl AgentConfig {
         table
     }
 
-    /// The names of every field, as config files and `--set` spell them.
+    /// The names of every field of every algorithm, as config files and `--set` spell them.
     pub fn field_names() -> Vec<String> {
-        let mut names: Vec<String> = AgentConfig::preset(Preset::Corrected, Algo::Td3)
-            .table()
-            .keys()
-            .cloned()
+        let mut names: Vec<String> = ALGORITHMS
+            .iter()
+            .flat_map(|row| {
+                let own = row.fields.iter().map(|f| f.to_string());
+                AgentConfig::preset(row.default_preset, row.algo)
+                    .table()
+                    .into_iter()
+                    .map(|(k, _)| k)
+                    .chain(own)
+                    .collect::<Vec<_>>()
+            })
             .collect();
-        names.extend(TEMPERATURE_FIELDS.iter().map(|f| f.to_string()));
         names.sort();
+        names.dedup();
         names
     }
 
-    /// The names of the fields this configuration sets (SAC's only where given).
     fn is_field(key: &str) -> bool {
         AgentConfig::field_names().iter().any(|name| name == key)
+    }
+
+    /// An `algo` agent's settings from one table of every field (its values not checked).
+    pub fn from_table(algo: Algo, table: toml::Table) -> Result<AgentConfig, ConfigError> {
+        let raw: UnresolvedAgent = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e| ConfigError(e.to_string()))?;
+        raw.resolve(algo)
+    }
+
+    /// Refuses a field among `given` (what a file or `--set` named) that these settings do
+    /// not have: one the algorithm does not read, or reads only with other settings.
+    pub(super) fn check_given<'a>(
+        &self,
+        given: impl IntoIterator<Item = &'a String>,
+    ) -> Result<(), ConfigError> {
+        let table = self.table();
+        match given
+            .into_iter()
+            .find(|key| !table.contains_key(key.as_str()))
+        {
+            Some(key) => Err(not_read(self.algo(), key)),
+            None => Ok(()),
+        }
     }
 
     /// The preset's section for `algo`; a preset without one is refused (`paper` is SAC's
     /// alone, the study's presets are TD3's and DDPG's).
     pub fn try_preset(preset: Preset, algo: Algo) -> Result<AgentConfig, ConfigError> {
         let table: toml::Table = preset.toml().parse().expect("shipped presets parse");
-        let Some(section) = table.get(algo.name()).cloned() else {
+        let Some(toml::Value::Table(section)) = table.get(algo.name()).cloned() else {
             let has: Vec<&str> = Algo::ALL
                 .into_iter()
                 .filter(|a| table.contains_key(a.name()))
@@ -47,23 +79,26 @@ impl AgentConfig {
                 has.join(", ")
             )));
         };
-        Ok(section.try_into().expect("shipped presets are complete"))
+        Ok(AgentConfig::from_table(algo, section).expect("shipped presets are complete"))
     }
 
     /// The preset's section for `algo`, which it is known to have.
     pub fn preset(preset: Preset, algo: Algo) -> AgentConfig {
         AgentConfig::try_preset(preset, algo).expect("a shipped preset of this algorithm")
     }
-    /// Applies a TOML file on top: its bare fields (for every algorithm), then its `[td3]` /
-    /// `[ddpg]` table for `algo` (the more specific one wins); or a run's own config.toml,
-    /// its `[agent]` table. Every field is checked, the other algorithm's table's too, so
-    /// that a misspelt name is reported rather than silently ignored.
+
+    /// Applies a TOML file on top: its bare fields (for every algorithm: each must be one
+    /// that `algo` reads), then its `[td3]` / `[ddpg]` / `[sac]` table for `algo` (the more
+    /// specific one wins); or a run's own config.toml, its `[agent]` table. Every field is
+    /// checked, the other algorithms' tables' too, so that a misspelt name is reported
+    /// rather than silently ignored.
     pub fn merge_toml(
         &self,
         algo: Algo,
         text: &str,
         source: &str,
     ) -> Result<AgentConfig, ConfigError> {
+        let in_source = |e: ConfigError| ConfigError(format!("{source}: {e}"));
         let table: toml::Table = text
             .parse()
             .map_err(|e| ConfigError(format!("{source}: not valid TOML: {e}")))?;
@@ -77,20 +112,19 @@ impl AgentConfig {
                 )))
             }
         };
-        let mut fields = Vec::new();
-        if let Some(agent) = table.get("agent") {
+        let mut given = Vec::new();
+        if table.contains_key("agent") {
             // A run's own config.toml: all of it must read as one (its other fields are the
-            // run's, not the agent's), and it must be a run of this algorithm.
-            let run: RunConfig =
-                toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))?;
+            // run's, not the agent's), and it must be a run of this algorithm. Its settings
+            // replace the base's whole, as that run trained with them.
+            let run = RunConfig::parse(text, source)?;
             if run.algo != algo {
                 return Err(ConfigError(format!(
                     "{source}: the configuration of a {} run, not {algo}",
                     run.algo
                 )));
             }
-            let agent = agent.as_table().expect("a run's config parsed");
-            fields.extend(agent.iter().map(|(k, v)| (k.clone(), v.clone())));
+            merged = run.agent.table();
         } else {
             let mut own = Vec::new();
             for (key, value) in &table {
@@ -111,32 +145,39 @@ impl AgentConfig {
                     }
                     None => {
                         known(key, "")?;
-                        fields.push((key.clone(), value.clone()));
+                        given.push((key.clone(), value.clone()));
                     }
                 }
             }
-            fields.extend(own);
+            given.extend(own);
         }
-        for (key, value) in fields {
-            known(&key, "")?;
-            merged.insert(key, value);
+        for (key, value) in &given {
+            merged.insert(key.clone(), value.clone());
         }
-        let config: AgentConfig = toml::Value::Table(merged)
-            .try_into()
-            .map_err(|e| ConfigError(format!("{source}: {e}")))?;
+        let config = AgentConfig::from_table(algo, merged).map_err(in_source)?;
+        config
+            .check_given(given.iter().map(|(k, _)| k))
+            .map_err(in_source)?;
         config.validate()?;
         Ok(config)
     }
 
-    /// `key=value` overrides from the command line, values in TOML syntax.
+    /// `key=value` overrides from the command line, values in TOML syntax. All are applied
+    /// before the settings are read again, so that `exploration = "ou"` and its `ou_*`
+    /// fields may come in any order.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<AgentConfig, ConfigError> {
-        let mut config = self.clone();
+        if overrides.is_empty() {
+            self.validate()?;
+            return Ok(self.clone());
+        }
+        let mut table = self.table();
+        let mut given = Vec::new();
+        let mut applied = Vec::new();
         for item in overrides {
             let (key, value) = item
                 .split_once('=')
                 .ok_or_else(|| ConfigError(format!("'{item}': expected FIELD=VALUE")))?;
             let key = key.trim();
-            let mut table = config.table();
             if !AgentConfig::is_field(key) {
                 return Err(ConfigError(format!(
                     "'{item}': unknown config field '{key}'"
@@ -148,9 +189,26 @@ impl AgentConfig {
                 .and_then(|t| t.get("v").cloned())
                 .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
             table.insert(key.to_string(), parsed);
-            config = toml::Value::Table(table)
-                .try_into()
-                .map_err(|e| ConfigError(format!("'{item}': {e}")))?;
+            given.push(key.to_string());
+            applied.push(table.clone());
+        }
+        let config = match AgentConfig::from_table(self.algo(), table) {
+            Ok(config) => config,
+            Err(e) => {
+                // Name the first override whose value cannot be read.
+                let culprit = applied
+                    .into_iter()
+                    .position(|t| AgentConfig::from_table(self.algo(), t).is_err())
+                    .unwrap_or(overrides.len() - 1);
+                return Err(ConfigError(format!("'{}': {e}", overrides[culprit])));
+            }
+        };
+        if let Some(i) = given
+            .iter()
+            .position(|key| config.check_given([key]).is_err())
+        {
+            let e = config.check_given([&given[i]]).unwrap_err();
+            return Err(ConfigError(format!("'{}': {e}", overrides[i])));
         }
         config.validate()?;
         Ok(config)

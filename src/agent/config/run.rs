@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::settings::is_zero;
-use super::{AgentConfig, Algo, ConfigError, Preset};
+use super::{AgentConfig, Algo, ConfigError, Preset, UnresolvedAgent};
 
-/// One training run: what `walker train` was asked to do.
+/// One training run: what `walker train` was asked to do. `A` is its agent's settings,
+/// resolved (`AgentConfig`) or as a file holds them before its algorithm is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunConfig {
+pub struct RunConfig<A = AgentConfig> {
     pub algo: Algo,
     pub preset: Preset,
     pub episodes: u64,
@@ -35,7 +36,7 @@ pub struct RunConfig {
     pub kernel: String,
     #[serde(default)]
     pub cpu: String,
-    pub agent: AgentConfig,
+    pub agent: A,
     /// Where the four networks started when not from the seed (`walker train --init-from`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<InitFrom>,
@@ -46,7 +47,7 @@ pub struct RunConfig {
 /// records of where and how it ran.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunSettings {
+pub struct RunSettings<A = AgentConfig> {
     pub preset: Preset,
     pub hardcore: bool,
     pub eval_every: u64,
@@ -55,7 +56,46 @@ pub struct RunSettings {
     pub eval_episodes: u64,
     pub checkpoint_every: u64,
     pub max_env_steps: u64,
-    pub agent: AgentConfig,
+    pub agent: A,
+}
+
+impl RunSettings<UnresolvedAgent> {
+    /// The settings of `algo`'s runs, its agent's read as that algorithm's.
+    pub fn resolve(self, algo: Algo) -> Result<RunSettings, ConfigError> {
+        Ok(RunSettings {
+            preset: self.preset,
+            hardcore: self.hardcore,
+            eval_every: self.eval_every,
+            eval_every_steps: self.eval_every_steps,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            max_env_steps: self.max_env_steps,
+            agent: self.agent.resolve(algo)?,
+        })
+    }
+}
+
+impl RunConfig<UnresolvedAgent> {
+    /// The configuration, its agent's settings read as its algorithm's.
+    fn resolve(self) -> Result<RunConfig, ConfigError> {
+        Ok(RunConfig {
+            algo: self.algo,
+            preset: self.preset,
+            episodes: self.episodes,
+            seed: self.seed,
+            hardcore: self.hardcore,
+            eval_every: self.eval_every,
+            eval_every_steps: self.eval_every_steps,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            max_env_steps: self.max_env_steps,
+            physics: self.physics,
+            kernel: self.kernel,
+            cpu: self.cpu,
+            agent: self.agent.resolve(self.algo)?,
+            init_from: self.init_from,
+        })
+    }
 }
 
 impl RunSettings {
@@ -97,11 +137,21 @@ pub struct InitFrom {
     pub sha256: std::collections::BTreeMap<String, String>,
 }
 
+/// The first line of every config.toml.
+const HEADER: &str = "# The effective configuration of this run (walker train).\n";
+
 impl RunConfig {
     pub fn to_toml(&self) -> String {
-        let mut text = String::from("# The effective configuration of this run (walker train).\n");
+        let mut text = String::from(HEADER);
         text.push_str(&toml::to_string_pretty(self).expect("a config serialises"));
         text
+    }
+
+    /// The settings of a config.toml's `text` as the run recorded them, its header line
+    /// left out: what reports show, so that a run keeps the words it was configured in
+    /// (files before each algorithm had its own settings list every algorithm's fields).
+    pub fn recorded(text: &str) -> &str {
+        text.strip_prefix(HEADER).unwrap_or(text)
     }
 
     /// The file a run folder keeps its configuration in, from the run's start.
@@ -126,19 +176,27 @@ impl RunConfig {
     /// A configuration from TOML as written, its values not checked (`AgentConfig::validate`
     /// does that): every field there and none unknown.
     pub fn parse(text: &str, source: &str) -> Result<RunConfig, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))
+        let in_source = |e: &dyn std::fmt::Display| ConfigError(format!("{source}: {e}"));
+        let raw: RunConfig<UnresolvedAgent> = toml::from_str(text).map_err(|e| in_source(&e))?;
+        raw.resolve().map_err(|e| in_source(&e))
     }
 
     /// The configuration of the run in `dir` as written: reading is apart from validating,
     /// so that a run configured before a rule was added can still be verified, reported
     /// and used as a source; what trains again asks for [`RunConfig::read_valid`].
     pub fn read(dir: &Path) -> Result<RunConfig, ReadError> {
+        Ok(Self::read_with_text(dir)?.0)
+    }
+
+    /// [`RunConfig::read`], with the file's text.
+    pub fn read_with_text(dir: &Path) -> Result<(RunConfig, String), ReadError> {
         let path = Self::path(dir);
         let text = std::fs::read_to_string(&path).map_err(|source| ReadError::Io {
             path: path.clone(),
             source,
         })?;
-        Ok(Self::parse(&text, &path.display().to_string())?)
+        let config = Self::parse(&text, &path.display().to_string())?;
+        Ok((config, text))
     }
 
     /// The configuration of the run in `dir`, which must meet today's rules: a run that

@@ -3,19 +3,21 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{bad, ConfigError};
-use crate::env::constants::ACT_DIM;
-use crate::learn::noise::{Exploration, Increments, NoiseConfig};
-use crate::learn::noisy_actor::ExploreConfig;
-use crate::learn::sac::SacConfig;
+use super::{bad, Algo, ConfigError};
+use crate::agent::algorithms::AlgoSettings;
+use crate::learn::sac::{SacConfig, SacSettings};
 use crate::learn::study::{LearnerConfig, SacLearnerConfig};
 use crate::learn::{TargetNoise, UpdateConfig};
 use crate::nn::AdamConfig;
 
-/// Everything that decides how one agent learns.
+/// Everything that decides how one agent learns: the settings every algorithm reads (as
+/// Stable-Baselines3's off-policy base takes them: the replay buffer, the batch, gamma,
+/// tau, the optimizers and networks, the warm-up, the stop rules), and the algorithm's own
+/// (`algo`: TD3's, DDPG's or SAC's, each its own type beside its algorithm). In a file they
+/// are one table, the algorithm's fields after the networks'. `S` is the algorithm's part
+/// as read, before the algorithm is known (a `toml::Table`), or resolved (`AlgoSettings`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AgentConfig {
+pub struct AgentConfig<S = AlgoSettings> {
     pub buffer_size: usize,
     pub batch_size: usize,
     pub learning_starts: usize,
@@ -26,15 +28,9 @@ pub struct AgentConfig {
     pub critic_weight_decay: f64,
     pub actor_hidden: [usize; 2],
     pub critic_hidden: [usize; 2],
-    pub policy_delay: u64,
-    pub target_noise: f64,
-    pub target_noise_clip: f64,
-    pub exploration: Exploration,
-    pub exploration_sigma: f64,
-    pub ou_theta: f64,
-    pub ou_increments: Increments,
-    pub ou_reset_each_episode: bool,
-    pub clip_actions: bool,
+    /// The algorithm's own settings.
+    #[serde(flatten)]
+    pub algo: S,
     pub time_limit_is_terminal: bool,
     /// Stop when the mean of the last `stop_window` returns reaches this (0 or less: never).
     pub stop_mean_return: f64,
@@ -63,23 +59,49 @@ pub struct AgentConfig {
     /// inf: never (left out of config.toml); 300 stops a run at its first solved actor.
     #[serde(default = "never", skip_serializing_if = "is_never")]
     pub stop_test_mean: f64,
-    /// SAC's temperature: its Adam learning rate (absent: `critic_lr`, as CleanRL's `q_lr`),
-    /// the entropy it steers towards (absent: -4, minus the action dimensions), its start
-    /// (absent: 1, `log_alpha = 0`) and whether it is learned (absent: yes). Only SAC reads
-    /// them, and only a SAC run may set them.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub alpha_lr: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub target_entropy: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial_alpha: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub autotune: Option<bool>,
 }
 
-/// The fields of an entropy temperature (SAC's), absent from every other run's config.
-pub const TEMPERATURE_FIELDS: [&str; 4] =
-    ["alpha_lr", "target_entropy", "initial_alpha", "autotune"];
+/// An agent's settings as a file holds them, before its algorithm is known: the
+/// algorithm's part is the table of every field that is not a shared one.
+pub type UnresolvedAgent = AgentConfig<toml::Table>;
+
+impl<S> AgentConfig<S> {
+    /// The same shared settings with the algorithm's part made by `f`.
+    pub fn try_map_algo<T, E>(
+        self,
+        f: impl FnOnce(S) -> Result<T, E>,
+    ) -> Result<AgentConfig<T>, E> {
+        Ok(AgentConfig {
+            buffer_size: self.buffer_size,
+            batch_size: self.batch_size,
+            learning_starts: self.learning_starts,
+            gamma: self.gamma,
+            tau: self.tau,
+            actor_lr: self.actor_lr,
+            critic_lr: self.critic_lr,
+            critic_weight_decay: self.critic_weight_decay,
+            actor_hidden: self.actor_hidden,
+            critic_hidden: self.critic_hidden,
+            algo: f(self.algo)?,
+            time_limit_is_terminal: self.time_limit_is_terminal,
+            stop_mean_return: self.stop_mean_return,
+            stop_window: self.stop_window,
+            flush_subnormals: self.flush_subnormals,
+            random_steps: self.random_steps,
+            fall_reward: self.fall_reward,
+            stop_test_mean: self.stop_test_mean,
+        })
+    }
+}
+
+impl UnresolvedAgent {
+    /// The settings of an `algo` agent: its own part read by its row of the algorithms'
+    /// table (what older files carry of other algorithms' fields at values that change
+    /// nothing dropped), its values not yet checked.
+    pub fn resolve(self, algo: Algo) -> Result<AgentConfig, ConfigError> {
+        self.try_map_algo(|own| AlgoSettings::from_table(algo, own))
+    }
+}
 
 fn never() -> f64 {
     f64::INFINITY
@@ -118,21 +140,6 @@ pub(super) fn optional_fields(config: &AgentConfig) -> [(&'static str, toml::Val
 }
 
 impl AgentConfig {
-    /// The temperature fields this configuration sets, by name.
-    pub fn temperature_fields_set(&self) -> Vec<&'static str> {
-        let set = [
-            self.alpha_lr.is_some(),
-            self.target_entropy.is_some(),
-            self.initial_alpha.is_some(),
-            self.autotune.is_some(),
-        ];
-        TEMPERATURE_FIELDS
-            .into_iter()
-            .zip(set)
-            .filter_map(|(name, is_set)| is_set.then_some(name))
-            .collect()
-    }
-
     /// Whether the env step numbered `step` (from 0) is followed by an update, the buffer
     /// then holding `stored` transitions: once it holds more than `learning_starts` and the
     /// random steps are over.
@@ -237,13 +244,6 @@ impl AgentConfig {
                 return Err(bad(name, format!("{h:?}"), "widths must lie in 1..=8192"));
             }
         }
-        if self.policy_delay == 0 {
-            return Err(bad("policy_delay", 0, "must be at least 1"));
-        }
-        non_negative("target_noise", self.target_noise)?;
-        non_negative("target_noise_clip", self.target_noise_clip)?;
-        non_negative("exploration_sigma", self.exploration_sigma)?;
-        non_negative("ou_theta", self.ou_theta)?;
         if self.stop_window == 0 {
             return Err(bad("stop_window", 0, "must be at least 1"));
         }
@@ -253,17 +253,6 @@ impl AgentConfig {
                 self.stop_test_mean,
                 "must be a number (inf: never)",
             ));
-        }
-        if let Some(lr) = self.alpha_lr {
-            positive("alpha_lr", lr)?;
-        }
-        if let Some(alpha) = self.initial_alpha {
-            positive("initial_alpha", alpha)?;
-        }
-        if let Some(h) = self.target_entropy {
-            if !h.is_finite() {
-                return Err(bad("target_entropy", h, "must be finite"));
-            }
         }
         if !self.fall_reward.is_finite() {
             return Err(bad("fall_reward", self.fall_reward, "must be finite"));
@@ -275,69 +264,56 @@ impl AgentConfig {
                 "must be finite",
             ));
         }
-        Ok(())
+        self.algo.check()
     }
 
-    /// The exploration noise of a deterministic actor (TD3's, DDPG's).
-    pub fn noise(&self) -> NoiseConfig {
-        NoiseConfig {
-            kind: self.exploration,
-            sigma: self.exploration_sigma,
-            theta: self.ou_theta,
-            increments: self.ou_increments,
-        }
+    /// An Adam of learning rate `lr` with this configuration's flushing of subnormals.
+    fn adam(&self, lr: f64) -> AdamConfig {
+        AdamConfig::new(lr).with_flush_subnormals(self.flush_subnormals)
     }
 
-    /// How a deterministic actor explores.
-    pub fn explore(&self) -> ExploreConfig {
-        ExploreConfig {
-            noise: self.noise(),
-            reset_noise_each_episode: self.ou_reset_each_episode,
-            clip_actions: self.clip_actions,
-        }
-    }
-
-    /// SAC's part of the configuration (its temperature's defaults where absent).
-    pub fn sac(&self) -> SacLearnerConfig {
-        let adam = |lr: f64| AdamConfig::new(lr).with_flush_subnormals(self.flush_subnormals);
+    /// SAC's learner from the shared settings and its own.
+    pub fn sac_with(&self, own: &SacSettings) -> SacLearnerConfig {
         SacLearnerConfig {
             actor_hidden: self.actor_hidden,
             critic_hidden: self.critic_hidden,
             update: SacConfig {
                 gamma: self.gamma,
                 tau: self.tau,
-                target_entropy: self.target_entropy.unwrap_or(-(ACT_DIM as f64)),
-                autotune: self.autotune.unwrap_or(true),
-                initial_log_alpha: self.initial_alpha.unwrap_or(1.0).ln(),
+                target_entropy: own.target_entropy,
+                autotune: own.autotune,
+                initial_log_alpha: own.initial_alpha.ln(),
                 flush_subnormals: self.flush_subnormals,
-                actor_optimizer: adam(self.actor_lr),
-                critic_optimizer: adam(self.critic_lr).with_weight_decay(self.critic_weight_decay),
-                alpha_optimizer: adam(self.alpha_lr.unwrap_or(self.critic_lr)),
+                actor_optimizer: self.adam(self.actor_lr),
+                critic_optimizer: self
+                    .adam(self.critic_lr)
+                    .with_weight_decay(self.critic_weight_decay),
+                alpha_optimizer: self.adam(own.alpha_lr),
             },
         }
     }
 
-    /// The learning core's part of the configuration.
-    pub fn learner(&self) -> LearnerConfig {
-        let target_noise = (self.target_noise > 0.0).then_some(TargetNoise {
-            sigma: self.target_noise,
-            clip: self.target_noise_clip,
-        });
+    /// TD3's and DDPG's learner from the shared settings, the actor's delay and the target
+    /// policy's smoothing (DDPG: 1 and none).
+    pub fn learner_with(
+        &self,
+        policy_delay: u64,
+        target_noise: Option<TargetNoise>,
+    ) -> LearnerConfig {
         LearnerConfig {
             actor_hidden: self.actor_hidden,
             critic_hidden: self.critic_hidden,
             update: UpdateConfig {
                 gamma: self.gamma,
                 tau: self.tau,
-                policy_delay: self.policy_delay,
+                policy_delay,
                 target_noise,
                 max_action: 1.0,
                 flush_subnormals: self.flush_subnormals,
-                actor_optimizer: AdamConfig::new(self.actor_lr)
-                    .with_flush_subnormals(self.flush_subnormals),
-                critic_optimizer: AdamConfig::new(self.critic_lr)
-                    .with_weight_decay(self.critic_weight_decay)
-                    .with_flush_subnormals(self.flush_subnormals),
+                actor_optimizer: self.adam(self.actor_lr),
+                critic_optimizer: self
+                    .adam(self.critic_lr)
+                    .with_weight_decay(self.critic_weight_decay),
             },
         }
     }

@@ -118,7 +118,7 @@ pub fn checkpoint_state(
     }
     // TD3's actor steps once per `policy_delay` updates, its critic every update; SAC's
     // actor, critics and temperature each update: the algorithm's row says.
-    let steps = (config.algo.info().optimizer_steps)(agent, state.updates);
+    let steps = agent.optimizer_steps(state.updates);
     if state.optimizer_steps != steps {
         return Err(bad(
             &path,

@@ -267,12 +267,9 @@ impl Summary {
         let configs = algos
             .iter()
             .filter_map(|a| {
-                runs.iter().find(|r| r.group == a.group).map(|r| {
-                    (
-                        a.group.clone(),
-                        toml::to_string_pretty(&r.config).unwrap_or_default(),
-                    )
-                })
+                runs.iter()
+                    .find(|r| r.group == a.group)
+                    .map(|r| (a.group.clone(), r.recorded_config.clone()))
             })
             .collect();
         let mut summary = Summary {
