@@ -1,6 +1,8 @@
-//! The algorithms walker trains, one row each: how to build one from a configuration, how
-//! to load its actor alone, what its checkpoint holds, and how reports show it. Adding an
-//! algorithm is its file in `learn/`, its preset section and a row here.
+//! The algorithms walker trains, one row each: its own settings' fields and how to read
+//! them, how to load its actor alone, what its checkpoint holds, and how reports show it;
+//! beside the table, `AlgoSettings`, whose variant of each says how it builds and which
+//! optimizer steps verify expects. Adding an algorithm is its file in `learn/` (with its
+//! settings type), its preset section, a row and a variant here, and its name in `Algo`.
 
 use serde::Serialize;
 
@@ -187,8 +189,10 @@ pub fn not_read(algo: Algo, key: &str) -> ConfigError {
         format!("unknown config field '{key}'")
     } else {
         format!(
-            "config field '{key}' is {}'s, which {label} does not read",
-            owners.join("'s and ")
+            "config field '{key}' is {}'s, which {label} does not read (in a comparison, a config file's [{}] table gives it to {} alone)",
+            owners.join("'s and "),
+            ALGORITHMS.iter().find(|row| row.label == owners[0]).map_or("", |row| row.algo.name()),
+            owners[0],
         )
     })
 }
@@ -360,7 +364,7 @@ mod tests {
             .to_string();
         assert_eq!(
             e,
-            "'alpha_lr=0.001': config field 'alpha_lr' is SAC's, which TD3 does not read"
+            "'alpha_lr=0.001': config field 'alpha_lr' is SAC's, which TD3 does not read (in a comparison, a config file's [sac] table gives it to SAC alone)"
         );
         let ddpg = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
         let e = ddpg

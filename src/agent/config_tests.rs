@@ -412,3 +412,65 @@ fn configs_written_before_each_algorithm_had_its_own_settings_read_as_they_train
         .to_string();
     assert!(e.contains("unknown config field 'tua'"), "{e}");
 }
+
+#[test]
+fn each_override_is_blamed_for_its_own_error_and_a_recorded_grid_point_reads_as_written() {
+    let td3 = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+    // Two bad values: the first is named, with its own error.
+    let e = td3
+        .with_overrides(&["alpha_lr=1".into(), "tau=abc".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("'alpha_lr=1': config field 'alpha_lr' is SAC's"),
+        "{e}"
+    );
+    let e = td3
+        .with_overrides(&["tau=abc".into(), "gamma=xyz".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("'tau=abc': ") && e.contains("`tau`") && !e.contains("gamma"),
+        "{e}"
+    );
+    // A plan from before each algorithm had its own settings may sweep a field its
+    // algorithm never read: the point reads as the run's own config.toml does.
+    let sac = AgentConfig::preset(Preset::Paper, Algo::Sac);
+    assert!(sac
+        .with_overrides(&["exploration_sigma=0.0".into()])
+        .is_err());
+    assert_eq!(
+        sac.with_recorded_point(&["exploration_sigma=0.0".into()])
+            .unwrap(),
+        sac
+    );
+    let ddpg = AgentConfig::preset(Preset::Corrected, Algo::Ddpg);
+    assert_eq!(
+        ddpg.with_recorded_point(&["policy_delay=1".into()])
+            .unwrap(),
+        ddpg
+    );
+    assert!(ddpg
+        .with_recorded_point(&["policy_delay=2".into()])
+        .is_err());
+}
+
+#[test]
+fn a_file_gives_each_algorithm_only_its_own_fields() {
+    let td3 = AgentConfig::preset(Preset::Corrected, Algo::Td3);
+    // Another algorithm's table is checked against that algorithm's fields.
+    let e = td3
+        .merge_toml(Algo::Td3, "[sac]\nexploration_sigma = 0.2\n", "my.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("my.toml: [sac]: config field 'exploration_sigma' is TD3's and DDPG's, which SAC does not read"), "{e}");
+    // A bare field goes to every algorithm, so each must read it.
+    let e = AgentConfig::preset(Preset::Paper, Algo::Sac)
+        .merge_toml(Algo::Sac, "policy_delay = 3\n", "my.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("my.toml: config field 'policy_delay' is TD3's, which SAC does not read (in a comparison, a config file's [td3] table"), "{e}");
+    let both = "[td3]\npolicy_delay = 3\n[sac]\nalpha_lr = 0.0003\n";
+    let merged = td3.merge_toml(Algo::Td3, both, "my.toml").unwrap();
+    assert_eq!(merged.optimizer_steps(6), [2, 6]);
+}

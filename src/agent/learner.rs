@@ -27,7 +27,11 @@ impl Learner {
     /// Networks initialised from `rng` in the algorithm's order (actor first), targets as
     /// copies.
     pub fn new(algo: Algo, config: &AgentConfig, rng: &mut Pcg64) -> Learner {
-        assert_eq!(algo, config.algo(), "a learner of its own settings' algorithm");
+        assert_eq!(
+            algo,
+            config.algo(),
+            "a learner of its own settings' algorithm"
+        );
         Learner {
             algo,
             core: config.build(rng),

@@ -202,12 +202,13 @@ pub fn replan_missing(dir: &Path, plan: &ComparePlan) -> Result<(), ExperimentEr
                 });
             };
             let mut config = settings.run_config(run.algo, run.seed, plan.episodes_of(run));
-            config.agent = config.agent.with_overrides(&run.overrides()).map_err(|e| {
-                ExperimentError::BadPlan {
+            config.agent = config
+                .agent
+                .with_recorded_point(&run.overrides())
+                .map_err(|e| ExperimentError::BadPlan {
                     path: dir.join(PLAN_FILE),
                     reason: format!("{}: {e}", run.label()),
-                }
-            })?;
+                })?;
             Trainer::plan(&run_dir(dir, run), config, None).map_err(|e| {
                 ExperimentError::PlanRun {
                     run: run.label(),

@@ -234,7 +234,7 @@ impl ComparePlan {
         let settings = match self.settings.get(run.algo.name()) {
             Some(s) => {
                 let mut s = s.clone();
-                s.agent = s.agent.with_overrides(&run.overrides()).map_err(|e| {
+                s.agent = s.agent.with_recorded_point(&run.overrides()).map_err(|e| {
                     ExperimentError::BadPlan {
                         path: PathBuf::from(PLAN_FILE),
                         reason: format!("{}: {e}", run.label()),
@@ -359,7 +359,12 @@ impl ComparePlan<UnresolvedAgent> {
         let settings = self
             .settings
             .into_iter()
-            .map(|(name, s)| Ok((name.clone(), s.resolve(name.parse::<Algo>()?)?)))
+            .map(|(name, s)| {
+                let algo = name
+                    .parse::<Algo>()
+                    .map_err(|_| ConfigError(format!("[settings.{name}]: not an algorithm")))?;
+                Ok((name.clone(), s.resolve(algo)?))
+            })
             .collect::<Result<_, ConfigError>>()?;
         Ok(ComparePlan {
             algos: self.algos,

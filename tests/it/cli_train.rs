@@ -375,7 +375,7 @@ fn usage_errors_name_the_flag_and_exit_2() {
     );
     refused(
         &out,
-        "ddpg.toml: config field 'policy_delay' = 2: DDPG updates its actor at every update",
+        "ddpg.toml: [ddpg]: config field 'policy_delay' is TD3's, which DDPG does not read",
     );
     assert!(
         !dir.path().join("z").exists(),

@@ -39,6 +39,12 @@ impl AgentConfig {
         AgentConfig::field_names().iter().any(|name| name == key)
     }
 
+    /// Whether `key` is a field `algo` may be given: a shared one, or one of its own.
+    fn is_field_of(algo: Algo, key: &str) -> bool {
+        let own = |a: Algo| a.info().fields.contains(&key);
+        own(algo) || (AgentConfig::is_field(key) && !Algo::ALL.into_iter().any(own))
+    }
+
     /// An `algo` agent's settings from one table of every field (its values not checked).
     pub fn from_table(algo: Algo, table: toml::Table) -> Result<AgentConfig, ConfigError> {
         let raw: UnresolvedAgent = toml::Value::Table(table)
@@ -138,6 +144,12 @@ impl AgentConfig {
                         };
                         for (k, v) in t {
                             known(k, &format!(" in [{section}]"))?;
+                            if !AgentConfig::is_field_of(section, k) {
+                                return Err(ConfigError(format!(
+                                    "{source}: [{section}]: {}",
+                                    not_read(section, k)
+                                )));
+                            }
                             if section == algo {
                                 own.push((k.clone(), v.clone()));
                             }
@@ -164,8 +176,21 @@ impl AgentConfig {
 
     /// `key=value` overrides from the command line, values in TOML syntax. All are applied
     /// before the settings are read again, so that `exploration = "ou"` and its `ou_*`
-    /// fields may come in any order.
+    /// fields may come in any order; each must be a field the algorithm reads.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<AgentConfig, ConfigError> {
+        self.overridden(overrides, true)
+    }
+
+    /// A comparison plan's grid point applied to its settings, as the plan recorded them: a
+    /// field the algorithm does not read (a plan from before each algorithm had its own
+    /// settings could sweep one) is dropped as the run's own config.toml drops it, and one
+    /// whose value would change another algorithm into this one refused. A new plan's points
+    /// were checked with [`AgentConfig::with_overrides`].
+    pub fn with_recorded_point(&self, point: &[String]) -> Result<AgentConfig, ConfigError> {
+        self.overridden(point, false)
+    }
+
+    fn overridden(&self, overrides: &[String], strict: bool) -> Result<AgentConfig, ConfigError> {
         if overrides.is_empty() {
             self.validate()?;
             return Ok(self.clone());
@@ -194,21 +219,23 @@ impl AgentConfig {
         }
         let config = match AgentConfig::from_table(self.algo(), table) {
             Ok(config) => config,
-            Err(e) => {
-                // Name the first override whose value cannot be read.
-                let culprit = applied
-                    .into_iter()
-                    .position(|t| AgentConfig::from_table(self.algo(), t).is_err())
-                    .unwrap_or(overrides.len() - 1);
-                return Err(ConfigError(format!("'{}': {e}", overrides[culprit])));
+            Err(last) => {
+                // Name the first override whose value cannot be read, with its own error.
+                let first = applied.into_iter().enumerate().find_map(|(i, t)| {
+                    AgentConfig::from_table(self.algo(), t)
+                        .err()
+                        .map(|e| (i, e))
+                });
+                let (i, e) = first.unwrap_or((overrides.len() - 1, last));
+                return Err(ConfigError(format!("'{}': {e}", overrides[i])));
             }
         };
-        if let Some(i) = given
-            .iter()
-            .position(|key| config.check_given([key]).is_err())
-        {
-            let e = config.check_given([&given[i]]).unwrap_err();
-            return Err(ConfigError(format!("'{}': {e}", overrides[i])));
+        if strict {
+            for (item, key) in overrides.iter().zip(&given) {
+                config
+                    .check_given([key])
+                    .map_err(|e| ConfigError(format!("'{item}': {e}")))?;
+            }
         }
         config.validate()?;
         Ok(config)
