@@ -519,11 +519,7 @@ fn store_row<T: GemmScalar, const N: usize>(
                 *o = relu(v + b);
             }
         }
-        _ => {
-            for (j, (o, &v)) in out.iter_mut().zip(acc).enumerate() {
-                *o = finish(epilogue, v, *o, i, j0 + j);
-            }
-        }
+        _ => store_slice(epilogue, out, acc, i, j0),
     }
 }
 
@@ -547,45 +543,72 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         return;
     }
     let m_panels = m.div_ceil(MR);
-    let n_panels = n.div_ceil(NR);
     grow(pa, m_panels * MR * k);
     grow(pb, NR * k);
     pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
     let bt = b.t();
     // B is packed one column panel at a time, just before its tiles run. (Blocking along k
     // as well was measured slower for these sizes, k <= 600; so was reading A in place
-    // instead of packing it, by 2-3x, and transposing in 8 x 8 register blocks.)
-    for jp in 0..n_panels {
-        let j0 = jp * NR;
-        let nr = NR.min(n - j0);
-        pack_panel::<T, NR>(&bt, j0, &mut pb[..NR * k]);
-        let bp = &pb[..NR * k];
-        for ip in 0..m_panels {
-            let i0 = ip * MR;
-            let mr = MR.min(m - i0);
-            let mut acc = [[T::zero(); NR]; MR];
-            microkernel::<T, MR, NR>(&pa[ip * MR * k..(ip + 1) * MR * k], bp, &mut acc);
-            // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
-            if let Some(data) = c.as_slice_memory_order_mut().filter(|_| dense) {
+    // instead of packing it, by 2-3x, and transposing in 8 x 8 register blocks.) How C is
+    // written is decided once, not per tile: with k as small as a first layer's 24, a
+    // tile's bookkeeping costs as much as its arithmetic.
+    if dense {
+        // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
+        let data = c.as_slice_memory_order_mut().expect("dense C");
+        tiles::<T, MR, NR>(
+            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     let start = (i0 + i) * n + j0;
                     store_row::<T, NR>(epilogue, &mut data[start..start + nr], row, i0 + i, j0);
                 }
-            } else if c.strides()[1] == 1 {
-                // Contiguous rows with gaps between them (the columns of a split product).
+            },
+        );
+    } else if c.strides()[1] == 1 {
+        // Contiguous rows with gaps between them (the columns of a split product).
+        tiles::<T, MR, NR>(
+            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     let mut out = c.slice_mut(s![i0 + i, j0..j0 + nr]);
                     let out = out.as_slice_mut().expect("a contiguous row");
                     store_row::<T, NR>(epilogue, out, row, i0 + i, j0);
                 }
-            } else {
+            },
+        );
+    } else {
+        tiles::<T, MR, NR>(
+            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     for (j, &v) in row.iter().enumerate().take(nr) {
                         let slot = &mut c[(i0 + i, j0 + j)];
                         *slot = finish(epilogue, v, *slot, i0 + i, j0 + j);
                     }
                 }
-            }
+            },
+        );
+    }
+}
+
+/// Every tile of a product whose A is packed in `pa` (panels of MR rows): B (`bt`, its
+/// transpose) packed one column panel at a time into `pb`, each tile's sums handed to `store`
+/// (its first row and column, its rows and columns, the accumulators).
+#[inline(always)]
+fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
+    (pa, pb, bt, m, n): (&[T], &mut Vec<T>, &ArrayView2<T>, usize, usize),
+    mut store: impl FnMut(usize, usize, usize, usize, &[[T; NR]; MR]),
+) {
+    let k = bt.ncols();
+    for j0 in (0..n).step_by(NR) {
+        let nr = NR.min(n - j0);
+        pack_panel::<T, NR>(bt, j0, &mut pb[..NR * k]);
+        let bp = &pb[..NR * k];
+        for (ip, ap) in pa.chunks_exact(MR * k).enumerate() {
+            let i0 = ip * MR;
+            let mut acc = [[T::zero(); NR]; MR];
+            microkernel::<T, MR, NR>(ap, bp, &mut acc);
+            store(i0, j0, MR.min(m - i0), nr, &acc);
         }
     }
 }
@@ -617,9 +640,56 @@ fn rank1<T: GemmScalar>(
                 *s = x.mul_add(w, *s);
             }
         }
-        let row = &mut out[i * n..(i + 1) * n];
-        for (j, (o, &v)) in row.iter_mut().zip(acc.iter()).enumerate() {
-            *o = finish(epilogue, v, *o, i, j);
+        store_slice(epilogue, &mut out[i * n..(i + 1) * n], acc, i, 0);
+    }
+}
+
+/// Writes `acc` into `out` (row `i` of C from column `j0`) through the epilogue, matched once
+/// for the whole slice so that each case is one loop the compiler vectorizes; every element
+/// gets the same operations as [`finish`] gives it.
+#[inline(always)]
+fn store_slice<T: GemmScalar>(
+    epilogue: Epilogue<'_, T>,
+    out: &mut [T],
+    acc: &[T],
+    i: usize,
+    j0: usize,
+) {
+    let n = out.len();
+    let acc = &acc[..n];
+    match epilogue {
+        Epilogue::Scale { alpha, beta } if beta == T::zero() && alpha == T::one() => {
+            out.copy_from_slice(acc);
+        }
+        Epilogue::Scale { alpha, beta } if beta == T::zero() => {
+            for (o, &v) in out.iter_mut().zip(acc) {
+                *o = alpha * v;
+            }
+        }
+        Epilogue::Scale { alpha, beta } => {
+            for (o, &v) in out.iter_mut().zip(acc) {
+                *o = alpha.mul_add(v, beta * *o);
+            }
+        }
+        Epilogue::BiasCols(bias) => {
+            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(&bias[j0..j0 + n]) {
+                *o = v + b;
+            }
+        }
+        Epilogue::BiasReluCols(bias) => {
+            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(&bias[j0..j0 + n]) {
+                *o = relu(v + b);
+            }
+        }
+        Epilogue::BiasRows(bias) => {
+            for (o, &v) in out.iter_mut().zip(acc) {
+                *o = v + bias[i];
+            }
+        }
+        Epilogue::BiasReluRows(bias) => {
+            for (o, &v) in out.iter_mut().zip(acc) {
+                *o = relu(v + bias[i]);
+            }
         }
     }
 }
