@@ -557,6 +557,7 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         let data = c.as_slice_memory_order_mut().expect("dense C");
         tiles::<T, MR, NR>(
             (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     let start = (i0 + i) * n + j0;
@@ -568,6 +569,7 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         // Contiguous rows with gaps between them (the columns of a split product).
         tiles::<T, MR, NR>(
             (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     let mut out = c.slice_mut(s![i0 + i, j0..j0 + nr]);
@@ -579,6 +581,7 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     } else {
         tiles::<T, MR, NR>(
             (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
                     for (j, &v) in row.iter().enumerate().take(nr) {
