@@ -1,6 +1,7 @@
-//! Timing of whole training steps (`walker bench learner`): explore, step the env, store
-//! (through the trainer's own `store`), sample and update, as the trainer's loop does them
-//! once learning has started, without its files.
+//! Timing for `walker bench learner`, of any algorithm of the table: its update alone on
+//! random data, and whole training steps (explore, step the env, store through the
+//! trainer's own `store`, sample and update, as the trainer's loop does them once learning
+//! has started, without its files).
 
 use std::time::Instant;
 
@@ -9,6 +10,7 @@ use super::learner::Learner;
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
+use crate::learn::bench::random_batch;
 use crate::learn::Batch;
 use crate::rng::Pcg64;
 
@@ -20,6 +22,27 @@ pub enum StepBenchError {
     Env(#[from] EnvError),
     #[error("cannot start the learner's threads")]
     Threads(#[from] rayon_core::ThreadPoolBuildError),
+}
+
+/// Milliseconds per update of a learner of `config` on a random batch of its batch size,
+/// over `updates` updates after 10, on `threads` threads.
+pub fn update_ms(
+    config: &AgentConfig,
+    updates: usize,
+    threads: usize,
+) -> Result<f64, rayon_core::ThreadPoolBuildError> {
+    let mut rng = Pcg64::for_purpose(0, 0xBE4C);
+    let batch = random_batch(config.batch_size, &mut rng);
+    let mut learner = Learner::new(config.algo(), config, &mut rng);
+    learner.set_threads(threads)?;
+    for _ in 0..10 {
+        learner.update(&batch, &mut rng);
+    }
+    let start = Instant::now();
+    for _ in 0..updates.max(1) {
+        learner.update(&batch, &mut rng);
+    }
+    Ok(start.elapsed().as_secs_f64() * 1e3 / updates.max(1) as f64)
 }
 
 /// Training steps per second with an update at every step (TD3's and DDPG's rhythm once

@@ -7,8 +7,9 @@ use clap::{Args, Subcommand};
 use serde_json::json;
 
 use super::output::Out;
+use walker::agent::algorithms::{AlgorithmInfo, ALGORITHMS};
 use walker::agent::bench::training_steps_per_s;
-use walker::agent::{AgentConfig, Algo};
+use walker::agent::AgentConfig;
 use walker::env::BipedalWalker;
 use walker::policy::{Policy, RandomPolicy};
 use walker::rng::Pcg64;
@@ -128,29 +129,43 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
-    let preset = |algo: Algo| AgentConfig::preset(algo.info().default_preset, algo);
-    let (td3, ddpg, sac) = (preset(Algo::Td3), preset(Algo::Ddpg), preset(Algo::Sac));
-    let configs = walker::learn::bench::BenchConfigs {
-        td3: td3.learner(),
-        ddpg: ddpg.learner(),
-        sac: sac.sac(),
-        sac_batch: sac.batch_size,
+    // Every algorithm of the table on its default preset: TD3's and DDPG's updates as many
+    // times as asked, the slower ones half as many.
+    let algos: Vec<(&AlgorithmInfo, AgentConfig, usize)> = ALGORITHMS
+        .iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let config = AgentConfig::preset(row.default_preset, row.algo);
+            (row, config, if i == 0 { 1 } else { 2 })
+        })
+        .collect();
+    let sgemm = updates.map(|_| walker::learn::bench::sgemm());
+    let learner = match updates {
+        Some(n) => Some(
+            algos
+                .iter()
+                .map(|(_, config, share)| {
+                    on_own_thread(|| {
+                        walker::agent::bench::update_ms(config, (n / share).max(1), threads)
+                    })
+                })
+                .collect::<Result<Vec<f64>, _>>()?,
+        ),
+        None => None,
     };
-    let learner = updates
-        .map(|n| on_own_thread(|| walker::learn::bench::bench_learners(n, &configs, threads)))
-        .transpose()?;
     // Whole steps: as many as the updates timed above, after a warm-up that fills the
     // buffer past a batch.
     let steps = match updates {
-        Some(n) => Some((
-            on_own_thread(|| training_steps_per_s(Algo::Td3, &td3, 1_000, n, threads))?,
-            on_own_thread(|| {
-                training_steps_per_s(Algo::Ddpg, &ddpg, 1_000, (n / 2).max(1), threads)
-            })?,
-            on_own_thread(|| {
-                training_steps_per_s(Algo::Sac, &sac, 1_000, (n / 2).max(1), threads)
-            })?,
-        )),
+        Some(n) => Some(
+            algos
+                .iter()
+                .map(|(row, config, share)| {
+                    on_own_thread(|| {
+                        training_steps_per_s(row.algo, config, 1_000, (n / share).max(1), threads)
+                    })
+                })
+                .collect::<Result<Vec<f64>, _>>()?,
+        ),
         None => None,
     };
     let steal = Steal::read().and_then(|after| after.since(steal_before.as_ref()?));
@@ -168,17 +183,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             record.insert("env_resets".into(), json!(env.resets));
             record.insert("physics".into(), json!(walker::physics::backend_name()));
         }
-        if let Some(l) = &learner {
-            record.insert("td3_ms_per_update".into(), json!(l.td3_ms_per_update));
-            record.insert("ddpg_ms_per_update".into(), json!(l.ddpg_ms_per_update));
-            record.insert("sac_ms_per_update".into(), json!(l.sac_ms_per_update));
-            record.insert("sgemm_gflops".into(), json!(l.sgemm_gflops));
-            record.insert("walker_sgemm_gflops".into(), json!(l.walker_sgemm_gflops));
+        for ((row, config, _), ms) in algos.iter().zip(learner.iter().flatten()) {
+            record.insert(format!("{}_ms_per_update", row.algo), json!(ms));
+            record.insert(format!("{}_batch", row.algo), json!(config.batch_size));
         }
-        if let Some((td3, ddpg, sac)) = steps {
-            record.insert("td3_updates_per_s".into(), json!(td3));
-            record.insert("ddpg_updates_per_s".into(), json!(ddpg));
-            record.insert("sac_updates_per_s".into(), json!(sac));
+        if let Some(g) = &sgemm {
+            record.insert("sgemm_gflops".into(), json!(g.sgemm_gflops));
+            record.insert("walker_sgemm_gflops".into(), json!(g.walker_sgemm_gflops));
+        }
+        for ((row, _, _), rate) in algos.iter().zip(steps.iter().flatten()) {
+            record.insert(format!("{}_updates_per_s", row.algo), json!(rate));
         }
         out.line(&serde_json::Value::Object(record))?;
     } else {
@@ -193,22 +207,39 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             ))?;
         }
         if let Some(l) = &learner {
+            let each: Vec<String> = algos
+                .iter()
+                .zip(l)
+                .map(|((row, config, _), ms)| {
+                    format!(
+                        "{} {ms:.2} ms/update (batch {}, {})",
+                        row.label,
+                        config.batch_size,
+                        row.default_preset.name()
+                    )
+                })
+                .collect();
             out.text(&format!(
-                "learner: TD3 {:.2} ms/update, DDPG {:.2} ms/update (batch 100), SAC {:.2} ms/update (batch {}), {threads} thread{}",
-                l.td3_ms_per_update,
-                l.ddpg_ms_per_update,
-                l.sac_ms_per_update,
-                configs.sac_batch,
+                "learner: {}, {threads} thread{}",
+                each.join(", "),
                 if threads == 1 { "" } else { "s" }
             ))?;
+        }
+        if let Some(g) = &sgemm {
             out.text(&format!(
                 "sgemm 100x256x256: ndarray {:.1} GFLOP/s, walker kernel {:.1} GFLOP/s",
-                l.sgemm_gflops, l.walker_sgemm_gflops
+                g.sgemm_gflops, g.walker_sgemm_gflops
             ))?;
         }
-        if let Some((td3, ddpg, sac)) = steps {
+        if let Some(rates) = &steps {
+            let each: Vec<String> = algos
+                .iter()
+                .zip(rates)
+                .map(|((row, _, _), rate)| format!("{} {rate:.0}/s", row.label))
+                .collect();
             out.text(&format!(
-                "training steps (act, env step, store, update): TD3 {td3:.0}/s, DDPG {ddpg:.0}/s, SAC {sac:.0}/s"
+                "training steps (act, env step, store, update): {}",
+                each.join(", ")
             ))?;
         }
         out.text(&format!("cpu: {cpu}, kernel {kernel}"))?;

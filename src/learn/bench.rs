@@ -8,17 +8,13 @@ use rand_distr::StandardNormal;
 
 use super::batch::Batch;
 use super::networks::{ACT, OBS};
-use super::study::{ddpg, sac, td3, LearnerConfig, SacLearnerConfig};
 use crate::nn::gemm::{gemm, gemm_bias};
 use crate::nn::kernel::{with_kernel, Kernel};
 use crate::rng::Pcg64;
 
+/// The matrix product the study's networks spend most of an update in.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LearnerBench {
-    pub td3_ms_per_update: f64,
-    pub ddpg_ms_per_update: f64,
-    /// SAC's update at its own batch (the `paper` preset's 256).
-    pub sac_ms_per_update: f64,
+pub struct SgemmBench {
     /// ndarray's `general_mat_mul` (matrixmultiply) on 100x256 times 256x256, f32.
     pub sgemm_gflops: f64,
     /// This crate's allocation-free kernel on the same product.
@@ -58,42 +54,8 @@ fn gflops(iterations: usize, mut run: impl FnMut()) -> f64 {
     2.0 * 100.0 * 256.0 * 256.0 * iterations as f64 / start.elapsed().as_secs_f64() / 1e9
 }
 
-/// What `walker bench learner` times: the study's two learners at batch 100, SAC at its
-/// own batch.
-pub struct BenchConfigs {
-    pub td3: LearnerConfig,
-    pub ddpg: LearnerConfig,
-    pub sac: SacLearnerConfig,
-    pub sac_batch: usize,
-}
-
-/// Times `updates` TD3 updates and `updates / 2` DDPG and SAC updates (after warm-up) of
-/// learners configured by `configs` (the presets, in `walker bench`), on `threads` threads.
-pub fn bench_learners(
-    updates: usize,
-    configs: &BenchConfigs,
-    threads: usize,
-) -> Result<LearnerBench, rayon_core::ThreadPoolBuildError> {
-    let _pool = crate::nn::threads::pool_for(threads)?;
-    Ok(bench_here(updates, configs))
-}
-
-/// Milliseconds per call of `update` over `n` calls, after `warmup`.
-fn ms_per_update(warmup: usize, n: usize, mut update: impl FnMut() + Send) -> f64 {
-    for _ in 0..warmup {
-        crate::nn::threads::with_helpers_awake(&mut update);
-    }
-    let start = Instant::now();
-    for _ in 0..n {
-        crate::nn::threads::with_helpers_awake(&mut update);
-    }
-    start.elapsed().as_secs_f64() * 1e3 / n as f64
-}
-
-fn bench_here(updates: usize, configs: &BenchConfigs) -> LearnerBench {
-    let mut rng = Pcg64::for_purpose(0, 0xBE4C);
-    let batch = random_batch(100, &mut rng);
-
+/// GFLOP/s of a 100x256 by 256x256 product in f32, ndarray's and this crate's.
+pub fn sgemm() -> SgemmBench {
     let a = Array2::<f32>::from_shape_fn((100, 256), |(i, j)| ((i * 7 + j) % 13) as f32 * 0.1);
     let b = Array2::<f32>::from_shape_fn((256, 256), |(i, j)| ((i + 3 * j) % 11) as f32 * 0.1);
     let mut c = Array2::<f32>::zeros((100, 256));
@@ -101,25 +63,7 @@ fn bench_here(updates: usize, configs: &BenchConfigs) -> LearnerBench {
         ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut c)
     });
     let walker_sgemm_gflops = gflops(2000, || gemm(1.0, a.view(), b.view(), 0.0, c.view_mut()));
-
-    let mut learner = td3::<f32>(&configs.td3, &mut rng);
-    let td3_ms_per_update = ms_per_update(20, updates, || {
-        learner.update(&batch, &mut rng);
-    });
-    let n = (updates / 2).max(1);
-    let mut learner = ddpg::<f32>(&configs.ddpg, &mut rng);
-    let ddpg_ms_per_update = ms_per_update(10, n, || {
-        learner.update(&batch, &mut rng);
-    });
-    let sac_batch = random_batch(configs.sac_batch, &mut rng);
-    let mut learner = sac::<f32>(&configs.sac, &mut rng);
-    let sac_ms_per_update = ms_per_update(10, n, || {
-        learner.update(&sac_batch, &mut rng);
-    });
-    LearnerBench {
-        td3_ms_per_update,
-        ddpg_ms_per_update,
-        sac_ms_per_update,
+    SgemmBench {
         sgemm_gflops,
         walker_sgemm_gflops,
     }

@@ -352,7 +352,13 @@ fn bench_prints_json_figures() {
         .unwrap();
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["td3_ms_per_update", "ddpg_ms_per_update", "sgemm_gflops"] {
+    for key in [
+        "td3_ms_per_update",
+        "ddpg_ms_per_update",
+        "sac_ms_per_update",
+        "sac_updates_per_s",
+        "sgemm_gflops",
+    ] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
     }
 }
