@@ -1,21 +1,16 @@
-//! The algorithms walker trains, one row each: its own settings' fields and how to read
-//! them, how to load its actor alone, what its checkpoint holds, and how reports show it;
-//! beside the table, `AlgoSettings`, whose variant of each says how it builds and which
-//! optimizer steps verify expects. Adding an algorithm is its file in `learn/` (with its
-//! settings type), its preset section, a row and a variant here, and its name in `Algo`.
+//! The algorithms walker trains, one row each: how to load its actor alone, what its
+//! checkpoint holds, how reports show it and what the dissertation claims of it; beside the
+//! table, how each builds a learner from its settings (`AlgoSettings`, read in
+//! `config::algo_settings`) and which optimizer steps verify expects. Adding an algorithm
+//! is its file in `learn/` (with its settings type), its preset section, a row and a match
+//! arm here, its variant of `AlgoSettings`, and its name in `Algo`.
 
-use serde::Serialize;
-
-use super::config::{AgentConfig, Algo, ConfigError, Preset};
+use super::config::{AgentConfig, Algo, AlgoSettings, Preset};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
-use crate::learn::algorithm::Refused;
-use crate::learn::noise::NoiseConfig;
-use crate::learn::noisy_actor::{
-    self, ActorAlone, DdpgSettings, ExploreSettings, NoisyActorCritic, Td3Settings,
-};
-use crate::learn::sac::{self, SacActorAlone, SacAgent, SacSettings};
+use crate::learn::noisy_actor::{self, ActorAlone, NoisyActorCritic};
+use crate::learn::sac::{self, SacActorAlone, SacAgent};
 use crate::learn::squashed_gaussian::SquashedGaussianActor;
-use crate::learn::study::{self, LearnerConfig, SacLearnerConfig};
+use crate::learn::study;
 use crate::learn::{Algorithm, DeterministicActor, Network, SequentialActor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
@@ -58,14 +53,6 @@ pub struct AlgorithmInfo {
     pub networks: &'static [&'static str],
     /// What the dissertation reports of it (None: the study did not run it).
     pub study: Option<StudyClaims>,
-    /// Its own settings' fields, as config files and `--set` spell them.
-    pub fields: &'static [&'static str],
-    /// Drops from its part of a table what files written before each algorithm had its own
-    /// settings carry of other algorithms' fields at values that change nothing; refuses
-    /// such a field at a value that would.
-    pub drop_inert: fn(&mut toml::Table) -> Result<(), Refused>,
-    /// Its own settings from its part of a table (every field one of `fields`).
-    pub parse: fn(toml::Table) -> Result<AlgoSettings, ConfigError>,
     /// Its actor alone from a state dict, the hidden widths those of the file.
     pub load_actor: fn(&Loaded, [usize; 2]) -> LoadedActor,
 }
@@ -82,9 +69,6 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
             early_score_episode: 100,
             after_pretraining: AfterPretraining::FirstScoreOf300,
         }),
-        fields: &Td3Settings::FIELDS,
-        drop_inert: Td3Settings::drop_inert,
-        parse: |own| Ok(AlgoSettings::Td3(own_settings(own)?)),
         load_actor: load_td3_actor,
     },
     AlgorithmInfo {
@@ -98,9 +82,6 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
             early_score_episode: 200,
             after_pretraining: AfterPretraining::BestMean100,
         }),
-        fields: &DdpgSettings::FIELDS,
-        drop_inert: DdpgSettings::drop_inert,
-        parse: |own| Ok(AlgoSettings::Ddpg(own_settings(own)?)),
         load_actor: load_ddpg_actor,
     },
     AlgorithmInfo {
@@ -111,9 +92,6 @@ pub const ALGORITHMS: [AlgorithmInfo; 3] = [
         stream: 3,
         networks: &sac::NETWORKS,
         study: None,
-        fields: &SacSettings::FIELDS,
-        drop_inert: SacSettings::drop_inert,
-        parse: |own| Ok(AlgoSettings::Sac(own_settings(own)?)),
         load_actor: load_sac_actor,
     },
 ];
@@ -128,81 +106,7 @@ impl Algo {
     }
 }
 
-/// An algorithm's own settings, beside the shared ones in [`AgentConfig`]; in a file, its
-/// fields in the same table as theirs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(untagged)]
-pub enum AlgoSettings {
-    Td3(Td3Settings),
-    Ddpg(DdpgSettings),
-    Sac(SacSettings),
-}
-
-impl AlgoSettings {
-    pub fn algo(&self) -> Algo {
-        match self {
-            AlgoSettings::Td3(_) => Algo::Td3,
-            AlgoSettings::Ddpg(_) => Algo::Ddpg,
-            AlgoSettings::Sac(_) => Algo::Sac,
-        }
-    }
-
-    /// `algo`'s settings from the fields of a table that are not shared ones.
-    pub fn from_table(algo: Algo, mut own: toml::Table) -> Result<AlgoSettings, ConfigError> {
-        let row = algo.info();
-        (row.drop_inert)(&mut own)?;
-        if let Some(key) = own.keys().find(|k| !row.fields.contains(&k.as_str())) {
-            return Err(not_read(algo, key));
-        }
-        (row.parse)(own)
-    }
-
-    /// Its rules (the shared settings' are `AgentConfig::validate`'s).
-    pub fn check(&self) -> Result<(), ConfigError> {
-        Ok(match self {
-            AlgoSettings::Td3(own) => own.check(),
-            AlgoSettings::Ddpg(own) => own.check(),
-            AlgoSettings::Sac(own) => own.check(),
-        }?)
-    }
-}
-
-fn own_settings<S: serde::de::DeserializeOwned>(own: toml::Table) -> Result<S, ConfigError> {
-    toml::Value::Table(own)
-        .try_into()
-        .map_err(|e| ConfigError(e.to_string()))
-}
-
-/// Why `algo` refuses the field `key`: another algorithm's, one it reads only with other
-/// settings of its own (the Ornstein-Uhlenbeck fields beside Gaussian noise), or no field
-/// at all.
-pub fn not_read(algo: Algo, key: &str) -> ConfigError {
-    let owners: Vec<&str> = ALGORITHMS
-        .iter()
-        .filter(|row| row.fields.contains(&key))
-        .map(|row| row.label)
-        .collect();
-    let label = algo.info().label;
-    ConfigError(if owners.contains(&label) {
-        format!("config field '{key}' is not read by {label} with these settings (the Ornstein-Uhlenbeck fields need exploration = \"ou\")")
-    } else if owners.is_empty() {
-        format!("unknown config field '{key}'")
-    } else {
-        format!(
-            "config field '{key}' is {}'s, which {label} does not read (in a comparison, a config file's [{}] table gives it to {} alone)",
-            owners.join("'s and "),
-            ALGORITHMS.iter().find(|row| row.label == owners[0]).map_or("", |row| row.algo.name()),
-            owners[0],
-        )
-    })
-}
-
 impl AgentConfig {
-    /// Its algorithm.
-    pub fn algo(&self) -> Algo {
-        self.algo.algo()
-    }
-
     /// A learner of these settings, its networks initialised from `rng`.
     pub fn build(&self, rng: &mut Pcg64) -> Box<dyn Algorithm> {
         match &self.algo {
@@ -233,51 +137,6 @@ impl AgentConfig {
                 vec![updates, updates, if own.autotune { updates } else { 0 }]
             }
         }
-    }
-
-    /// TD3's or DDPG's learner configuration (benchmarks and tests build one alone).
-    ///
-    /// # Panics
-    /// On SAC's settings.
-    pub fn learner(&self) -> LearnerConfig {
-        match &self.algo {
-            AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
-            AlgoSettings::Ddpg(_) => self.learner_with(1, None),
-            AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
-        }
-    }
-
-    /// SAC's learner configuration.
-    ///
-    /// # Panics
-    /// On another algorithm's settings.
-    pub fn sac(&self) -> SacLearnerConfig {
-        match &self.algo {
-            AlgoSettings::Sac(own) => self.sac_with(own),
-            other => panic!("{}'s settings make no SAC learner", other.algo()),
-        }
-    }
-
-    /// How TD3's or DDPG's actor explores (None: SAC samples its policy).
-    pub fn explore(&self) -> Option<&ExploreSettings> {
-        match &self.algo {
-            AlgoSettings::Td3(own) => Some(&own.explore),
-            AlgoSettings::Ddpg(own) => Some(&own.explore),
-            AlgoSettings::Sac(_) => None,
-        }
-    }
-
-    pub fn explore_mut(&mut self) -> Option<&mut ExploreSettings> {
-        match &mut self.algo {
-            AlgoSettings::Td3(own) => Some(&mut own.explore),
-            AlgoSettings::Ddpg(own) => Some(&mut own.explore),
-            AlgoSettings::Sac(_) => None,
-        }
-    }
-
-    /// The exploration noise of TD3's or DDPG's actor (None: SAC samples its policy).
-    pub fn noise(&self) -> Option<NoiseConfig> {
-        self.explore().map(ExploreSettings::noise)
     }
 }
 
@@ -348,7 +207,7 @@ mod tests {
             }
             let own = toml::Table::try_from(config.algo).unwrap();
             let mut written: Vec<&str> = own.keys().map(String::as_str).collect();
-            let mut named = row.fields.to_vec();
+            let mut named = AlgoSettings::fields(row.algo).to_vec();
             written.sort();
             named.sort();
             assert_eq!(written, named, "{}", row.label);

@@ -105,10 +105,12 @@ impl FromStr for Preset {
 
 pub use crate::learn::noise::{Exploration, Increments};
 
+mod algo_settings;
 mod layering;
 mod run;
 mod settings;
 
+pub use algo_settings::{not_read, AlgoSettings};
 pub use run::{InitFrom, ReadError, RunConfig, RunSettings};
 pub use settings::{AgentConfig, UnresolvedAgent, ENV_FALL_REWARD};
 

@@ -3,8 +3,9 @@
 //! by the algorithm: a field it does not read is refused, not ignored.
 
 use super::settings::optional_fields;
-use super::{AgentConfig, Algo, ConfigError, Preset, RunConfig, UnresolvedAgent};
-use crate::agent::algorithms::{not_read, ALGORITHMS};
+use super::{
+    not_read, AgentConfig, Algo, AlgoSettings, ConfigError, Preset, RunConfig, UnresolvedAgent,
+};
 
 impl AgentConfig {
     /// Every field as TOML, those left out of config.toml at their defaults included.
@@ -16,19 +17,19 @@ impl AgentConfig {
         table
     }
 
-    /// The names of every field of every algorithm, as config files and `--set` spell them.
+    /// The names of every field of every algorithm, as config files and `--set` spell them:
+    /// the shared ones (a preset's, those left out at their defaults included) and each
+    /// algorithm's own.
     pub fn field_names() -> Vec<String> {
-        let mut names: Vec<String> = ALGORITHMS
-            .iter()
-            .flat_map(|row| {
-                let own = row.fields.iter().map(|f| f.to_string());
-                AgentConfig::preset(row.default_preset, row.algo)
-                    .table()
+        let shared = AgentConfig::preset(Preset::Corrected, Algo::Td3).table();
+        let mut names: Vec<String> = shared
+            .into_iter()
+            .map(|(k, _)| k)
+            .chain(
+                Algo::ALL
                     .into_iter()
-                    .map(|(k, _)| k)
-                    .chain(own)
-                    .collect::<Vec<_>>()
-            })
+                    .flat_map(|a| AlgoSettings::fields(a).iter().map(|f| f.to_string())),
+            )
             .collect();
         names.sort();
         names.dedup();
@@ -41,7 +42,7 @@ impl AgentConfig {
 
     /// Whether `key` is a field `algo` may be given: a shared one, or one of its own.
     fn is_field_of(algo: Algo, key: &str) -> bool {
-        let own = |a: Algo| a.info().fields.contains(&key);
+        let own = |a: Algo| AlgoSettings::fields(a).contains(&key);
         own(algo) || (AgentConfig::is_field(key) && !Algo::ALL.into_iter().any(own))
     }
 
@@ -64,7 +65,7 @@ impl AgentConfig {
             .into_iter()
             .find(|key| !table.contains_key(key.as_str()))
         {
-            Some(key) => Err(not_read(self.algo(), key)),
+            Some(key) => Err(not_read(self.algo.algo(), key)),
             None => Ok(()),
         }
     }
@@ -217,12 +218,12 @@ impl AgentConfig {
             given.push(key.to_string());
             applied.push(table.clone());
         }
-        let config = match AgentConfig::from_table(self.algo(), table) {
+        let config = match AgentConfig::from_table(self.algo.algo(), table) {
             Ok(config) => config,
             Err(last) => {
                 // Name the first override whose value cannot be read, with its own error.
                 let first = applied.into_iter().enumerate().find_map(|(i, t)| {
-                    AgentConfig::from_table(self.algo(), t)
+                    AgentConfig::from_table(self.algo.algo(), t)
                         .err()
                         .map(|e| (i, e))
                 });

@@ -3,8 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{bad, Algo, ConfigError};
-use crate::agent::algorithms::AlgoSettings;
+use super::{bad, Algo, AlgoSettings, ConfigError};
+use crate::learn::noise::NoiseConfig;
+use crate::learn::noisy_actor::ExploreSettings;
 use crate::learn::sac::{SacConfig, SacSettings};
 use crate::learn::study::{LearnerConfig, SacLearnerConfig};
 use crate::learn::{TargetNoise, UpdateConfig};
@@ -140,6 +141,48 @@ pub(super) fn optional_fields(config: &AgentConfig) -> [(&'static str, toml::Val
 }
 
 impl AgentConfig {
+    /// Its algorithm.
+    pub fn algo(&self) -> Algo {
+        self.algo.algo()
+    }
+
+    /// TD3's or DDPG's learner configuration (benchmarks and tests build one alone).
+    ///
+    /// # Panics
+    /// On SAC's settings.
+    pub fn learner(&self) -> LearnerConfig {
+        match &self.algo {
+            AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
+            AlgoSettings::Ddpg(_) => self.learner_with(1, None),
+            AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
+        }
+    }
+
+    /// SAC's learner configuration.
+    ///
+    /// # Panics
+    /// On another algorithm's settings.
+    pub fn sac(&self) -> SacLearnerConfig {
+        match &self.algo {
+            AlgoSettings::Sac(own) => self.sac_with(own),
+            other => panic!("{}'s settings make no SAC learner", other.algo()),
+        }
+    }
+
+    /// How TD3's or DDPG's actor explores (None: SAC samples its policy).
+    pub fn explore(&self) -> Option<&ExploreSettings> {
+        self.algo.explore()
+    }
+
+    pub fn explore_mut(&mut self) -> Option<&mut ExploreSettings> {
+        self.algo.explore_mut()
+    }
+
+    /// The exploration noise of TD3's or DDPG's actor (None: SAC samples its policy).
+    pub fn noise(&self) -> Option<NoiseConfig> {
+        self.explore().map(ExploreSettings::noise)
+    }
+
     /// Whether the env step numbered `step` (from 0) is followed by an update, the buffer
     /// then holding `stored` transitions: once it holds more than `learning_starts` and the
     /// random steps are over.
