@@ -2,8 +2,10 @@
 //! checkpoint holds, how reports show it and what the dissertation claims of it; beside the
 //! table, how each builds a learner from its settings (`AlgoSettings`, read in
 //! `config::algo_settings`) and which optimizer steps verify expects. Adding an algorithm
-//! is its file in `learn/` (with its settings type), its preset section, a row and a match
-//! arm here, its variant of `AlgoSettings`, and its name in `Algo`.
+//! is its file in `learn/` (with its settings type), its preset section, a row and its arms
+//! of `build` and `optimizer_steps` here, its variant of `AlgoSettings` with its arms there
+//! (and of `AgentConfig::learner` where it is a deterministic actor-critic), and its name in
+//! `Algo`.
 
 use super::config::{AgentConfig, Algo, AlgoSettings, Preset};
 use crate::env::constants::{ACT_DIM, OBS_DIM};

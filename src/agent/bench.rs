@@ -25,9 +25,10 @@ pub enum StepBenchError {
 }
 
 /// Milliseconds per update of a learner of `config` on a random batch of its batch size,
-/// over `updates` updates after 10, on `threads` threads.
+/// over `updates` updates after `warmup`, on `threads` threads.
 pub fn update_ms(
     config: &AgentConfig,
+    warmup: usize,
     updates: usize,
     threads: usize,
 ) -> Result<f64, rayon_core::ThreadPoolBuildError> {
@@ -35,7 +36,7 @@ pub fn update_ms(
     let batch = random_batch(config.batch_size, &mut rng);
     let mut learner = Learner::new(config.algo(), config, &mut rng);
     learner.set_threads(threads)?;
-    for _ in 0..10 {
+    for _ in 0..warmup {
         learner.update(&batch, &mut rng);
     }
     let start = Instant::now();

@@ -1,7 +1,7 @@
 //! Run configuration: presets shipped as TOML, every field an algorithm reads overridable,
 //! validated with errors that name the field. The algorithms' and presets' names are here;
-//! the agent's settings in `settings`, how presets, files and `--set` layer them in
-//! `layering`, and a run's config.toml in `run`.
+//! the agent's shared settings in `settings`, each algorithm's own in `algo_settings`, how
+//! presets, files and `--set` layer them in `layering`, and a run's config.toml in `run`.
 
 use std::fmt;
 use std::str::FromStr;

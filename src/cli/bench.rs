@@ -129,8 +129,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
-    // Every algorithm of the table on its default preset: TD3's and DDPG's updates as many
-    // times as asked, the slower ones half as many.
+    // Every algorithm of the table on its default preset: the first row's (TD3's) updates as
+    // many times as asked, as `--updates` says, the others' half as many.
     let algos: Vec<(&AlgorithmInfo, AgentConfig, usize)> = ALGORITHMS
         .iter()
         .enumerate()
@@ -139,14 +139,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             (row, config, if i == 0 { 1 } else { 2 })
         })
         .collect();
-    let sgemm = updates.map(|_| walker::learn::bench::sgemm());
+    let sgemm = updates
+        .map(|_| on_own_thread(|| walker::learn::bench::sgemm(threads)))
+        .transpose()?;
     let learner = match updates {
         Some(n) => Some(
             algos
                 .iter()
                 .map(|(_, config, share)| {
                     on_own_thread(|| {
-                        walker::agent::bench::update_ms(config, (n / share).max(1), threads)
+                        walker::agent::bench::update_ms(
+                            config,
+                            20 / share,
+                            (n / share).max(1),
+                            threads,
+                        )
                     })
                 })
                 .collect::<Result<Vec<f64>, _>>()?,

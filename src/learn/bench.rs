@@ -1,4 +1,5 @@
-//! Timing of the study's updates on random data (`walker bench learner`).
+//! What `walker bench` times below the algorithms: random batches for their updates, the
+//! sgemm of their widest layers, and each product of the study's layers on every kernel.
 
 use std::time::Instant;
 
@@ -54,8 +55,10 @@ fn gflops(iterations: usize, mut run: impl FnMut()) -> f64 {
     2.0 * 100.0 * 256.0 * 256.0 * iterations as f64 / start.elapsed().as_secs_f64() / 1e9
 }
 
-/// GFLOP/s of a 100x256 by 256x256 product in f32, ndarray's and this crate's.
-pub fn sgemm() -> SgemmBench {
+/// GFLOP/s of a 100x256 by 256x256 product in f32, ndarray's and this crate's, the latter
+/// split over `threads` threads.
+pub fn sgemm(threads: usize) -> Result<SgemmBench, rayon_core::ThreadPoolBuildError> {
+    let _pool = crate::nn::threads::pool_for(threads)?;
     let a = Array2::<f32>::from_shape_fn((100, 256), |(i, j)| ((i * 7 + j) % 13) as f32 * 0.1);
     let b = Array2::<f32>::from_shape_fn((256, 256), |(i, j)| ((i + 3 * j) % 11) as f32 * 0.1);
     let mut c = Array2::<f32>::zeros((100, 256));
@@ -63,10 +66,10 @@ pub fn sgemm() -> SgemmBench {
         ndarray::linalg::general_mat_mul(1.0, &a, &b, 0.0, &mut c)
     });
     let walker_sgemm_gflops = gflops(2000, || gemm(1.0, a.view(), b.view(), 0.0, c.view_mut()));
-    SgemmBench {
+    Ok(SgemmBench {
         sgemm_gflops,
         walker_sgemm_gflops,
-    }
+    })
 }
 
 /// One of the products a study update makes, timed on one kernel.

@@ -40,7 +40,7 @@ impl AlgoSettings {
 
     /// `algo`'s settings from the fields of a table that are not shared ones: what files
     /// written before each algorithm had its own settings carry of other algorithms' fields
-    /// at values that change nothing dropped, such a field at a value that would refused,
+    /// at values that change nothing dropped, such a field at a value that would be refused,
     /// and every other field one of its own.
     pub fn from_table(algo: Algo, mut own: toml::Table) -> Result<AlgoSettings, ConfigError> {
         match algo {

@@ -96,9 +96,9 @@ impl<S> AgentConfig<S> {
 }
 
 impl UnresolvedAgent {
-    /// The settings of an `algo` agent: its own part read by its row of the algorithms'
-    /// table (what older files carry of other algorithms' fields at values that change
-    /// nothing dropped), its values not yet checked.
+    /// The settings of an `algo` agent: its own part read by `AlgoSettings::from_table`
+    /// (what older files carry of other algorithms' fields at values that change nothing
+    /// dropped), its values not yet checked.
     pub fn resolve(self, algo: Algo) -> Result<AgentConfig, ConfigError> {
         self.try_map_algo(|own| AlgoSettings::from_table(algo, own))
     }
@@ -146,7 +146,7 @@ impl AgentConfig {
         self.algo.algo()
     }
 
-    /// TD3's or DDPG's learner configuration (benchmarks and tests build one alone).
+    /// TD3's or DDPG's learner configuration (tests build one alone).
     ///
     /// # Panics
     /// On SAC's settings.
@@ -155,17 +155,6 @@ impl AgentConfig {
             AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
             AlgoSettings::Ddpg(_) => self.learner_with(1, None),
             AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
-        }
-    }
-
-    /// SAC's learner configuration.
-    ///
-    /// # Panics
-    /// On another algorithm's settings.
-    pub fn sac(&self) -> SacLearnerConfig {
-        match &self.algo {
-            AlgoSettings::Sac(own) => self.sac_with(own),
-            other => panic!("{}'s settings make no SAC learner", other.algo()),
         }
     }
 
