@@ -71,7 +71,7 @@ fn every_algorithm_acts_explores_and_updates_without_allocating_once_warm() {
         let mut rng = Pcg64::for_purpose(3, 5);
         let config = AgentConfig::preset(algo.info().default_preset, algo);
         let batch = random_batch(config.batch_size, &mut rng);
-        let mut learner = Learner::new(algo, &config, &mut rng);
+        let mut learner = Learner::new(&config, &mut rng);
         let obs = [0.1f32; 24];
         for _ in 0..4 {
             learner.update(&batch, &mut rng);
@@ -129,7 +129,7 @@ fn warm_threaded_updates_allocate_nothing() {
         let mut rng = Pcg64::for_purpose(3, 4);
         let batch = random_batch(100, &mut rng);
         let config = AgentConfig::preset(Preset::Thesis, Algo::Td3);
-        let mut learner = Learner::new(Algo::Td3, &config, &mut rng);
+        let mut learner = Learner::new(&config, &mut rng);
         learner.set_threads(2).unwrap();
         for _ in 0..8 {
             learner.update(&batch, &mut rng);

@@ -113,14 +113,11 @@ impl AgentConfig {
     pub fn build(&self, rng: &mut Pcg64) -> Box<dyn Algorithm> {
         match &self.algo {
             AlgoSettings::Td3(own) => {
-                let core = study::td3(
-                    &self.learner_with(own.policy_delay, own.target_noise()),
-                    rng,
-                );
+                let core = study::td3(&self.learner(), rng);
                 Box::new(NoisyActorCritic::new(core, own.explore.config()))
             }
             AlgoSettings::Ddpg(own) => {
-                let core = study::ddpg(&self.learner_with(1, None), rng);
+                let core = study::ddpg(&self.learner(), rng);
                 Box::new(NoisyActorCritic::new(core, own.explore.config()))
             }
             AlgoSettings::Sac(own) => Box::new(SacAgent::new(study::sac(&self.sac_with(own), rng))),

@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use super::config::{AgentConfig, Algo};
+use super::config::AgentConfig;
 use super::learner::Learner;
 use super::replay::{Replay, ReplayError};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
@@ -34,7 +34,7 @@ pub fn update_ms(
 ) -> Result<f64, rayon_core::ThreadPoolBuildError> {
     let mut rng = Pcg64::for_purpose(0, 0xBE4C);
     let batch = random_batch(config.batch_size, &mut rng);
-    let mut learner = Learner::new(config.algo(), config, &mut rng);
+    let mut learner = Learner::new(config, &mut rng);
     learner.set_threads(threads)?;
     for _ in 0..warmup {
         learner.update(&batch, &mut rng);
@@ -49,14 +49,13 @@ pub fn update_ms(
 /// Training steps per second with an update at every step (TD3's and DDPG's rhythm once
 /// learning has started), after `warmup` steps that fill the replay buffer.
 pub fn training_steps_per_s(
-    algo: Algo,
     config: &AgentConfig,
     warmup: usize,
     steps: usize,
     threads: usize,
 ) -> Result<f64, StepBenchError> {
     let mut rng = Pcg64::for_purpose(0, 0xBE4D);
-    let mut learner = Learner::new(algo, config, &mut rng);
+    let mut learner = Learner::new(config, &mut rng);
     learner.set_threads(threads)?;
     let mut replay = Replay::new(config.buffer_size.min(warmup + steps))?;
     let mut batch = Batch::zeros(config.batch_size, OBS_DIM, ACT_DIM);

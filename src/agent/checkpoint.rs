@@ -220,7 +220,8 @@ pub fn load(
     state: &TrainState,
     config: &AgentConfig,
 ) -> Result<(Learner, Replay), CheckpointError> {
-    let mut learner = Learner::new(state.algo, config, &mut Pcg64::new(0, 0));
+    // The checkpoint's algorithm is its run's (both callers check it first).
+    let mut learner = Learner::new(config, &mut Pcg64::new(0, 0));
     for &network in learner.network_names() {
         let path = dir.join(learner::file_name(network));
         let bytes = fs::read(&path).map_err(io(&path))?;

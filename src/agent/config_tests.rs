@@ -325,7 +325,7 @@ fn every_preset_section_names_only_fields_its_algorithm_reads() {
             let keys: Vec<String> = section.as_table().unwrap().keys().cloned().collect();
             AgentConfig::preset(preset, algo)
                 .check_given(&keys)
-                .unwrap_or_else(|e| panic!("preset '{}' [{name}]: {e}", preset.name()));
+                .unwrap_or_else(|(_, e)| panic!("preset '{}' [{name}]: {e}", preset.name()));
         }
     }
 }

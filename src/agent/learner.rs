@@ -26,14 +26,9 @@ pub struct Learner {
 impl Learner {
     /// Networks initialised from `rng` in the algorithm's order (actor first), targets as
     /// copies.
-    pub fn new(algo: Algo, config: &AgentConfig, rng: &mut Pcg64) -> Learner {
-        assert_eq!(
-            algo,
-            config.algo(),
-            "a learner of its own settings' algorithm"
-        );
+    pub fn new(config: &AgentConfig, rng: &mut Pcg64) -> Learner {
         Learner {
-            algo,
+            algo: config.algo(),
             core: config.build(rng),
             pool: None,
         }

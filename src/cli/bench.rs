@@ -94,6 +94,14 @@ pub fn bench_env(steps: u64) -> Result<EnvBench> {
     })
 }
 
+/// One algorithm's figures in `walker bench learner`.
+struct Timed {
+    row: &'static AlgorithmInfo,
+    batch: usize,
+    ms_per_update: f64,
+    steps_per_s: f64,
+}
+
 pub fn run(args: &BenchArgs) -> Result<()> {
     let mut out = Out::stdout();
     if let Some(Target::Products {
@@ -129,51 +137,34 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     let steal_before = Steal::read();
     let env = env_steps.map(bench_env).transpose()?;
-    // Every algorithm of the table on its default preset: the first row's (TD3's) updates as
-    // many times as asked, as `--updates` says, the others' half as many.
-    let algos: Vec<(&AlgorithmInfo, AgentConfig, usize)> = ALGORITHMS
-        .iter()
-        .enumerate()
-        .map(|(i, row)| {
-            let config = AgentConfig::preset(row.default_preset, row.algo);
-            (row, config, if i == 0 { 1 } else { 2 })
-        })
-        .collect();
     let sgemm = updates
         .map(|_| on_own_thread(|| walker::learn::bench::sgemm(threads)))
         .transpose()?;
-    let learner = match updates {
-        Some(n) => Some(
-            algos
-                .iter()
-                .map(|(_, config, share)| {
-                    on_own_thread(|| {
-                        walker::agent::bench::update_ms(
-                            config,
-                            20 / share,
-                            (n / share).max(1),
-                            threads,
-                        )
-                    })
+    // Every algorithm of the table on its default preset: the first row's (TD3's) updates as
+    // many times as asked, as `--updates` says, the others' half as many; then as many whole
+    // steps, after a warm-up that fills the buffer past a batch.
+    let timed: Vec<Timed> = match updates {
+        Some(n) => ALGORITHMS
+            .iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let config = AgentConfig::preset(row.default_preset, row.algo);
+                let share = if i == 0 { 1 } else { 2 };
+                let count = (n / share).max(1);
+                let ms_per_update = on_own_thread(|| {
+                    walker::agent::bench::update_ms(&config, 20 / share, count, threads)
+                })?;
+                let steps_per_s =
+                    on_own_thread(|| training_steps_per_s(&config, 1_000, count, threads))?;
+                Ok(Timed {
+                    row,
+                    batch: config.batch_size,
+                    ms_per_update,
+                    steps_per_s,
                 })
-                .collect::<Result<Vec<f64>, _>>()?,
-        ),
-        None => None,
-    };
-    // Whole steps: as many as the updates timed above, after a warm-up that fills the
-    // buffer past a batch.
-    let steps = match updates {
-        Some(n) => Some(
-            algos
-                .iter()
-                .map(|(row, config, share)| {
-                    on_own_thread(|| {
-                        training_steps_per_s(row.algo, config, 1_000, (n / share).max(1), threads)
-                    })
-                })
-                .collect::<Result<Vec<f64>, _>>()?,
-        ),
-        None => None,
+            })
+            .collect::<Result<_>>()?,
+        None => Vec::new(),
     };
     let steal = Steal::read().and_then(|after| after.since(steal_before.as_ref()?));
     let kernel = walker::nn::kernel::active();
@@ -190,16 +181,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             record.insert("env_resets".into(), json!(env.resets));
             record.insert("physics".into(), json!(walker::physics::backend_name()));
         }
-        for ((row, config, _), ms) in algos.iter().zip(learner.iter().flatten()) {
-            record.insert(format!("{}_ms_per_update", row.algo), json!(ms));
-            record.insert(format!("{}_batch", row.algo), json!(config.batch_size));
+        for t in &timed {
+            let algo = t.row.algo;
+            record.insert(format!("{algo}_ms_per_update"), json!(t.ms_per_update));
+            record.insert(format!("{algo}_batch"), json!(t.batch));
+            record.insert(format!("{algo}_updates_per_s"), json!(t.steps_per_s));
         }
         if let Some(g) = &sgemm {
             record.insert("sgemm_gflops".into(), json!(g.sgemm_gflops));
             record.insert("walker_sgemm_gflops".into(), json!(g.walker_sgemm_gflops));
-        }
-        for ((row, _, _), rate) in algos.iter().zip(steps.iter().flatten()) {
-            record.insert(format!("{}_updates_per_s", row.algo), json!(rate));
         }
         out.line(&serde_json::Value::Object(record))?;
     } else {
@@ -213,16 +203,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 walker::physics::backend_name()
             ))?;
         }
-        if let Some(l) = &learner {
-            let each: Vec<String> = algos
+        if !timed.is_empty() {
+            let each: Vec<String> = timed
                 .iter()
-                .zip(l)
-                .map(|((row, config, _), ms)| {
+                .map(|t| {
                     format!(
-                        "{} {ms:.2} ms/update (batch {}, {})",
-                        row.label,
-                        config.batch_size,
-                        row.default_preset.name()
+                        "{} {:.2} ms/update (batch {}, {})",
+                        t.row.label,
+                        t.ms_per_update,
+                        t.batch,
+                        t.row.default_preset.name()
                     )
                 })
                 .collect();
@@ -238,11 +228,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 g.sgemm_gflops, g.walker_sgemm_gflops
             ))?;
         }
-        if let Some(rates) = &steps {
-            let each: Vec<String> = algos
+        if !timed.is_empty() {
+            let each: Vec<String> = timed
                 .iter()
-                .zip(rates)
-                .map(|((row, _, _), rate)| format!("{} {rate:.0}/s", row.label))
+                .map(|t| format!("{} {:.0}/s", t.row.label, t.steps_per_s))
                 .collect();
             out.text(&format!(
                 "training steps (act, env step, store, update): {}",

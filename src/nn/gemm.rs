@@ -556,7 +556,10 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
         let data = c.as_slice_memory_order_mut().expect("dense C");
         tiles::<T, MR, NR>(
-            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            &pa[..m_panels * MR * k],
+            pb,
+            &bt,
+            m,
             #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
@@ -568,7 +571,10 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     } else if c.strides()[1] == 1 {
         // Contiguous rows with gaps between them (the columns of a split product).
         tiles::<T, MR, NR>(
-            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            &pa[..m_panels * MR * k],
+            pb,
+            &bt,
+            m,
             #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
@@ -580,7 +586,10 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         );
     } else {
         tiles::<T, MR, NR>(
-            (&pa[..m_panels * MR * k], pb, &bt, m, n),
+            &pa[..m_panels * MR * k],
+            pb,
+            &bt,
+            m,
             #[inline(always)]
             |i0, j0, mr, nr, acc| {
                 for (i, row) in acc.iter().enumerate().take(mr) {
@@ -599,10 +608,13 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
 /// (its first row and column, its rows and columns, the accumulators).
 #[inline(always)]
 fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
-    (pa, pb, bt, m, n): (&[T], &mut Vec<T>, &ArrayView2<T>, usize, usize),
+    pa: &[T],
+    pb: &mut [T],
+    bt: &ArrayView2<T>,
+    m: usize,
     mut store: impl FnMut(usize, usize, usize, usize, &[[T; NR]; MR]),
 ) {
-    let k = bt.ncols();
+    let (n, k) = bt.dim();
     for j0 in (0..n).step_by(NR) {
         let nr = NR.min(n - j0);
         pack_panel::<T, NR>(bt, j0, &mut pb[..NR * k]);

@@ -78,7 +78,7 @@ fn threaded_bits(threads: usize) -> Vec<Vec<u8>> {
                 let mut rng = Pcg64::for_purpose(5, 6);
                 let batch = random_batch(100, &mut rng);
                 let config = AgentConfig::preset(algo.info().default_preset, algo);
-                let mut learner = Learner::new(algo, &config, &mut rng);
+                let mut learner = Learner::new(&config, &mut rng);
                 learner.set_threads(threads).unwrap();
                 assert_eq!(learner.threads(), threads);
                 for _ in 0..3 {

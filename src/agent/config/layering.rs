@@ -54,18 +54,20 @@ impl AgentConfig {
         raw.resolve(algo)
     }
 
-    /// Refuses a field among `given` (what a file or `--set` named) that these settings do
-    /// not have: one the algorithm does not read, or reads only with other settings.
+    /// The first of `given` (what a file or `--set` named) that these settings do not
+    /// have, with why: a field the algorithm does not read, or reads only with other
+    /// settings.
     pub(super) fn check_given<'a>(
         &self,
         given: impl IntoIterator<Item = &'a String>,
-    ) -> Result<(), ConfigError> {
+    ) -> Result<(), (usize, ConfigError)> {
         let table = self.table();
         match given
             .into_iter()
-            .find(|key| !table.contains_key(key.as_str()))
+            .enumerate()
+            .find(|(_, key)| !table.contains_key(key.as_str()))
         {
-            Some(key) => Err(not_read(self.algo.algo(), key)),
+            Some((i, key)) => Err((i, not_read(self.algo.algo(), key))),
             None => Ok(()),
         }
     }
@@ -170,7 +172,7 @@ impl AgentConfig {
         let config = AgentConfig::from_table(algo, merged).map_err(in_source)?;
         config
             .check_given(given.iter().map(|(k, _)| k))
-            .map_err(in_source)?;
+            .map_err(|(_, e)| in_source(e))?;
         config.validate()?;
         Ok(config)
     }
@@ -232,11 +234,9 @@ impl AgentConfig {
             }
         };
         if strict {
-            for (item, key) in overrides.iter().zip(&given) {
-                config
-                    .check_given([key])
-                    .map_err(|e| ConfigError(format!("'{item}': {e}")))?;
-            }
+            config
+                .check_given(&given)
+                .map_err(|(i, e)| ConfigError(format!("'{}': {e}", overrides[i])))?;
         }
         config.validate()?;
         Ok(config)

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{bad, Algo, AlgoSettings, ConfigError};
+use crate::learn::algorithm::{non_negative, positive};
 use crate::learn::noise::NoiseConfig;
 use crate::learn::noisy_actor::ExploreSettings;
 use crate::learn::sac::{SacConfig, SacSettings};
@@ -146,7 +147,8 @@ impl AgentConfig {
         self.algo.algo()
     }
 
-    /// TD3's or DDPG's learner configuration (tests build one alone).
+    /// TD3's or DDPG's learner configuration: its actor's delay and target smoothing are
+    /// TD3's own settings, DDPG's are 1 and none.
     ///
     /// # Panics
     /// On SAC's settings.
@@ -215,20 +217,6 @@ impl AgentConfig {
                         "must lie in [0, 1]"
                     },
                 ))
-            }
-        };
-        let non_negative = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(bad(name, v, "must be a finite number >= 0"))
-            }
-        };
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(name, v, "must be a finite number > 0"))
             }
         };
         if self.batch_size == 0 {

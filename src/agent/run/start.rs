@@ -145,11 +145,8 @@ impl Trainer {
         let replay = Replay::new(config.agent.buffer_size)?;
         let mut env = BipedalWalker::new(config.hardcore)?;
         env.set_fresh_world_each_reset(true);
-        let mut learner = Learner::new(
-            config.algo,
-            &config.agent,
-            &mut Pcg64::for_purpose(seed, NETWORK_STREAM),
-        );
+        let mut learner =
+            Learner::new(&config.agent, &mut Pcg64::for_purpose(seed, NETWORK_STREAM));
         match init {
             None => {}
             Some(Init::Source(source)) => {
