@@ -543,20 +543,29 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         return;
     }
     let m_panels = m.div_ceil(MR);
-    grow(pa, m_panels * MR * k);
     grow(pb, NR * k);
-    pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
+    // A row-major A (a layer's input or its output gradient) is read in place, MR row
+    // slices a tile; any other A (a transposed view: the input of a weight gradient) is
+    // packed k-major first. The tiles do the same multiply-adds in the
+    // same order either way. (Packing row-major A meant transposing it, a tenth of SAC's
+    // update on a 2-core EPYC.)
+    let panels = if let Some(rows) = a.to_slice() {
+        Panels::Rows(rows)
+    } else {
+        grow(pa, m_panels * MR * k);
+        pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
+        Panels::Packed(&pa[..m_panels * MR * k])
+    };
     let bt = b.t();
     // B is packed one column panel at a time, just before its tiles run. (Blocking along k
-    // as well was measured slower for these sizes, k <= 600; so was reading A in place
-    // instead of packing it, by 2-3x, and transposing in 8 x 8 register blocks.) How C is
-    // written is decided once, not per tile: with k as small as a first layer's 24, a
-    // tile's bookkeeping costs as much as its arithmetic.
+    // as well was measured slower for these sizes, k <= 600; so was transposing in 8 x 8
+    // register blocks.) How C is written is decided once, not per tile: with k as small as
+    // a first layer's 24, a tile's bookkeeping costs as much as its arithmetic.
     if dense {
         // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
         let data = c.as_slice_memory_order_mut().expect("dense C");
         tiles::<T, MR, NR>(
-            &pa[..m_panels * MR * k],
+            panels,
             pb,
             &bt,
             m,
@@ -571,7 +580,7 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     } else if c.strides()[1] == 1 {
         // Contiguous rows with gaps between them (the columns of a split product).
         tiles::<T, MR, NR>(
-            &pa[..m_panels * MR * k],
+            panels,
             pb,
             &bt,
             m,
@@ -586,7 +595,7 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         );
     } else {
         tiles::<T, MR, NR>(
-            &pa[..m_panels * MR * k],
+            panels,
             pb,
             &bt,
             m,
@@ -603,26 +612,48 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     }
 }
 
-/// Every tile of a product whose A is packed in `pa` (panels of MR rows): B (`bt`, its
-/// transpose) packed one column panel at a time into `pb`, each tile's sums handed to `store`
-/// (its first row and column, its rows and columns, the accumulators).
+/// A's panels of MR rows, as the tiles read them.
+#[derive(Clone, Copy)]
+enum Panels<'a, 'p, T> {
+    /// A itself, row-major: a panel is MR of its rows (the last panel repeats A's last row
+    /// where A runs out; those sums are never stored).
+    Rows(&'a [T]),
+    /// Packed by [`pack`]: k-major panels, zero-padded.
+    Packed(&'p [T]),
+}
+
+/// Every tile of a product: B (`bt`, its transpose) packed one column panel at a time into
+/// `pb`, each tile's sums handed to `store` (its first row and column, its rows and columns,
+/// the accumulators).
 #[inline(always)]
 fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
-    pa: &[T],
+    panels: Panels<'_, '_, T>,
     pb: &mut [T],
     bt: &ArrayView2<T>,
     m: usize,
     mut store: impl FnMut(usize, usize, usize, usize, &[[T; NR]; MR]),
 ) {
     let (n, k) = bt.dim();
+    let m_panels = m.div_ceil(MR);
     for j0 in (0..n).step_by(NR) {
         let nr = NR.min(n - j0);
         pack_panel::<T, NR>(bt, j0, &mut pb[..NR * k]);
         let bp = &pb[..NR * k];
-        for (ip, ap) in pa.chunks_exact(MR * k).enumerate() {
+        for ip in 0..m_panels {
             let i0 = ip * MR;
             let mut acc = [[T::zero(); NR]; MR];
-            microkernel::<T, MR, NR>(ap, bp, &mut acc);
+            match panels {
+                Panels::Rows(a) => {
+                    let rows: [&[T]; MR] = std::array::from_fn(|i| {
+                        let start = (i0 + i).min(m - 1) * k;
+                        &a[start..start + k]
+                    });
+                    microkernel_rows::<T, MR, NR>(&rows, bp, &mut acc);
+                }
+                Panels::Packed(pa) => {
+                    microkernel::<T, MR, NR>(&pa[ip * MR * k..(ip + 1) * MR * k], bp, &mut acc);
+                }
+            }
             store(i0, j0, MR.min(m - i0), nr, &acc);
         }
     }
@@ -750,6 +781,19 @@ fn pack_panel<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, i0: usize, panel
                 }
             }
         }
+    } else if let Some(columns) = x.t().to_slice() {
+        // Column-major without gaps (a row-major matrix seen transposed): its columns are
+        // consecutive runs, read straight from the slice (no view per column).
+        for (dst, column) in panel.chunks_exact_mut(R).zip(columns.chunks_exact(rows)) {
+            let src = &column[i0..i0 + live];
+            if live == R {
+                // Fixed-length copies compile to vector moves, not memcpy calls.
+                let src: &[T; R] = src.try_into().expect("R values");
+                dst.copy_from_slice(src);
+            } else {
+                dst[..live].copy_from_slice(src);
+            }
+        }
     } else if row_stride == 1 || rows == 1 {
         for (p, dst) in panel.chunks_exact_mut(R).enumerate().take(k) {
             let column = x.column(p);
@@ -785,6 +829,30 @@ fn microkernel<T: GemmScalar, const MR: usize, const NR: usize>(
             }
         }
     }
+}
+
+/// [`microkernel`] on A's rows in place: `acc[i][j] += rows[i][p] * bp[p][j]` over p in
+/// order, the same multiply-adds.
+#[inline(always)]
+fn microkernel_rows<T: GemmScalar, const MR: usize, const NR: usize>(
+    rows: &[&[T]; MR],
+    bp: &[T],
+    acc: &mut [[T; NR]; MR],
+) {
+    let k = bp.len() / NR;
+    let rows: [&[T]; MR] = std::array::from_fn(|i| &rows[i][..k]);
+    // The sums in a local, so that they stay in registers: a row index the compiler cannot
+    // prove in bounds would otherwise make it store them through `acc` every step.
+    let mut sums = *acc;
+    for (p, b) in bp.chunks_exact(NR).enumerate() {
+        for i in 0..MR {
+            let ai = rows[i][p];
+            for j in 0..NR {
+                sums[i][j] = ai.mul_add(b[j], sums[i][j]);
+            }
+        }
+    }
+    *acc = sums;
 }
 
 #[cfg(test)]
