@@ -1,7 +1,7 @@
 //! The study's four networks (appendix listings 8.3, 8.4, 8.10, 8.11), with PyTorch's
 //! parameter names, and the two traits the actor-critic core drives them through.
 
-use ndarray::{s, Array2, ArrayView2, Zip};
+use ndarray::{s, Array2, ArrayView2, Axis, Zip};
 
 use crate::nn::init::{slot1_constant, slot2_uniform, torch_linear_default, xavier_normal};
 use crate::nn::layers::Relu;
@@ -198,8 +198,11 @@ pub struct Td3Critic<T> {
     q2: Sequential<T>,
     obs_dim: usize,
     input: RowBuf<T>,
-    /// d/daction of both heads (SAC's actor learns through the smaller one per row).
+    /// d/daction through one head per row (SAC's actor learns through the smaller one).
     d_action: RowBuf<T>,
+    /// Each head's rows and their output gradients, for [`Td3Critic::action_grad_by_head`].
+    rows: [Vec<usize>; 2],
+    d_rows: RowBuf<T>,
 }
 
 impl<T: Real> Td3Critic<T> {
@@ -270,32 +273,56 @@ impl<T: Real> Td3Critic<T> {
             obs_dim: obs,
             input: RowBuf::default(),
             d_action: RowBuf::default(),
+            rows: [Vec::new(), Vec::new()],
+            d_rows: RowBuf::default(),
         }
     }
 
-    /// After a [`CriticNet::forward`]: d(sum_h d_q[h] * Q_h)/daction through both heads;
-    /// no parameter gradients.
-    pub fn action_grad(
+    /// After a [`CriticNet::forward`]: d(sum_r d_q[r] Q_{heads[r]}(s_r, a_r))/da, each row's
+    /// gradient through the one head `heads[r]` (0 or 1) names (SAC's actor learns through
+    /// the smaller head of each row); no parameter gradients.
+    ///
+    /// Each head runs backward on its own rows only, half the work of running both on the
+    /// whole batch with the other head's rows zero, and the same bits: a row of a product
+    /// does not depend on the others, and a zero row's gradient is +0 exactly (for finite
+    /// weights), so the dense sum `g1 + g2` was `g + 0` on every row, which is what is stored.
+    pub fn action_grad_by_head(
         &mut self,
-        _obs: ArrayView2<T>,
-        d_q: [ArrayView2<T>; 2],
+        heads: &[usize],
+        d_q: ArrayView2<T>,
     ) -> ArrayView2<'_, T> {
-        let obs_dim = self.obs_dim;
-        let input = self.input.view();
-        let values = self.params.values();
-        let g1 = self
-            .q1
-            .backward(values, None, input, d_q[0], true)
-            .expect("input gradient requested");
-        let (rows, cols) = g1.dim();
-        let mut out = self.d_action.prepare(rows, cols - obs_dim);
-        out.assign(&g1.slice(s![.., obs_dim..]));
-        let g2 = self
-            .q2
-            .backward(values, None, input, d_q[1], true)
-            .expect("input gradient requested");
-        out += &g2.slice(s![.., obs_dim..]);
-        self.d_action.view()
+        let Td3Critic {
+            params,
+            q1,
+            q2,
+            obs_dim,
+            input,
+            d_action,
+            rows,
+            d_rows,
+        } = self;
+        assert_eq!(heads.len(), d_q.nrows(), "one head per row");
+        let values = params.values();
+        let mut out = d_action.prepare(heads.len(), input.view().ncols() - *obs_dim);
+        for (h, head) in [q1, q2].into_iter().enumerate() {
+            let rows = &mut rows[h];
+            rows.clear();
+            // Room for the whole batch, so that no later split of the rows allocates.
+            rows.reserve(heads.len());
+            rows.extend((0..heads.len()).filter(|&r| heads[r] == h));
+            let mut d = d_rows.prepare_within(rows.len(), heads.len(), 1);
+            for (d, &r) in d.iter_mut().zip(rows.iter()) {
+                *d = d_q[[r, 0]];
+            }
+            let g = head.input_grad_of_rows(values, rows, d_rows.view());
+            for (g, &r) in g.axis_iter(Axis(0)).zip(rows.iter()) {
+                let g = g.slice(s![*obs_dim..]);
+                Zip::from(out.row_mut(r))
+                    .and(&g)
+                    .for_each(|o, &g| *o = g + T::zero());
+            }
+        }
+        d_action.view()
     }
 
     fn concat(&mut self, obs: ArrayView2<T>, action: ArrayView2<T>) {
@@ -463,3 +490,55 @@ impl<T: Real> CriticNet<T> for DdpgCritic<T> {
 /// The study's configuration of each network.
 pub const OBS: usize = crate::env::constants::OBS_DIM;
 pub const ACT: usize = crate::env::constants::ACT_DIM;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::squashed_gaussian::noise;
+
+    /// SAC's actor step through the smaller head of each row gives the bits that running
+    /// both heads backward on every row (the other head's rows zero) and summing gave, on
+    /// the paper's sizes in f32 (so that the products take the paths training takes).
+    #[test]
+    fn each_heads_rows_alone_give_the_dense_sums_bits() {
+        let mut rng = Pcg64::new(21, 0);
+        let mut critic = Td3Critic::<f32>::soft_q(OBS, ACT, [256, 256], &mut rng);
+        let n = 256;
+        let obs = noise(n, OBS, &mut rng).mapv(|v| v as f32);
+        let action = noise(n, ACT, &mut rng).mapv(|v| v.tanh() as f32);
+        critic.forward(obs.view(), action.view(), Mode::Train);
+        let (q1, q2) = (critic.q(0).to_owned(), critic.q(1).to_owned());
+        let heads: Vec<usize> = (0..n)
+            .map(|r| usize::from(q1[[r, 0]] > q2[[r, 0]]))
+            .collect();
+        assert!(heads.contains(&0) && heads.contains(&1));
+        let d_q = noise(n, 1, &mut rng).mapv(|v| v as f32);
+        let mut dense = [Array2::<f32>::zeros((n, 1)), Array2::<f32>::zeros((n, 1))];
+        for r in 0..n {
+            dense[heads[r]][[r, 0]] = d_q[[r, 0]];
+        }
+        let input = critic.input.view().to_owned();
+        let values = critic.params.values().to_vec();
+        let g1 = critic
+            .q1
+            .backward(&values, None, input.view(), dense[0].view(), true)
+            .unwrap()
+            .slice(s![.., OBS..])
+            .to_owned();
+        let g2 = critic
+            .q2
+            .backward(&values, None, input.view(), dense[1].view(), true)
+            .unwrap()
+            .slice(s![.., OBS..])
+            .to_owned();
+        let expected = &g1 + &g2;
+        let got = critic.action_grad_by_head(&heads, d_q.view()).to_owned();
+        let bits = |a: &Array2<f32>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&got), bits(&expected));
+        // A head's rows are the other's zeros: +0 exactly.
+        for (r, &head) in heads.iter().enumerate() {
+            let other = if head == 0 { &g2 } else { &g1 };
+            assert!(other.row(r).iter().all(|v| v.to_bits() == 0), "row {r}");
+        }
+    }
+}

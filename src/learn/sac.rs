@@ -123,6 +123,8 @@ pub struct Sac<T> {
     d_action: Array2<T>,
     d_log_prob: Array1<T>,
     log_prob: Array1<T>,
+    /// The head each row of the actor step learns through (the smaller).
+    smaller: Vec<usize>,
 }
 
 impl<T: Real> Sac<T> {
@@ -148,6 +150,7 @@ impl<T: Real> Sac<T> {
             d_action: Array2::zeros((0, 0)),
             d_log_prob: Array1::zeros(0),
             log_prob: Array1::zeros(0),
+            smaller: Vec::new(),
         }
     }
 
@@ -164,6 +167,7 @@ impl<T: Real> Sac<T> {
             self.d_action = Array2::zeros((batch, act));
             self.d_log_prob = Array1::zeros(batch);
             self.log_prob = Array1::zeros(batch);
+            self.smaller = vec![0; batch];
         }
     }
 
@@ -260,13 +264,13 @@ impl<T: Real> Sac<T> {
             let first = q1[[r, 0]] <= q2[[r, 0]];
             let q = if first { q1[[r, 0]] } else { q2[[r, 0]] };
             loss += (alpha * self.log_prob[r] - q).as_f64();
-            self.d_q[0][[r, 0]] = if first { -inv_n } else { T::zero() };
-            self.d_q[1][[r, 0]] = if first { T::zero() } else { -inv_n };
+            self.smaller[r] = if first { 0 } else { 1 };
+            self.d_q[0][[r, 0]] = -inv_n;
             self.d_log_prob[r] = alpha * inv_n;
         }
         let d_action = self
             .critic
-            .action_grad(obs, [self.d_q[0].view(), self.d_q[1].view()]);
+            .action_grad_by_head(&self.smaller, self.d_q[0].view());
         self.d_action.assign(&d_action);
         // The actor's buffers still hold this sample (the critics ran beside them).
         self.actor
@@ -501,22 +505,20 @@ mod tests {
     }
 
     #[test]
-    fn both_critic_heads_give_their_action_gradient() {
+    fn each_rows_action_gradient_goes_through_its_head() {
         let mut s = sac();
         let mut rng = Pcg64::new(13, 0);
         let (obs, action) = (noise(6, 5, &mut rng), noise(6, 3, &mut rng));
-        let (w1, w2) = (noise(6, 1, &mut rng), noise(6, 1, &mut rng));
+        let w = noise(6, 1, &mut rng);
+        let heads = [0, 1, 1, 0, 1, 0];
         s.critic.forward(obs.view(), action.view(), Mode::Train);
-        let analytic = s
-            .critic
-            .action_grad(obs.view(), [w1.view(), w2.view()])
-            .to_owned();
+        let analytic = s.critic.action_grad_by_head(&heads, w.view()).to_owned();
         let flat = action.iter().copied().collect::<Vec<_>>();
         let mut probe = s.critic.clone();
         let numeric = numeric(&flat, None, |a| {
             let a = Array2::from_shape_vec((6, 3), a.to_vec()).unwrap();
             probe.forward(obs.view(), a.view(), Mode::Train);
-            (&probe.q(0) * &w1).sum() + (&probe.q(1) * &w2).sum()
+            (0..6).map(|r| w[[r, 0]] * probe.q(heads[r])[[r, 0]]).sum()
         });
         let analytic: Vec<f64> = analytic.iter().copied().collect();
         assert!(max_relative_error(&analytic, &numeric) < 1e-6);

@@ -36,6 +36,18 @@ impl<T: Real> RowBuf<T> {
         self.data.slice_mut(s![..rows, ..])
     }
 
+    /// [`RowBuf::prepare`] keeping room for `room` rows: a part of a batch (whose size
+    /// varies from call to call) then never allocates once the batch has been seen.
+    pub fn prepare_within(
+        &mut self,
+        rows: usize,
+        room: usize,
+        cols: usize,
+    ) -> ArrayViewMut2<'_, T> {
+        self.prepare(room.max(rows), cols);
+        self.prepare(rows, cols)
+    }
+
     /// The rows last prepared.
     pub fn view(&self) -> ArrayView2<'_, T> {
         self.data.slice(s![..self.rows, ..])

@@ -140,6 +140,39 @@ impl<T: Real> Sequential<T> {
         want_dx.then(|| self.layers[0].grad_input())
     }
 
+    /// dL/dx of some rows of the last forward, no parameter gradients: `dy`'s row `i` is the
+    /// output gradient at row `rows[i]`, and so is the result's. Each row is the same sums
+    /// as [`Sequential::backward`] gives it on the whole batch (rows do not mix), for a
+    /// fraction of the work when most rows' gradients are zero.
+    ///
+    /// # Panics
+    /// On a network with a batch norm, whose gradient mixes the rows of a batch.
+    pub fn input_grad_of_rows(
+        &mut self,
+        values: &[T],
+        rows: &[usize],
+        dy: ArrayView2<T>,
+    ) -> ArrayView2<'_, T> {
+        assert_eq!(rows.len(), dy.nrows(), "one output gradient per row");
+        let last = self.layers.len() - 1;
+        for i in (0..=last).rev() {
+            let (current, after) = self.layers.split_at_mut(i + 1);
+            let grad_out = match after.first() {
+                Some(next) => next.grad_input(),
+                None => dy.view(),
+            };
+            match &mut current[i] {
+                Layer::Linear(l) => l.backward_rows(values, rows, grad_out),
+                Layer::Relu(l) => l.backward_rows(rows, grad_out),
+                Layer::Tanh(l) => l.backward_rows(rows, grad_out),
+                Layer::BatchNorm(_) => {
+                    panic!("a batch norm's gradient mixes the rows of its batch")
+                }
+            }
+        }
+        self.layers[0].grad_input()
+    }
+
     pub fn batch_norms(&self) -> impl Iterator<Item = &BatchNorm1d<T>> {
         self.layers.iter().filter_map(|l| match l {
             Layer::BatchNorm(bn) => Some(bn.as_ref()),

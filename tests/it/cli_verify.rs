@@ -1088,3 +1088,33 @@ fn a_run_that_breaks_a_newer_rule_still_verifies_and_never_trains_again() {
         .output()
         .unwrap());
 }
+
+/// SAC learns only after 10,000 random steps, past the three episodes of every published
+/// folder that CI replays: this replays a published SAC run through its first thousand
+/// updates (its 19th episode crosses step 10,000, its 20th ends at 11,046) byte for byte, so
+/// that a change to the products or to the update that moves one bit of SAC's training
+/// fails here and not only in a new study.
+#[test]
+fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
+    let run = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts/results/compare-td3-sac-3seeds/sac-seed0");
+    let metrics = fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let learning: Vec<&str> = metrics
+        .lines()
+        .skip(1)
+        .take(20)
+        .filter(|row| !row.split(',').nth(6).unwrap_or("").is_empty())
+        .collect();
+    assert_eq!(
+        learning.len(),
+        2,
+        "episodes 19 and 20 have updates: {learning:?}"
+    );
+    let out = verify(&run, &["--replay", "20"]);
+    ok(&out);
+    assert!(
+        stdout(&out).contains("first 20 episodes replayed byte for byte"),
+        "{}",
+        stdout(&out)
+    );
+}

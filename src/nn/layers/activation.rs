@@ -2,7 +2,7 @@
 
 use std::marker::PhantomData;
 
-use ndarray::{ArrayView2, Zip};
+use ndarray::{ArrayView2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::Real;
@@ -88,5 +88,24 @@ impl<T: Real, F: Pointwise> Activation<T, F> {
             .and(&dy)
             .and(&self.out.view())
             .for_each(|d, &g, &y| *d = F::grad(y, g));
+    }
+
+    /// [`Activation::backward`] of some rows of the last forward: `dy`'s row `i` (and the
+    /// result's) is row `rows[i]`'s.
+    pub fn backward_rows(&mut self, rows: &[usize], dy: ArrayView2<T>) {
+        let out = self.out.view();
+        let mut dx = self
+            .grad_in
+            .prepare_within(dy.nrows(), out.nrows(), dy.ncols());
+        for ((mut d, g), &r) in dx
+            .axis_iter_mut(Axis(0))
+            .zip(dy.axis_iter(Axis(0)))
+            .zip(rows)
+        {
+            Zip::from(&mut d)
+                .and(&g)
+                .and(out.row(r))
+                .for_each(|d, &g, &y| *d = F::grad(y, g));
+        }
     }
 }

@@ -134,4 +134,40 @@ impl<T: Real> Linear<T> {
             gemm(T::one(), dy, w, T::zero(), dx);
         }
     }
+
+    /// The input gradient of some rows of the last forward only: `dy`'s row `i` is the
+    /// gradient at row `rows[i]`, and so is the result's (in [`Linear::grad_input`]). No
+    /// parameter gradients. Each row is the same sum as in [`Linear::backward`] on the whole
+    /// batch: a row of a product does not depend on the others.
+    pub fn backward_rows(&mut self, values: &[T], rows: &[usize], dy: ArrayView2<T>) {
+        let Linear {
+            weight,
+            relu,
+            out,
+            grad_pre,
+            grad_in,
+            ..
+        } = self;
+        let batch = out.rows();
+        let dy = if *relu {
+            let out = out.view();
+            let mut d = grad_pre.prepare_within(dy.nrows(), batch, dy.ncols());
+            for ((mut d, g), &r) in d
+                .axis_iter_mut(Axis(0))
+                .zip(dy.axis_iter(Axis(0)))
+                .zip(rows)
+            {
+                Zip::from(&mut d)
+                    .and(&g)
+                    .and(out.row(r))
+                    .for_each(|d, &g, &y| *d = ReluFn::grad(y, g));
+            }
+            grad_pre.view()
+        } else {
+            dy.reborrow()
+        };
+        let w = weight.view(values);
+        let dx = grad_in.prepare_within(dy.nrows(), batch, weight.cols);
+        gemm(T::one(), dy, w, T::zero(), dx);
+    }
 }
