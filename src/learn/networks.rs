@@ -302,6 +302,10 @@ impl<T: Real> Td3Critic<T> {
             d_rows,
         } = self;
         assert_eq!(heads.len(), d_q.nrows(), "one head per row");
+        assert!(
+            heads.iter().all(|&h| h < 2),
+            "a twin critic's heads are 0 and 1"
+        );
         let values = params.values();
         let mut out = d_action.prepare(heads.len(), input.view().ncols() - *obs_dim);
         for (h, head) in [q1, q2].into_iter().enumerate() {
@@ -498,7 +502,9 @@ mod tests {
 
     /// SAC's actor step through the smaller head of each row gives the bits that running
     /// both heads backward on every row (the other head's rows zero) and summing gave, on
-    /// the paper's sizes in f32 (so that the products take the paths training takes).
+    /// the paper's sizes in f32 (so that the products take the paths training takes): for
+    /// the rows' own smaller heads, for one head taking every row, and for one taking fewer
+    /// rows than a tile has (the rank-1 path).
     #[test]
     fn each_heads_rows_alone_give_the_dense_sums_bits() {
         let mut rng = Pcg64::new(21, 0);
@@ -508,37 +514,42 @@ mod tests {
         let action = noise(n, ACT, &mut rng).mapv(|v| v.tanh() as f32);
         critic.forward(obs.view(), action.view(), Mode::Train);
         let (q1, q2) = (critic.q(0).to_owned(), critic.q(1).to_owned());
-        let heads: Vec<usize> = (0..n)
+        let smaller: Vec<usize> = (0..n)
             .map(|r| usize::from(q1[[r, 0]] > q2[[r, 0]]))
             .collect();
-        assert!(heads.contains(&0) && heads.contains(&1));
+        assert!(smaller.contains(&0) && smaller.contains(&1));
+        let few: Vec<usize> = (0..n)
+            .map(|r| usize::from([0, 7, 200].contains(&r)))
+            .collect();
         let d_q = noise(n, 1, &mut rng).mapv(|v| v as f32);
-        let mut dense = [Array2::<f32>::zeros((n, 1)), Array2::<f32>::zeros((n, 1))];
-        for r in 0..n {
-            dense[heads[r]][[r, 0]] = d_q[[r, 0]];
-        }
         let input = critic.input.view().to_owned();
         let values = critic.params.values().to_vec();
-        let g1 = critic
-            .q1
-            .backward(&values, None, input.view(), dense[0].view(), true)
-            .unwrap()
-            .slice(s![.., OBS..])
-            .to_owned();
-        let g2 = critic
-            .q2
-            .backward(&values, None, input.view(), dense[1].view(), true)
-            .unwrap()
-            .slice(s![.., OBS..])
-            .to_owned();
-        let expected = &g1 + &g2;
-        let got = critic.action_grad_by_head(&heads, d_q.view()).to_owned();
         let bits = |a: &Array2<f32>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&got), bits(&expected));
-        // A head's rows are the other's zeros: +0 exactly.
-        for (r, &head) in heads.iter().enumerate() {
-            let other = if head == 0 { &g2 } else { &g1 };
-            assert!(other.row(r).iter().all(|v| v.to_bits() == 0), "row {r}");
+        for heads in [smaller, vec![0; n], few] {
+            let mut dense = [Array2::<f32>::zeros((n, 1)), Array2::<f32>::zeros((n, 1))];
+            for (r, &h) in heads.iter().enumerate() {
+                dense[h][[r, 0]] = d_q[[r, 0]];
+            }
+            let g1 = critic
+                .q1
+                .backward(&values, None, input.view(), dense[0].view(), true)
+                .unwrap()
+                .slice(s![.., OBS..])
+                .to_owned();
+            let g2 = critic
+                .q2
+                .backward(&values, None, input.view(), dense[1].view(), true)
+                .unwrap()
+                .slice(s![.., OBS..])
+                .to_owned();
+            let expected = &g1 + &g2;
+            let got = critic.action_grad_by_head(&heads, d_q.view()).to_owned();
+            assert_eq!(bits(&got), bits(&expected));
+            // A head's rows are the other's zeros: +0 exactly.
+            for (r, &head) in heads.iter().enumerate() {
+                let other = if head == 0 { &g2 } else { &g1 };
+                assert!(other.row(r).iter().all(|v| v.to_bits() == 0), "row {r}");
+            }
         }
     }
 }

@@ -265,6 +265,7 @@ impl<T: Real> Sac<T> {
             let q = if first { q1[[r, 0]] } else { q2[[r, 0]] };
             loss += (alpha * self.log_prob[r] - q).as_f64();
             self.smaller[r] = if first { 0 } else { 1 };
+            // d loss / d min_h Q_h (the critic step's per-head buffer, reused for the min).
             self.d_q[0][[r, 0]] = -inv_n;
             self.d_log_prob[r] = alpha * inv_n;
         }
@@ -505,7 +506,7 @@ mod tests {
     }
 
     #[test]
-    fn each_rows_action_gradient_goes_through_its_head() {
+    fn every_rows_action_gradient_goes_through_its_own_head() {
         let mut s = sac();
         let mut rng = Pcg64::new(13, 0);
         let (obs, action) = (noise(6, 5, &mut rng), noise(6, 3, &mut rng));

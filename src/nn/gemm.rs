@@ -4,7 +4,7 @@
 //!
 //! ndarray's `general_mat_mul` (matrixmultiply) allocates its packing buffers on every call;
 //! the learners' updates must allocate nothing once warm, so this packs into per-thread
-//! buffers that only ever grow. The micro-kernel is plain Rust over fixed-size arrays, compiled
+//! buffers that only ever grow (B always; A unless its rows are read in place). The micro-kernel is plain Rust over fixed-size arrays, compiled
 //! once per [`Kernel`] (AVX-512, AVX2+FMA, portable) with a register tile sized for it, and
 //! chosen at run time (no `unsafe` here). It uses `mul_add` throughout and sums over k in
 //! order for every output element (outputs at most 4 wide are dot products of 8 partial sums
@@ -545,11 +545,17 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     let m_panels = m.div_ceil(MR);
     grow(pb, NR * k);
     // A row-major A (a layer's input or its output gradient) is read in place, MR row
-    // slices a tile; any other A (a transposed view: the input of a weight gradient) is
-    // packed k-major first. The tiles do the same multiply-adds in the
+    // slices a tile, when the tile has at most IN_PLACE_MR rows and k is at least
+    // IN_PLACE_K; otherwise (a transposed view such as a weight gradient's input, a short k,
+    // a taller tile) A is packed k-major first. The tiles do the same multiply-adds in the
     // same order either way. (Packing row-major A meant transposing it, a tenth of SAC's
     // update on a 2-core EPYC.)
-    let panels = if let Some(rows) = a.to_slice() {
+    let in_place = if MR <= IN_PLACE_MR && k >= IN_PLACE_K {
+        a.to_slice()
+    } else {
+        None
+    };
+    let panels = if let Some(rows) = in_place {
         Panels::Rows(rows)
     } else {
         grow(pa, m_panels * MR * k);
@@ -612,14 +618,23 @@ fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     }
 }
 
+/// The tallest tile that reads A in place: one row pointer per row beside the loop's own
+/// registers. Measured on f32's AVX2 tile (5 rows, faster than packing); the 4-row tiles
+/// (f64's AVX2, the portable kernel) follow it unmeasured. AVX-512's 10 rows would hold ten
+/// pointers in the 16 general registers, not measured, so its tiles still read packed panels.
+const IN_PLACE_MR: usize = 5;
+/// The shortest k read in place: below it (a first layer's 24 or 28 inputs) a tile's few
+/// multiply-adds do not pay for finding its rows, and packing A was measured faster.
+const IN_PLACE_K: usize = 64;
+
 /// A's panels of MR rows, as the tiles read them.
 #[derive(Clone, Copy)]
-enum Panels<'a, 'p, T> {
+enum Panels<'a, T> {
     /// A itself, row-major: a panel is MR of its rows (the last panel repeats A's last row
     /// where A runs out; those sums are never stored).
     Rows(&'a [T]),
     /// Packed by [`pack`]: k-major panels, zero-padded.
-    Packed(&'p [T]),
+    Packed(&'a [T]),
 }
 
 /// Every tile of a product: B (`bt`, its transpose) packed one column panel at a time into
@@ -627,7 +642,7 @@ enum Panels<'a, 'p, T> {
 /// the accumulators).
 #[inline(always)]
 fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
-    panels: Panels<'_, '_, T>,
+    panels: Panels<'_, T>,
     pb: &mut [T],
     bt: &ArrayView2<T>,
     m: usize,
@@ -842,7 +857,8 @@ fn microkernel_rows<T: GemmScalar, const MR: usize, const NR: usize>(
     let k = bp.len() / NR;
     let rows: [&[T]; MR] = std::array::from_fn(|i| &rows[i][..k]);
     // The sums in a local, so that they stay in registers: a row index the compiler cannot
-    // prove in bounds would otherwise make it store them through `acc` every step.
+    // prove in bounds would otherwise make it store them through `acc` every step (measured:
+    // half the speed; returning them by value instead was as slow).
     let mut sums = *acc;
     for (p, b) in bp.chunks_exact(NR).enumerate() {
         for i in 0..MR {
@@ -999,6 +1015,32 @@ mod tests {
                 y.row(m - 1),
                 "{m}x{k}x{n}: batch of one differs"
             );
+        }
+    }
+
+    /// A read in place (row-major, contiguous) and the same A packed (a view with gaps
+    /// between its rows) give the same bits, partial last panels and short k included.
+    #[test]
+    fn a_read_in_place_gives_the_bits_of_a_packed() {
+        for &(m, k, n) in &[
+            (13, 100, 17),
+            (9, 600, 20),
+            (101, 256, 256),
+            (6, 64, 33),
+            (7, 63, 16),
+        ] {
+            let a = filled(m, k, 31).mapv(|v| v as f32);
+            let b = filled(k, n, 32).mapv(|v| v as f32);
+            let bias = filled(1, n, 33).row(0).mapv(|v| v as f32);
+            let mut wide = Array2::<f32>::zeros((m, k + 3));
+            wide.slice_mut(ndarray::s![.., ..k]).assign(&a);
+            let gapped = wide.slice(ndarray::s![.., ..k]);
+            assert!(gapped.to_slice().is_none(), "the view must force packing");
+            let (mut dense, mut packed) = (Array2::zeros((m, n)), Array2::zeros((m, n)));
+            gemm_bias_relu(a.view(), b.view(), bias.view(), dense.view_mut());
+            gemm_bias_relu(gapped, b.view(), bias.view(), packed.view_mut());
+            let bits = |c: &Array2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&dense), bits(&packed), "{m}x{k}x{n}");
         }
     }
 

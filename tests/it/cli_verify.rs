@@ -1093,7 +1093,7 @@ fn a_run_that_breaks_a_newer_rule_still_verifies_and_never_trains_again() {
 /// folder that CI replays: this replays a published SAC run through its first thousand
 /// updates (its 19th episode crosses step 10,000, its 20th ends at 11,046) byte for byte, so
 /// that a change to the products or to the update that moves one bit of SAC's training
-/// fails here and not only in a new study.
+/// fails here and not only in a new study. (About 12 s: 1,046 updates of batch 256.)
 #[test]
 fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
     let run = Path::new(env!("CARGO_MANIFEST_DIR"))

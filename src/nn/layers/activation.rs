@@ -2,7 +2,7 @@
 
 use std::marker::PhantomData;
 
-use ndarray::{ArrayView2, Axis, Zip};
+use ndarray::{ArrayView2, ArrayViewMut2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::Real;
@@ -32,6 +32,26 @@ impl Pointwise for ReluFn {
         } else {
             T::zero()
         }
+    }
+}
+
+/// `dx[i] = F'(out[rows[i]]) dy[i]` row by row: the backward of some rows of a batch.
+pub fn grad_of_rows<T: Real, F: Pointwise>(
+    out: ArrayView2<T>,
+    rows: &[usize],
+    dy: ArrayView2<T>,
+    mut dx: ArrayViewMut2<T>,
+) {
+    assert_eq!(rows.len(), dy.nrows(), "one output gradient per row");
+    for ((mut d, g), &r) in dx
+        .axis_iter_mut(Axis(0))
+        .zip(dy.axis_iter(Axis(0)))
+        .zip(rows)
+    {
+        Zip::from(&mut d)
+            .and(&g)
+            .and(out.row(r))
+            .for_each(|d, &g, &y| *d = F::grad(y, g));
     }
 }
 
@@ -94,18 +114,9 @@ impl<T: Real, F: Pointwise> Activation<T, F> {
     /// result's) is row `rows[i]`'s.
     pub fn backward_rows(&mut self, rows: &[usize], dy: ArrayView2<T>) {
         let out = self.out.view();
-        let mut dx = self
+        let dx = self
             .grad_in
             .prepare_within(dy.nrows(), out.nrows(), dy.ncols());
-        for ((mut d, g), &r) in dx
-            .axis_iter_mut(Axis(0))
-            .zip(dy.axis_iter(Axis(0)))
-            .zip(rows)
-        {
-            Zip::from(&mut d)
-                .and(&g)
-                .and(out.row(r))
-                .for_each(|d, &g, &y| *d = F::grad(y, g));
-        }
+        grad_of_rows::<T, F>(out, rows, dy, dx);
     }
 }

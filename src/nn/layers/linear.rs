@@ -5,7 +5,7 @@ use ndarray::{ArrayView2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, DOT_MAX_N};
-use crate::nn::layers::activation::{Pointwise, ReluFn};
+use crate::nn::layers::activation::{grad_of_rows, Pointwise, ReluFn};
 use crate::nn::params::{Params, Slot1, Slot2};
 use crate::nn::Real;
 
@@ -150,18 +150,8 @@ impl<T: Real> Linear<T> {
         } = self;
         let batch = out.rows();
         let dy = if *relu {
-            let out = out.view();
-            let mut d = grad_pre.prepare_within(dy.nrows(), batch, dy.ncols());
-            for ((mut d, g), &r) in d
-                .axis_iter_mut(Axis(0))
-                .zip(dy.axis_iter(Axis(0)))
-                .zip(rows)
-            {
-                Zip::from(&mut d)
-                    .and(&g)
-                    .and(out.row(r))
-                    .for_each(|d, &g, &y| *d = ReluFn::grad(y, g));
-            }
+            let d = grad_pre.prepare_within(dy.nrows(), batch, dy.ncols());
+            grad_of_rows::<T, ReluFn>(out.view(), rows, dy, d);
             grad_pre.view()
         } else {
             dy.reborrow()
