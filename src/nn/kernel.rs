@@ -2,7 +2,7 @@
 //! compiled for, chosen at run time for the CPU in hand.
 //!
 //! Every kernel computes the same bits: each product's output element is summed in one
-//! order fixed by the shapes (`gemm.rs`) with fused multiply-adds whatever the tile or vector
+//! order fixed by the shapes (`nn::gemm`) with fused multiply-adds whatever the tile or vector
 //! width, and the element-wise passes are IEEE operations lane by lane. The choice changes speed only, so a run may be resumed on another machine.
 
 use std::cell::Cell;

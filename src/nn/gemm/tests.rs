@@ -1,0 +1,179 @@
+use super::*;
+use ndarray::Array2;
+
+fn naive(a: &ArrayView2<f64>, b: &ArrayView2<f64>) -> Array2<f64> {
+    let (m, k) = a.dim();
+    let n = b.ncols();
+    Array2::from_shape_fn((m, n), |(i, j)| (0..k).map(|p| a[(i, p)] * b[(p, j)]).sum())
+}
+
+fn filled(m: usize, n: usize, seed: u64) -> Array2<f64> {
+    let mut x = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+    Array2::from_shape_fn((m, n), |_| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x % 2001) as f64 / 1000.0 - 1.0
+    })
+}
+
+/// Checks an f32 product against the exact one of the same (f32-rounded) operands, plus
+/// a bias. A sum of k rounded terms errs by about sqrt(k) * eps * sum |a b| (the
+/// worst case is k * eps); `2 sqrt(k) eps sum |a b|` leaves room for that and is still
+/// far below any one term of these operands, so a kernel that drops, repeats or
+/// misplaces a term cannot pass. Returns the largest error in units of that bound.
+fn check_f32(
+    what: &str,
+    got: &Array2<f32>,
+    a: &Array2<f32>,
+    b: ArrayView2<f32>,
+    bias: Option<&ndarray::Array1<f32>>,
+) -> f64 {
+    let (m, k) = a.dim();
+    let n = b.ncols();
+    let mut worst = 0.0f64;
+    for i in 0..m {
+        for j in 0..n {
+            let (mut exact, mut magnitude) = (0.0f64, 0.0f64);
+            for p in 0..k {
+                let t = a[(i, p)] as f64 * b[(p, j)] as f64;
+                exact += t;
+                magnitude += t.abs();
+            }
+            if let Some(bias) = bias {
+                exact += bias[j] as f64;
+                magnitude += (bias[j] as f64).abs();
+            }
+            let bound = 2.0 * (k as f64).sqrt() * f32::EPSILON as f64 * magnitude;
+            let err = (got[(i, j)] as f64 - exact).abs();
+            assert!(
+                err <= bound,
+                "{what} [{i},{j}]: {} vs exact {exact} (error {err:.3e} > {bound:.3e})",
+                got[(i, j)]
+            );
+            worst = worst.max(err / bound.max(f64::MIN_POSITIVE));
+        }
+    }
+    worst
+}
+
+#[test]
+fn matches_naive_on_odd_shapes_and_transposes() {
+    for &(m, k, n) in &[
+        (1, 1, 1),
+        (7, 3, 5),
+        (100, 24, 600),
+        (13, 100, 17),
+        (6, 16, 16),
+        (100, 256, 4),
+        (33, 1, 65),
+        (9, 600, 20),
+        (11, 520, 3),
+    ] {
+        let a = filled(m, k, 1);
+        let b = filled(k, n, 2);
+        let expect = naive(&a.view(), &b.view());
+        let mut c = Array2::from_elem((m, n), f64::NAN);
+        gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
+        assert!(
+            c.iter()
+                .zip(expect.iter())
+                .all(|(x, y)| (x - y).abs() < 1e-12),
+            "{m}x{k}x{n}"
+        );
+        // Transposed operands, alpha and beta.
+        let at = a.t().to_owned();
+        let bt = b.t().to_owned();
+        let mut c2 = filled(m, n, 3);
+        let before = c2.clone();
+        gemm(0.5, at.t(), bt.t(), 2.0, c2.view_mut());
+        for ((x, y), z) in c2.iter().zip(expect.iter()).zip(before.iter()) {
+            assert!((x - (0.5 * y + 2.0 * z)).abs() < 1e-12);
+        }
+        // The bias epilogue equals the product plus the bias.
+        let bias = filled(1, n, 4).row(0).to_owned();
+        let mut c3 = Array2::from_elem((m, n), f64::NAN);
+        gemm_bias(a.view(), b.view(), bias.view(), c3.view_mut());
+        for ((x, y), j) in c3.iter().zip(expect.iter()).zip((0..m * n).map(|q| q % n)) {
+            assert!((x - (y + bias[j])).abs() < 1e-12);
+        }
+        // f32 agrees with f64 to single precision.
+        let a32 = a.mapv(|v| v as f32);
+        let b32 = b.mapv(|v| v as f32);
+        let mut c32 = Array2::<f32>::zeros((m, n));
+        gemm(1.0f32, a32.view(), b32.view(), 0.0, c32.view_mut());
+        let worst = check_f32(&format!("{m}x{k}x{n}"), &c32, &a32, b32.view(), None);
+        eprintln!("{m}x{k}x{n}: f32 error at most {worst:.3} of its bound");
+    }
+}
+
+#[test]
+fn every_path_agrees_and_one_row_equals_its_row_in_a_batch() {
+    for &(m, k, n) in &[
+        (100, 256, 1),
+        (100, 256, 4),
+        (1, 24, 256),
+        (100, 1, 256),
+        (4, 100, 256),
+        (100, 28, 256),
+        (2, 7, 3),
+    ] {
+        let x = filled(m, k, 11);
+        let w = filled(n, k, 12); // a Linear weight [out, in]
+        let bias = filled(1, n, 13).row(0).to_owned();
+        let x32 = x.mapv(|v| v as f32);
+        let w32 = w.mapv(|v| v as f32);
+        let b32 = bias.mapv(|v| v as f32);
+        let mut y = Array2::<f32>::zeros((m, n));
+        gemm_bias(x32.view(), w32.t(), b32.view(), y.view_mut());
+        check_f32(&format!("{m}x{k}x{n} bias"), &y, &x32, w32.t(), Some(&b32));
+        // Acting on one observation gives exactly the row the batch gives.
+        let mut one = Array2::<f32>::zeros((1, n));
+        gemm_bias(
+            x32.slice(ndarray::s![m - 1..m, ..]),
+            w32.t(),
+            b32.view(),
+            one.view_mut(),
+        );
+        assert_eq!(
+            one.row(0),
+            y.row(m - 1),
+            "{m}x{k}x{n}: batch of one differs"
+        );
+    }
+}
+
+/// A read in place (row-major, contiguous) and the same A packed (a view with gaps
+/// between its rows) give the same bits, partial last panels and short k included.
+#[test]
+fn a_read_in_place_gives_the_bits_of_a_packed() {
+    for &(m, k, n) in &[
+        (13, 100, 17),
+        (9, 600, 20),
+        (101, 256, 256),
+        (6, 64, 33),
+        (7, 63, 16),
+    ] {
+        let a = filled(m, k, 31).mapv(|v| v as f32);
+        let b = filled(k, n, 32).mapv(|v| v as f32);
+        let bias = filled(1, n, 33).row(0).mapv(|v| v as f32);
+        let mut wide = Array2::<f32>::zeros((m, k + 3));
+        wide.slice_mut(ndarray::s![.., ..k]).assign(&a);
+        let gapped = wide.slice(ndarray::s![.., ..k]);
+        assert!(gapped.to_slice().is_none(), "the view must force packing");
+        let (mut dense, mut packed) = (Array2::zeros((m, n)), Array2::zeros((m, n)));
+        gemm_bias_relu(a.view(), b.view(), bias.view(), dense.view_mut());
+        gemm_bias_relu(gapped, b.view(), bias.view(), packed.view_mut());
+        let bits = |c: &Array2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&dense), bits(&packed), "{m}x{k}x{n}");
+    }
+}
+
+#[test]
+#[should_panic(expected = "gemm: A is 2x3 but B is 4x2")]
+fn shape_mismatch_panics_with_the_shapes() {
+    let a = Array2::<f32>::zeros((2, 3));
+    let b = Array2::<f32>::zeros((4, 2));
+    let mut c = Array2::<f32>::zeros((2, 2));
+    gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
+}
