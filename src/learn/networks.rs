@@ -530,18 +530,15 @@ mod tests {
             for (r, &h) in heads.iter().enumerate() {
                 dense[h][[r, 0]] = d_q[[r, 0]];
             }
-            let g1 = critic
-                .q1
-                .backward(&values, None, input.view(), dense[0].view(), true)
-                .unwrap()
-                .slice(s![.., OBS..])
-                .to_owned();
-            let g2 = critic
-                .q2
-                .backward(&values, None, input.view(), dense[1].view(), true)
-                .unwrap()
-                .slice(s![.., OBS..])
-                .to_owned();
+            // The dense way: a head backward on every row, its action columns.
+            let dense_grad = |head: &mut Sequential<f32>, d: &Array2<f32>| {
+                head.backward(&values, None, input.view(), d.view(), true)
+                    .unwrap()
+                    .slice(s![.., OBS..])
+                    .to_owned()
+            };
+            let g1 = dense_grad(&mut critic.q1, &dense[0]);
+            let g2 = dense_grad(&mut critic.q2, &dense[1]);
             let expected = &g1 + &g2;
             let got = critic.action_grad_by_head(&heads, d_q.view()).to_owned();
             assert_eq!(bits(&got), bits(&expected));
