@@ -61,17 +61,18 @@ fn store_row<T: GemmScalar, const N: usize>(
                 out.copy_from_slice(&acc[..out.len()]);
             }
         }
+        // Each row is computed in a local array, then copied: written through `out`
+        // directly, the loop compiled to single-float adds, maxes and stores (16 of each a
+        // row), behind a run-time check that `out` does not overlap the sums.
         Epilogue::BiasCols(bias) if out.len() == N => {
-            let bias: &[T; N] = bias[j0..j0 + N].try_into().expect("N entries");
-            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(bias) {
-                *o = v + b;
-            }
+            let bias: [T; N] = bias[j0..j0 + N].try_into().expect("N entries");
+            let row: [T; N] = std::array::from_fn(|j| acc[j] + bias[j]);
+            out.copy_from_slice(&row);
         }
         Epilogue::BiasReluCols(bias) if out.len() == N => {
-            let bias: &[T; N] = bias[j0..j0 + N].try_into().expect("N entries");
-            for ((o, &v), &b) in out.iter_mut().zip(acc).zip(bias) {
-                *o = relu(v + b);
-            }
+            let bias: [T; N] = bias[j0..j0 + N].try_into().expect("N entries");
+            let row: [T; N] = std::array::from_fn(|j| relu(acc[j] + bias[j]));
+            out.copy_from_slice(&row);
         }
         _ => store_slice(epilogue, out, acc, i, j0),
     }
