@@ -118,7 +118,11 @@ impl Slot1 {
     }
 
     pub fn view_mut<'a, T>(&self, data: &'a mut [T]) -> ArrayViewMut1<'a, T> {
-        ArrayViewMut1::from(&mut data[self.offset..self.offset + self.len])
+        ArrayViewMut1::from(self.slice_mut(data))
+    }
+
+    pub fn slice_mut<'a, T>(&self, data: &'a mut [T]) -> &'a mut [T] {
+        &mut data[self.offset..self.offset + self.len]
     }
 }
 

@@ -97,7 +97,7 @@ impl<T: Real> Linear<T> {
     pub fn backward(
         &mut self,
         values: &[T],
-        grads: Option<&mut [T]>,
+        mut grads: Option<&mut [T]>,
         x: ArrayView2<T>,
         dy: ArrayView2<T>,
         want_dx: bool,
@@ -110,23 +110,47 @@ impl<T: Real> Linear<T> {
             grad_pre,
             grad_in,
         } = self;
-        let dy = if *relu {
-            let mut d = grad_pre.prepare(dy.nrows(), dy.ncols());
-            Zip::from(&mut d)
-                .and(&dy)
-                .and(&out.view())
-                .for_each(|d, &g, &y| *d = ReluFn::grad(y, g));
-            grad_pre.view()
-        } else {
-            dy.reborrow()
+        let (rows, cols) = dy.dim();
+        // dy in one slice (a RowBuf, as every network passes): the ReLU's backward and the
+        // bias gradient in one vectorized pass; otherwise the two passes it replaces.
+        let dy = match (*relu, dy.as_slice()) {
+            (true, Some(dy_rows)) => {
+                let mut d = grad_pre.prepare(rows, cols);
+                let d = d.as_slice_mut().expect("a RowBuf is one slice");
+                let y = out.view();
+                let y = y.as_slice().expect("a RowBuf is one slice");
+                let db = grads.as_deref_mut().map(|g| bias.slice_mut(g));
+                crate::nn::kernel::active().dispatch(ReluBackward {
+                    y,
+                    dy: dy_rows,
+                    d,
+                    db,
+                });
+                grad_pre.view()
+            }
+            _ => {
+                let dy = if *relu {
+                    let mut d = grad_pre.prepare(rows, cols);
+                    Zip::from(&mut d)
+                        .and(&dy)
+                        .and(&out.view())
+                        .for_each(|d, &g, &y| *d = ReluFn::grad(y, g));
+                    grad_pre.view()
+                } else {
+                    dy.reborrow()
+                };
+                if let Some(grads) = grads.as_deref_mut() {
+                    let mut db = bias.view_mut(grads);
+                    db.fill(T::zero());
+                    for row in dy.axis_iter(Axis(0)) {
+                        Zip::from(&mut db).and(&row).for_each(|d, &g| *d += g);
+                    }
+                }
+                dy
+            }
         };
         if let Some(grads) = grads {
             gemm(T::one(), dy.t(), x, T::zero(), weight.view_mut(grads));
-            let mut db = bias.view_mut(grads);
-            db.fill(T::zero());
-            for row in dy.axis_iter(Axis(0)) {
-                Zip::from(&mut db).and(&row).for_each(|d, &g| *d += g);
-            }
         }
         if want_dx {
             let w = weight.view(values);
@@ -159,5 +183,46 @@ impl<T: Real> Linear<T> {
         let w = weight.view(values);
         let dx = grad_in.prepare_within(dy.nrows(), batch, weight.cols);
         gemm(T::one(), dy, w, T::zero(), dx);
+    }
+}
+
+/// The backward of a fused ReLU, `d = y > 0 ? dy : 0` over rows of `db.len()` (or any)
+/// columns, and, when given, the bias gradient `db = sum over rows of d` accumulated row by
+/// row from zero (the order of the separate pass it replaces, so the same bits). One pass
+/// over the gradient instead of two, compiled for the detected instruction set.
+struct ReluBackward<'a, T> {
+    y: &'a [T],
+    dy: &'a [T],
+    d: &'a mut [T],
+    db: Option<&'a mut [T]>,
+}
+
+impl<T: Real> pulp::WithSimd for ReluBackward<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let ReluBackward { y, dy, d, db } = self;
+        match db {
+            Some(db) => {
+                db.fill(T::zero());
+                let cols = db.len();
+                for ((d, dy), y) in d
+                    .chunks_exact_mut(cols)
+                    .zip(dy.chunks_exact(cols))
+                    .zip(y.chunks_exact(cols))
+                {
+                    for (((d, &g), &y), b) in d.iter_mut().zip(dy).zip(y).zip(db.iter_mut()) {
+                        *d = ReluFn::grad(y, g);
+                        *b += *d;
+                    }
+                }
+            }
+            None => {
+                for ((d, &g), &y) in d.iter_mut().zip(dy).zip(y) {
+                    *d = ReluFn::grad(y, g);
+                }
+            }
+        }
     }
 }

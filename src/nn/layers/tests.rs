@@ -79,6 +79,20 @@ fn fused_relu_equals_linear_then_relu() {
             assert_eq!(plain.grad_input(), fused.grad_input(), "{kernel}");
             let bits = |g: &[f32]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(p.grads()), bits(q.grads()), "{kernel}");
+            // dy with gaps between its rows (not one slice) takes the two-pass path: the same.
+            let mut wide = Array2::<f32>::zeros((12, 43));
+            wide.slice_mut(ndarray::s![.., ..40]).assign(&dy);
+            let mut r = p.clone();
+            let (values, grads) = r.split();
+            fused.backward(
+                values,
+                Some(grads),
+                x.view(),
+                wide.slice(ndarray::s![.., ..40]),
+                true,
+            );
+            assert_eq!(plain.grad_input(), fused.grad_input(), "{kernel}");
+            assert_eq!(bits(p.grads()), bits(r.grads()), "{kernel}");
         });
     }
 }
