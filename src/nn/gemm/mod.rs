@@ -24,6 +24,7 @@ mod dot;
 #[cfg(test)]
 mod tests;
 mod tiles;
+mod transpose;
 
 use dot::Dot;
 pub use dot::DOT_MAX_N;
@@ -103,6 +104,13 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
     fn tile_height(kernel: Kernel) -> usize;
     #[doc(hidden)]
     fn tile_width(kernel: Kernel) -> usize;
+    /// `panel[p * R + i] = rows[i][p]` by vector shuffles where this type and CPU have
+    /// them; false (nothing written) where not.
+    #[doc(hidden)]
+    fn rows_into_panel<const R: usize>(rows: &[&[Self]; R], panel: &mut [Self]) -> bool {
+        let _ = (rows, panel);
+        false
+    }
 }
 
 /// Opaque carrier of the epilogue through [`GemmScalar::run`].
@@ -130,6 +138,10 @@ impl GemmScalar for f32 {
             Kernel::Avx2 => 16,
             Kernel::Portable => 8,
         }
+    }
+
+    fn rows_into_panel<const R: usize>(rows: &[&[f32]; R], panel: &mut [f32]) -> bool {
+        transpose::rows_into_panel_f32(rows, panel)
     }
 
     fn run(

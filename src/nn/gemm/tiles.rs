@@ -338,6 +338,14 @@ fn pack_panel<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, i0: usize, panel
         }
     }
     let [row_stride, col_stride] = [x.strides()[0], x.strides()[1]];
+    if (col_stride == 1 || k == 1) && live == R {
+        let whole: [&[T]; R] =
+            std::array::from_fn(|i| x.row(i0 + i).to_slice().expect("contiguous row"));
+        if T::rows_into_panel(&whole, panel) {
+            // R whole rows transposed by vector shuffles.
+            return;
+        }
+    }
     if col_stride == 1 || k == 1 {
         // A transpose: done in blocks of k so that the part of the panel being filled stays
         // in L1 while all R rows write into it.
