@@ -3,7 +3,9 @@
 data, and SAC's (CleanRL's sac_continuous_action.py update on the `paper` preset: 256-256,
 batch 256, the temperature learned): the same work `walker bench learner` times (listings
 8.7 and 8.14, their networks and optimizers). Prints JSON {"td3_ms_per_update",
-"ddpg_ms_per_update", "sac_ms_per_update", "torch", "threads"}.
+"ddpg_ms_per_update", "sac_ms_per_update", "torch", "threads"}: each the mean over every timed
+update, and beside it "*_best_ms_per_update", the fastest block of 10 updates (as `walker
+bench learner` times them; on a shared host the mean wanders with its slow minutes).
 
     python3 scripts/bench_torch.py [--updates 400] [--threads 1]
 """
@@ -131,13 +133,24 @@ class Sac:
                     t.data.copy_(tau * p.data + (1 - tau) * t.data)
 
 
+BLOCK = 10
+
+
 def time_it(step, n, warmup=20):
+    """(mean, best) milliseconds per update: over all n, and of the fastest block of BLOCK."""
     for _ in range(warmup):
         step()
-    start = time.perf_counter()
-    for _ in range(n):
-        step()
-    return (time.perf_counter() - start) * 1e3 / n
+    total, best, done = 0.0, float("inf"), 0
+    while done < n:
+        block = min(BLOCK, n - done)
+        start = time.perf_counter()
+        for _ in range(block):
+            step()
+        ms = (time.perf_counter() - start) * 1e3
+        total += ms
+        best = min(best, ms / block)
+        done += block
+    return total / n, best
 
 
 def main():
@@ -152,13 +165,17 @@ def main():
     ddpg = Ddpg()
     sac = Sac()
     b256 = batch(256)
-    result = {
-        "td3_ms_per_update": time_it(lambda: td3.train(b), args.updates),
-        "ddpg_ms_per_update": time_it(lambda: ddpg.learn(b), max(1, args.updates // 2)),
-        "sac_ms_per_update": time_it(lambda: sac.train(b256), max(1, args.updates // 2)),
-        "torch": torch.__version__,
-        "threads": torch.get_num_threads(),
-    }
+    result = {}
+    for name, step, n in (
+        ("td3", lambda: td3.train(b), args.updates),
+        ("ddpg", lambda: ddpg.learn(b), max(1, args.updates // 2)),
+        ("sac", lambda: sac.train(b256), max(1, args.updates // 2)),
+    ):
+        mean, best = time_it(step, n)
+        result[f"{name}_ms_per_update"] = mean
+        result[f"{name}_best_ms_per_update"] = best
+    result["torch"] = torch.__version__
+    result["threads"] = torch.get_num_threads()
     print(json.dumps(result))
 
 

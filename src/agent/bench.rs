@@ -24,14 +24,28 @@ pub enum StepBenchError {
     Threads(#[from] rayon_core::ThreadPoolBuildError),
 }
 
+/// How long one update took, in milliseconds: over all the timed updates, and in the
+/// fastest block of [`UPDATE_BLOCK`] of them (a shared host's slow minutes make the mean
+/// wander; the best block is what the code does when the core is its own, as `timeit`
+/// takes the best of its repeats).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateTiming {
+    pub mean_ms: f64,
+    pub best_block_ms: f64,
+}
+
+/// Updates per timed block of [`update_ms`] (`scripts/bench_torch.py` times alike).
+pub const UPDATE_BLOCK: usize = 10;
+
 /// Milliseconds per update of a learner of `config` on a random batch of its batch size,
-/// over `updates` updates after `warmup`, on `threads` threads.
+/// over `updates` updates after `warmup`, on `threads` threads, timed in blocks of
+/// [`UPDATE_BLOCK`] (the last block may be shorter).
 pub fn update_ms(
     config: &AgentConfig,
     warmup: usize,
     updates: usize,
     threads: usize,
-) -> Result<f64, rayon_core::ThreadPoolBuildError> {
+) -> Result<UpdateTiming, rayon_core::ThreadPoolBuildError> {
     let mut rng = Pcg64::for_purpose(0, 0xBE4C);
     let batch = random_batch(config.batch_size, &mut rng);
     let mut learner = Learner::new(config, &mut rng);
@@ -39,11 +53,25 @@ pub fn update_ms(
     for _ in 0..warmup {
         learner.update(&batch, &mut rng);
     }
-    let start = Instant::now();
-    for _ in 0..updates.max(1) {
-        learner.update(&batch, &mut rng);
+    let updates = updates.max(1);
+    let mut total = 0.0;
+    let mut best_block_ms = f64::INFINITY;
+    let mut done = 0;
+    while done < updates {
+        let block = UPDATE_BLOCK.min(updates - done);
+        let start = Instant::now();
+        for _ in 0..block {
+            learner.update(&batch, &mut rng);
+        }
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        total += ms;
+        best_block_ms = best_block_ms.min(ms / block as f64);
+        done += block;
     }
-    Ok(start.elapsed().as_secs_f64() * 1e3 / updates.max(1) as f64)
+    Ok(UpdateTiming {
+        mean_ms: total / updates as f64,
+        best_block_ms,
+    })
 }
 
 /// Training steps per second with an update at every step (TD3's and DDPG's rhythm once

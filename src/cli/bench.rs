@@ -8,7 +8,7 @@ use serde_json::json;
 
 use super::output::Out;
 use walker::agent::algorithms::{AlgorithmInfo, ALGORITHMS};
-use walker::agent::bench::training_steps_per_s;
+use walker::agent::bench::{training_steps_per_s, UpdateTiming, UPDATE_BLOCK};
 use walker::agent::AgentConfig;
 use walker::env::BipedalWalker;
 use walker::policy::{Policy, RandomPolicy};
@@ -98,7 +98,7 @@ pub fn bench_env(steps: u64) -> Result<EnvBench> {
 struct Timed {
     row: &'static AlgorithmInfo,
     batch: usize,
-    ms_per_update: f64,
+    update: UpdateTiming,
     steps_per_s: f64,
 }
 
@@ -151,7 +151,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 let config = AgentConfig::preset(row.default_preset, row.algo);
                 let share = if i == 0 { 1 } else { 2 };
                 let count = (n / share).max(1);
-                let ms_per_update = on_own_thread(|| {
+                let update = on_own_thread(|| {
                     walker::agent::bench::update_ms(&config, 20 / share, count, threads)
                 })?;
                 let steps_per_s =
@@ -159,7 +159,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 Ok(Timed {
                     row,
                     batch: config.batch_size,
-                    ms_per_update,
+                    update,
                     steps_per_s,
                 })
             })
@@ -183,7 +183,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         for t in &timed {
             let algo = t.row.algo;
-            record.insert(format!("{algo}_ms_per_update"), json!(t.ms_per_update));
+            record.insert(format!("{algo}_ms_per_update"), json!(t.update.mean_ms));
+            record.insert(
+                format!("{algo}_best_ms_per_update"),
+                json!(t.update.best_block_ms),
+            );
             record.insert(format!("{algo}_batch"), json!(t.batch));
             record.insert(format!("{algo}_updates_per_s"), json!(t.steps_per_s));
         }
@@ -208,9 +212,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .iter()
                 .map(|t| {
                     format!(
-                        "{} {:.2} ms/update (batch {}, {})",
+                        "{} {:.2} ms/update (best {UPDATE_BLOCK} {:.2}; batch {}, {})",
                         t.row.label,
-                        t.ms_per_update,
+                        t.update.mean_ms,
+                        t.update.best_block_ms,
                         t.batch,
                         t.row.default_preset.name()
                     )

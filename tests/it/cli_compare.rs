@@ -356,6 +356,7 @@ fn bench_prints_json_figures() {
         "td3_ms_per_update",
         "ddpg_ms_per_update",
         "sac_ms_per_update",
+        "sac_best_ms_per_update",
         "sac_updates_per_s",
         "sgemm_gflops",
     ] {
