@@ -1,14 +1,15 @@
 //! Packing whole rows transposed with AVX's shuffles, 8 x 8 floats at a time: the panels of
 //! B when B is a weight seen transposed (a layer's input gradient `dy W` with W stored
-//! `[in, out]`). Written element by element, a 256 x 256 transpose took as long as a seventh
-//! of its product's multiply-adds on a 2-core EPYC; gathering each panel slot from its rows
-//! was slower still. Only values move: the bits of every product are unchanged.
+//! `[in, out]`). Written element by element, the transpose took about 20 us of a 400 us
+//! 256x256x256 product on a 2-core EPYC; gathering each panel slot from its rows was slower
+//! still. Only values move: the bits of every product are unchanged.
 
 /// `panel[p * R + i] = rows[i][p]` for every p below `k`, R a multiple of 8 and f32, with
-/// AVX2 when the CPU has it. Returns false, having written nothing, otherwise.
+/// AVX2 when the CPU has it and the thread's kernel is not the portable one (which keeps to
+/// the baseline instruction set). Returns false, having written nothing, otherwise.
 pub(super) fn rows_into_panel_f32<const R: usize>(rows: &[&[f32]; R], panel: &mut [f32]) -> bool {
     #[cfg(target_arch = "x86_64")]
-    if R.is_multiple_of(8) {
+    if R.is_multiple_of(8) && crate::nn::kernel::active() != crate::nn::kernel::Kernel::Portable {
         if let Some(v3) = pulp::x86::V3::try_new() {
             pulp::Simd::vectorize(v3, Transpose { v3, rows, panel });
             return true;
@@ -95,7 +96,7 @@ mod tests {
     use super::*;
 
     /// Every value lands where the element-by-element transpose puts it, for k with and
-    /// without a tail and for panels of 16 and 32 rows.
+    /// without a tail and for panels of 8, 16 and 32 rows; the portable kernel declines.
     #[test]
     fn rows_land_where_the_plain_transpose_puts_them() {
         fn check<const R: usize>(k: usize) {
@@ -105,9 +106,14 @@ mod tests {
             let rows: [&[f32]; R] = std::array::from_fn(|i| &data[i][..]);
             let mut panel = vec![f32::NAN; R * k];
             if !rows_into_panel_f32(&rows, &mut panel) {
-                // Only a CPU without AVX2 declines (its callers pack element by element).
+                // Only a CPU without AVX2, or the portable kernel, declines (the callers then
+                // pack element by element).
                 #[cfg(target_arch = "x86_64")]
-                assert!(pulp::x86::V3::try_new().is_none(), "declined with AVX2");
+                assert!(
+                    pulp::x86::V3::try_new().is_none()
+                        || crate::nn::kernel::active() == crate::nn::kernel::Kernel::Portable,
+                    "declined with AVX2"
+                );
                 return;
             }
             for p in 0..k {
@@ -117,8 +123,14 @@ mod tests {
             }
         }
         for k in [1, 7, 8, 24, 28, 256, 259] {
+            check::<8>(k);
             check::<16>(k);
             check::<32>(k);
         }
+        let rows: [&[f32]; 8] = [&[1.0]; 8];
+        let declined = crate::nn::kernel::with_kernel(crate::nn::kernel::Kernel::Portable, || {
+            !rows_into_panel_f32(&rows, &mut [0.0; 8])
+        });
+        assert!(declined, "the portable kernel packs element by element");
     }
 }

@@ -113,8 +113,15 @@ impl<T: Real> Linear<T> {
         let (rows, cols) = dy.dim();
         // dy in one slice (a RowBuf, as every network passes): the ReLU's backward and the
         // bias gradient in one vectorized pass; otherwise the two passes it replaces.
+        if *relu {
+            assert_eq!(
+                out.view().dim(),
+                (rows, cols),
+                "Linear: dy is not the output's shape"
+            );
+        }
         let dy = match (*relu, dy.as_slice()) {
-            (true, Some(dy_rows)) => {
+            (true, Some(dy_rows)) if cols > 0 => {
                 let mut d = grad_pre.prepare(rows, cols);
                 let d = d.as_slice_mut().expect("a RowBuf is one slice");
                 let y = out.view();

@@ -70,6 +70,8 @@ fn fused_relu_equals_linear_then_relu() {
             let dy = random_matrix(12, 40, &mut rng).mapv(|v| v as f32);
             let expect = relu.forward(plain.forward(p.values(), x.view())).to_owned();
             assert_eq!(fused.forward(p.values(), x.view()), expect, "{kernel}");
+            // A copy that has run forward only: its input gradient is not yet written.
+            let mut gappy = fused.clone();
             relu.backward(dy.view());
             let mut q = p.clone();
             let (values, grads) = p.split();
@@ -83,15 +85,16 @@ fn fused_relu_equals_linear_then_relu() {
             let mut wide = Array2::<f32>::zeros((12, 43));
             wide.slice_mut(ndarray::s![.., ..40]).assign(&dy);
             let mut r = p.clone();
+            r.grads_mut().fill(f32::NAN);
             let (values, grads) = r.split();
-            fused.backward(
+            gappy.backward(
                 values,
                 Some(grads),
                 x.view(),
                 wide.slice(ndarray::s![.., ..40]),
                 true,
             );
-            assert_eq!(plain.grad_input(), fused.grad_input(), "{kernel}");
+            assert_eq!(plain.grad_input(), gappy.grad_input(), "{kernel}");
             assert_eq!(bits(p.grads()), bits(r.grads()), "{kernel}");
         });
     }
