@@ -148,7 +148,9 @@ def time_it(step, n, warmup=20):
             step()
         ms = (time.perf_counter() - start) * 1e3
         total += ms
-        best = min(best, ms / block)
+        # A short last block counts only when it is the only one (as walker bench learner).
+        if block == BLOCK or done == 0:
+            best = min(best, ms / block)
         done += block
     return total / n, best
 

@@ -39,7 +39,7 @@ pub const UPDATE_BLOCK: usize = 10;
 
 /// Milliseconds per update of a learner of `config` on a random batch of its batch size,
 /// over `updates` updates after `warmup`, on `threads` threads, timed in blocks of
-/// [`UPDATE_BLOCK`] (the last block may be shorter).
+/// [`UPDATE_BLOCK`] (the last may be shorter, and is then not a candidate for the best).
 pub fn update_ms(
     config: &AgentConfig,
     warmup: usize,
@@ -65,7 +65,11 @@ pub fn update_ms(
         }
         let ms = start.elapsed().as_secs_f64() * 1e3;
         total += ms;
-        best_block_ms = best_block_ms.min(ms / block as f64);
+        // A short last block counts only when it is the only one (fewer updates than a block):
+        // the best of fewer updates would be biased low.
+        if block == UPDATE_BLOCK || done == 0 {
+            best_block_ms = best_block_ms.min(ms / block as f64);
+        }
         done += block;
     }
     Ok(UpdateTiming {

@@ -212,7 +212,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .iter()
                 .map(|t| {
                     format!(
-                        "{} {:.2} ms/update (best {UPDATE_BLOCK} {:.2}; batch {}, {})",
+                        "{} {:.2} ms/update (best block of {UPDATE_BLOCK}: {:.2}; batch {}, {})",
                         t.row.label,
                         t.update.mean_ms,
                         t.update.best_block_ms,
