@@ -221,23 +221,30 @@ impl<T: Real> Rule<T> {
             .zip(m.iter_mut())
             .zip(v.iter_mut())
         {
+            // Each new value in a local, stored once: stored and then flushed in place, the
+            // flush compiled to a masked store, microcoded on AMD (5x the pass's time).
+            let mut weight = *p;
             if DECOUPLED {
-                *p *= k.decay_factor;
+                weight *= k.decay_factor;
             }
-            let g = if L2 { g + k.weight_decay * *p } else { g };
+            let g = if L2 { g + k.weight_decay * weight } else { g };
             // torch.lerp(m, g, 1 - beta1) as its CPU kernel computes it.
-            *m = if NEAR_START {
+            let m_new = if NEAR_START {
                 *m + k.one_minus_beta1 * (g - *m)
             } else {
                 g - (g - *m) * (T::one() - k.one_minus_beta1)
             };
-            *v = *v * k.beta2 + k.one_minus_beta2 * g * g;
-            let denom = v.sqrt() / k.bias_correction2_sqrt + k.eps;
-            *p -= k.step_size * (*m / denom);
+            let v_new = *v * k.beta2 + k.one_minus_beta2 * g * g;
+            let denom = v_new.sqrt() / k.bias_correction2_sqrt + k.eps;
+            weight -= k.step_size * (m_new / denom);
             if FLUSH {
-                *m = flush_subnormal(*m);
-                *v = flush_subnormal(*v);
-                *p = flush_subnormal(*p);
+                *m = flush_subnormal(m_new);
+                *v = flush_subnormal(v_new);
+                *p = flush_subnormal(weight);
+            } else {
+                *m = m_new;
+                *v = v_new;
+                *p = weight;
             }
         }
     }
