@@ -119,9 +119,10 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     };
     let bt = b.t();
     // B is packed one column panel at a time, just before its tiles run. (Blocking along k
-    // as well was measured slower for these sizes, k <= 600; so was transposing in 8 x 8
-    // register blocks.) How C is written is decided once, not per tile: with k as small as
-    // a first layer's 24, a tile's bookkeeping costs as much as its arithmetic.
+    // as well was measured slower for these sizes, k <= 600; a panel from a transposed view
+    // is transposed 8 x 8 by vector shuffles where the CPU has them, `transpose.rs`.) How C
+    // is written is decided once, not per tile: with k as small as a first layer's 24, a
+    // tile's bookkeeping costs as much as its arithmetic.
     if dense {
         // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
         let data = c.as_slice_memory_order_mut().expect("dense C");
