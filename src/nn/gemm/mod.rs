@@ -127,7 +127,7 @@ impl GemmScalar for f32 {
     fn tile_height(kernel: Kernel) -> usize {
         match kernel {
             Kernel::Avx512 => 10,
-            Kernel::Avx2 => 5,
+            Kernel::Avx2 => 6,
             Kernel::Portable => 4,
         }
     }
@@ -156,11 +156,13 @@ impl GemmScalar for f32 {
             let e = epilogue.0;
             // Tiles: MR rows by NR columns of accumulators, NR a multiple of the vector
             // width, MR as many rows as the register file holds beside the B panel's vectors
-            // (AVX-512: 32 registers, 10 x 2 accumulators; AVX2: 16 registers, 5 x 2;
-            // MR 10 and 5 also divide the study's batch of 100 rows).
+            // (AVX-512: 32 registers, 10 x 2 accumulators; AVX2: 16 registers, 6 x 2 beside
+            // two B vectors and one broadcast of A). AVX2's 6 rows were measured against 5
+            // on the Zen 3 EPYC: SAC's update (batch 256) 2.7% faster, TD3's (batch 100,
+            // which 5 divides) unchanged; the tile's shape changes no sum.
             match kernel {
                 Kernel::Avx512 => oriented::<f32, 10, 32>(kernel, a, b, e, c, pa, pb),
-                Kernel::Avx2 => oriented::<f32, 5, 16>(kernel, a, b, e, c, pa, pb),
+                Kernel::Avx2 => oriented::<f32, 6, 16>(kernel, a, b, e, c, pa, pb),
                 Kernel::Portable => oriented::<f32, 4, 8>(kernel, a, b, e, c, pa, pb),
             }
         })

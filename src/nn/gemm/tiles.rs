@@ -175,10 +175,11 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
 }
 
 /// The tallest tile that reads A in place: one row pointer per row beside the loop's own
-/// registers. Measured on f32's AVX2 tile (5 rows, faster than packing); the 4-row tiles
+/// registers. Measured on f32's AVX2 tile (5 rows, then 6: both faster than packing; six
+/// row pointers, the panel's and the loop's still fit the 16 general registers); the 4-row tiles
 /// (f64's AVX2, the portable kernel) follow it unmeasured. AVX-512's 10 rows would hold ten
 /// pointers in the 16 general registers, not measured, so its tiles still read packed panels.
-const IN_PLACE_MR: usize = 5;
+const IN_PLACE_MR: usize = 6;
 /// The shortest k read in place: below it (a first layer's 24 or 28 inputs) a tile's few
 /// multiply-adds do not pay for finding its rows, and packing A was measured faster.
 const IN_PLACE_K: usize = 64;
