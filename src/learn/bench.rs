@@ -11,7 +11,8 @@ use super::batch::Batch;
 use super::networks::{ACT, OBS};
 use crate::nn::gemm::{gemm, gemm_bias};
 use crate::nn::kernel::{with_kernel, Kernel};
-use crate::nn::layers::weight_stored_transposed;
+use crate::nn::layers::Linear;
+use crate::nn::params::Params;
 use crate::rng::Pcg64;
 
 /// The matrix product the study's networks spend most of an update in.
@@ -121,28 +122,22 @@ fn products_here(iterations: usize) -> Vec<ProductTiming> {
                 let x = Array2::<f32>::from_shape_fn((batch, inputs), |(i, j)| {
                     ((i * 7 + j) % 13) as f32 * 0.1
                 });
-                let w = Array2::<f32>::from_shape_fn((outputs, inputs), |(i, j)| {
-                    ((i + 3 * j) % 11) as f32 * 0.1
-                });
-                // W (and its gradient) laid out as a Linear layer keeps them: `W^T` row-major
-                // unless the layer is narrow (`weight_stored_transposed`), seen `[out, in]`.
-                let transposed = weight_stored_transposed(inputs, outputs);
-                let w = if transposed {
-                    w.t().as_standard_layout().into_owned()
-                } else {
-                    w
-                };
-                let w = if transposed { w.t() } else { w.view() };
+                // W and its gradient where a Linear layer keeps them (`W^T` row-major
+                // unless the layer is narrow), seen `[out, in]`.
+                let mut params = Params::<f32>::new();
+                let layer = Linear::new(&mut params, "fc", inputs, outputs);
+                layer
+                    .weight
+                    .view_mut(params.values_mut())
+                    .indexed_iter_mut()
+                    .for_each(|((i, j), w)| *w = ((i + 3 * j) % 11) as f32 * 0.1);
+                let (values, grads) = params.split();
+                let w = layer.weight.view(values);
                 let dy = Array2::<f32>::from_shape_fn((batch, outputs), |(i, j)| {
                     ((i + j) % 5) as f32 * 0.1
                 });
                 let bias = ndarray::Array1::<f32>::zeros(outputs);
                 let mut y = Array2::<f32>::zeros((batch, outputs));
-                let mut dw_store = if transposed {
-                    Array2::<f32>::zeros((inputs, outputs))
-                } else {
-                    Array2::<f32>::zeros((outputs, inputs))
-                };
                 let mut dx = Array2::<f32>::zeros((batch, inputs));
                 let flop = 2.0 * (batch * inputs * outputs) as f64;
                 let mut time = |product, (m, k, n), run: &mut dyn FnMut()| {
@@ -167,12 +162,7 @@ fn products_here(iterations: usize) -> Vec<ProductTiming> {
                     gemm_bias(x.view(), w.t(), bias.view(), y.view_mut())
                 });
                 time("weight_grad", (outputs, batch, inputs), &mut || {
-                    let dw = if transposed {
-                        dw_store.view_mut().reversed_axes()
-                    } else {
-                        dw_store.view_mut()
-                    };
-                    gemm(1.0, dy.t(), x.view(), 0.0, dw)
+                    gemm(1.0, dy.t(), x.view(), 0.0, layer.weight.view_mut(grads))
                 });
                 time("input_grad", (batch, outputs, inputs), &mut || {
                     gemm(1.0, dy.view(), w, 0.0, dx.view_mut())

@@ -7,7 +7,7 @@ mod linear;
 
 pub use activation::{Activation, Pointwise, Relu, ReluFn, Tanh, TanhFn};
 pub use batchnorm::BatchNorm1d;
-pub use linear::{weight_stored_transposed, Linear};
+pub use linear::Linear;
 
 /// PyTorch's `train()` / `eval()`: only BatchNorm behaves differently.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
