@@ -237,15 +237,10 @@ impl<T: Real> Rule<T> {
             let v_new = *v * k.beta2 + k.one_minus_beta2 * g * g;
             let denom = v_new.sqrt() / k.bias_correction2_sqrt + k.eps;
             weight -= k.step_size * (m_new / denom);
-            if FLUSH {
-                *m = flush_subnormal(m_new);
-                *v = flush_subnormal(v_new);
-                *p = flush_subnormal(weight);
-            } else {
-                *m = m_new;
-                *v = v_new;
-                *p = weight;
-            }
+            let keep = |x: T| if FLUSH { flush_subnormal(x) } else { x };
+            *m = keep(m_new);
+            *v = keep(v_new);
+            *p = keep(weight);
         }
     }
 }
