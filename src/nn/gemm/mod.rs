@@ -20,6 +20,8 @@ use num_traits::Float;
 use super::kernel::{active, Kernel};
 use super::threads::available;
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 mod dot;
 #[cfg(test)]
 mod tests;
@@ -111,6 +113,25 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
         let _ = (rows, panel);
         false
     }
+    /// Every MR x NR tile of a product into gapless row-major C (`m` rows) with the vectors
+    /// named, where this type and `kernel` have such tiles: A's rows in place (`a`
+    /// row-major) or A packed (`a` its panels), B packed panel by panel into `pb`. False
+    /// (nothing done) where not.
+    #[doc(hidden)]
+    #[allow(clippy::too_many_arguments)]
+    fn explicit_tiles<const MR: usize, const NR: usize>(
+        kernel: Kernel,
+        a: &[Self],
+        a_in_place: bool,
+        pb: &mut [Self],
+        bt: &ArrayView2<Self>,
+        m: usize,
+        epilogue: EpilogueArg<'_, Self>,
+        c: &mut [Self],
+    ) -> bool {
+        let _ = (kernel, a, a_in_place, pb, bt, m, epilogue, c);
+        false
+    }
 }
 
 /// Opaque carrier of the epilogue through [`GemmScalar::run`].
@@ -142,6 +163,27 @@ impl GemmScalar for f32 {
 
     fn rows_into_panel<const R: usize>(rows: &[&[f32]; R], panel: &mut [f32]) -> bool {
         transpose::rows_into_panel_f32(rows, panel)
+    }
+
+    fn explicit_tiles<const MR: usize, const NR: usize>(
+        kernel: Kernel,
+        a: &[f32],
+        a_in_place: bool,
+        pb: &mut [f32],
+        bt: &ArrayView2<f32>,
+        m: usize,
+        epilogue: EpilogueArg<'_, f32>,
+        c: &mut [f32],
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Avx2 && (MR, NR) == (avx2::MR, avx2::NR) {
+            if let Some(v3) = pulp::x86::V3::try_new() {
+                avx2::tiles(v3, a, a_in_place, pb, bt, m, epilogue.0, c);
+                return true;
+            }
+        }
+        let _ = (kernel, a, a_in_place, pb, bt, m, epilogue, c);
+        false
     }
 
     fn run(
@@ -375,6 +417,7 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
     } else if n < NR && n < m {
         let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
         kernel.dispatch(Gemm::<T, MR, NR> {
+            kernel,
             a: bt,
             b: at,
             epilogue: epilogue.transposed(),
@@ -384,6 +427,7 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
         });
     } else {
         kernel.dispatch(Gemm::<T, MR, NR> {
+            kernel,
             a,
             b,
             epilogue,
@@ -397,6 +441,7 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
 /// One product as a `pulp` operation: `with_simd` is always inlined into the function
 /// compiled for the detected instruction set, and so is everything below it.
 struct Gemm<'a, 'b, 'e, 'c, 'p, T, const MR: usize, const NR: usize> {
+    kernel: Kernel,
     a: ArrayView2<'a, T>,
     b: ArrayView2<'b, T>,
     epilogue: Epilogue<'e, T>,
@@ -412,6 +457,14 @@ impl<T: GemmScalar, const MR: usize, const NR: usize> pulp::WithSimd
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        gemm_packed::<T, MR, NR>(self.a, self.b, self.epilogue, self.c, self.pa, self.pb);
+        gemm_packed::<T, MR, NR>(
+            self.kernel,
+            self.a,
+            self.b,
+            self.epilogue,
+            self.c,
+            self.pa,
+            self.pb,
+        );
     }
 }

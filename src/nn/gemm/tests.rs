@@ -177,3 +177,65 @@ fn shape_mismatch_panics_with_the_shapes() {
     let mut c = Array2::<f32>::zeros((2, 2));
     gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
 }
+
+/// Every kernel gives the portable kernel's bits, whichever tile code runs (AVX2's f32 tiles
+/// with named vectors among them): full and partial tiles, A read in place and packed (short
+/// k, and a transposed view), every epilogue, and a NaN that the ReLU must turn into 0.
+#[test]
+fn every_kernel_gives_the_portable_kernels_bits() {
+    use crate::nn::kernel::{with_kernel, Kernel};
+    let bits = |c: &Array2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for &(m, k, n) in &[
+        (6, 16, 16),
+        (13, 100, 17),
+        (7, 63, 16),
+        (100, 28, 256),
+        (101, 256, 48),
+        (37, 70, 600),
+        (100, 24, 8),
+        (100, 24, 14),
+    ] {
+        let mut a = filled(m, k, 41).mapv(|v| v as f32);
+        a[(m / 2, k / 2)] = f32::NAN;
+        let b = filled(k, n, 42).mapv(|v| v as f32);
+        let bias = filled(1, n, 43).row(0).mapv(|v| v as f32 * 8.0);
+        let old = filled(m, n, 44).mapv(|v| v as f32);
+        let at = a.t().to_owned();
+        let run = |kernel: Kernel| {
+            with_kernel(kernel, || {
+                let mut out = Vec::new();
+                for a in [a.view(), at.t()] {
+                    // 0.3 is inexact, so alpha C + beta old fused and unfused differ.
+                    for (alpha, beta) in [(1.0, 0.0), (0.3, 0.0), (0.3, 2.0)] {
+                        let mut c = old.clone();
+                        gemm(alpha, a, b.view(), beta, c.view_mut());
+                        out.push(bits(&c));
+                    }
+                    let mut c = Array2::from_elem((m, n), f32::NAN);
+                    gemm_bias(a, b.view(), bias.view(), c.view_mut());
+                    out.push(bits(&c));
+                    gemm_bias_relu(a, b.view(), bias.view(), c.view_mut());
+                    out.push(bits(&c));
+                    // A column-major C: a narrow product is solved transposed, its bias by row
+                    // (n = 14: a second row panel, so a bias row read past the first is seen).
+                    let mut ct = Array2::from_elem((n, m), f32::NAN);
+                    gemm_bias(a, b.view(), bias.view(), ct.view_mut().reversed_axes());
+                    out.push(bits(&ct));
+                    gemm_bias_relu(a, b.view(), bias.view(), ct.view_mut().reversed_axes());
+                    out.push(bits(&ct));
+                }
+                out
+            })
+        };
+        let portable = run(Kernel::Portable);
+        for kernel in Kernel::supported() {
+            let got = run(kernel);
+            for (case, (x, y)) in got.iter().zip(&portable).enumerate() {
+                assert!(
+                    x == y,
+                    "{m}x{k}x{n}, case {case}: {kernel} differs from portable"
+                );
+            }
+        }
+    }
+}

@@ -3,7 +3,8 @@
 
 use ndarray::{s, ArrayView2, ArrayViewMut2};
 
-use super::{Epilogue, GemmScalar};
+use super::{Epilogue, EpilogueArg, GemmScalar};
+use crate::nn::kernel::Kernel;
 
 fn grow<T: Default + Clone>(buf: &mut Vec<T>, len: usize) {
     if buf.len() < len {
@@ -46,7 +47,7 @@ fn relu<T: GemmScalar>(x: T) -> T {
 
 /// Writes one row of a tile; `N` is the full tile width so that full tiles get fixed-size loops.
 #[inline(always)]
-fn store_row<T: GemmScalar, const N: usize>(
+pub(super) fn store_row<T: GemmScalar, const N: usize>(
     epilogue: Epilogue<'_, T>,
     out: &mut [T],
     acc: &[T; N],
@@ -80,6 +81,7 @@ fn store_row<T: GemmScalar, const N: usize>(
 
 #[inline(always)]
 pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
+    kernel: Kernel,
     a: ArrayView2<T>,
     b: ArrayView2<T>,
     epilogue: Epilogue<'_, T>,
@@ -126,6 +128,14 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     if dense {
         // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
         let data = c.as_slice_memory_order_mut().expect("dense C");
+        let (a_data, in_place) = match panels {
+            Panels::Rows(a) => (a, true),
+            Panels::Packed(pa) => (pa, false),
+        };
+        let e = EpilogueArg(epilogue);
+        if T::explicit_tiles::<MR, NR>(kernel, a_data, in_place, pb, &bt, m, e, data) {
+            return;
+        }
         tiles::<T, MR, NR>(
             panels,
             pb,
@@ -331,7 +341,11 @@ const PACK_BLOCK: usize = 64;
 /// Rows `i0..i0 + R` of `x` (fewer at the end, zero-padded) into one panel. Fast paths for
 /// views whose rows or whose columns are contiguous (blocks of row- or column-major data).
 #[inline(always)]
-fn pack_panel<T: GemmScalar, const R: usize>(x: &ArrayView2<T>, i0: usize, panel: &mut [T]) {
+pub(super) fn pack_panel<T: GemmScalar, const R: usize>(
+    x: &ArrayView2<T>,
+    i0: usize,
+    panel: &mut [T],
+) {
     let (rows, k) = x.dim();
     let live = R.min(rows - i0);
     if live < R {
