@@ -171,7 +171,7 @@ fn store_full(
         Epilogue::Scale { alpha, beta } if beta == 0.0 && alpha == 1.0 => {
             put(sums, c, n, j0, |_, _, v, _| v);
         }
-        Epilogue::Scale { alpha, beta } if beta == 0.0 => {
+        Epilogue::Scale { alpha, beta: 0.0 } => {
             let alpha = avx._mm256_set1_ps(alpha);
             put(sums, c, n, j0, |_, _, v, _| avx._mm256_mul_ps(alpha, v));
         }
