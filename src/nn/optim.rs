@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::params::Params;
+use super::params::{flush_subnormal, Params};
 use super::Real;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -126,25 +126,6 @@ impl<T: Real> Adam<T> {
                 v,
             })
         });
-    }
-}
-
-/// `x`, or 0 when `x` is subnormal (below the smallest normal float in magnitude).
-///
-/// The moments of a unit whose gradient is exactly 0 (a ReLU that never fires) decay by
-/// beta1 and beta2 every step, and a weight under L2 decay (the study's DDPG critic) decays
-/// towards 0: left alone they sink into subnormal floats, on which Intel CPUs take a
-/// microcode assist for every vector instruction that touches one. Measured on DDPG's
-/// thesis preset: from 5 ms an update to 40 ms within three episodes. A subnormal moment or
-/// weight is below 1.2e-38, but zero is not the same bits: a run with the flush follows
-/// another trajectory than PyTorch's arithmetic (kept by default). Every kernel flushes
-/// alike, so a run with it is as reproducible as one without.
-#[inline(always)]
-pub fn flush_subnormal<T: Real>(x: T) -> T {
-    if x.abs() < T::min_positive_value() {
-        T::zero()
-    } else {
-        x
     }
 }
 

@@ -257,7 +257,7 @@ impl<T: Real> Params<T> {
     ///
     /// # Panics
     /// When the two do not have the same layout.
-    /// With `flush`, subnormal results are set to 0 ([`crate::nn::optim::flush_subnormal`]).
+    /// With `flush`, subnormal results are set to 0 ([`flush_subnormal`]).
     pub fn soft_update_from(&mut self, source: &Params<T>, tau: f64, flush: bool) {
         assert!(
             self.same_layout(source),
@@ -311,13 +311,32 @@ impl<T: Real> pulp::WithSimd for Polyak<'_, T> {
         if self.flush {
             // A target weight whose network's weight is 0 decays by `keep` every update.
             for (t, &s) in self.target.iter_mut().zip(self.source) {
-                *t = crate::nn::optim::flush_subnormal(self.tau * s + self.keep * *t);
+                *t = flush_subnormal(self.tau * s + self.keep * *t);
             }
         } else {
             for (t, &s) in self.target.iter_mut().zip(self.source) {
                 *t = self.tau * s + self.keep * *t;
             }
         }
+    }
+}
+
+/// `x`, or 0 when `x` is subnormal (below the smallest normal float in magnitude).
+///
+/// The moments of a unit whose gradient is exactly 0 (a ReLU that never fires) decay by
+/// beta1 and beta2 every step, and a weight under L2 decay (the study's DDPG critic) decays
+/// towards 0: left alone they sink into subnormal floats, on which Intel CPUs take a
+/// microcode assist for every vector instruction that touches one. Measured on DDPG's
+/// thesis preset: from 5 ms an update to 40 ms within three episodes. A subnormal moment or
+/// weight is below 1.2e-38, but zero is not the same bits: a run with the flush follows
+/// another trajectory than PyTorch's arithmetic (kept by default). Every kernel flushes
+/// alike, so a run with it is as reproducible as one without.
+#[inline(always)]
+pub fn flush_subnormal<T: Real>(x: T) -> T {
+    if x.abs() < T::min_positive_value() {
+        T::zero()
+    } else {
+        x
     }
 }
 

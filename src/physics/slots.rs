@@ -9,7 +9,7 @@
 use std::marker::PhantomData;
 use std::ptr::NonNull;
 
-use super::types::{PhysicsError, Result};
+use super::types::{BodyId, JointId, PhysicsError, Result};
 
 /// What a handle is made of: the issuing world, a slot index and that slot's generation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,3 +133,29 @@ impl<H: Handle, P, T> Slots<H, P, T> {
         }
     }
 }
+
+/// Both handles ([`BodyId`], [`JointId`]) are a slot [`Key`] under their own name, so bodies and joints cannot be mixed up.
+macro_rules! impl_handle {
+    ($handle:ident, $kind:literal) => {
+        impl Handle for $handle {
+            const KIND: &'static str = $kind;
+            fn from_key(key: Key) -> Self {
+                $handle {
+                    world: key.world,
+                    index: key.index,
+                    generation: key.generation,
+                }
+            }
+            fn key(self) -> Key {
+                Key {
+                    world: self.world,
+                    index: self.index,
+                    generation: self.generation,
+                }
+            }
+        }
+    };
+}
+
+impl_handle!(BodyId, "body");
+impl_handle!(JointId, "joint");

@@ -1,7 +1,5 @@
 //! The wrapper's public vocabulary: definitions, handles, events and errors.
 
-use super::slots::{Handle, Key};
-
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PhysicsError {
     #[error("Box2D could not allocate memory for {0}")]
@@ -38,32 +36,6 @@ pub struct JointId {
     pub(super) index: u32,
     pub(super) generation: u32,
 }
-
-/// Both handles are a slot [`Key`] under their own name, so bodies and joints cannot be mixed up.
-macro_rules! impl_handle {
-    ($handle:ident, $kind:literal) => {
-        impl Handle for $handle {
-            const KIND: &'static str = $kind;
-            fn from_key(key: Key) -> Self {
-                $handle {
-                    world: key.world,
-                    index: key.index,
-                    generation: key.generation,
-                }
-            }
-            fn key(self) -> Key {
-                Key {
-                    world: self.world,
-                    index: self.index,
-                    generation: self.generation,
-                }
-            }
-        }
-    };
-}
-
-impl_handle!(BodyId, "body");
-impl_handle!(JointId, "joint");
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BodyKind {

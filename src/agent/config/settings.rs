@@ -38,7 +38,7 @@ pub struct AgentConfig<S = AlgoSettings> {
     pub stop_mean_return: f64,
     pub stop_window: usize,
     /// Set to 0 the subnormal Adam moments, weights and target weights each step leaves
-    /// (`nn::optim::flush_subnormal`): much faster on Intel CPUs, other bits than PyTorch's.
+    /// (`nn::params::flush_subnormal`): much faster on Intel CPUs, other bits than PyTorch's.
     #[serde(default)]
     pub flush_subnormals: bool,
     /// The first this many env steps act uniformly at random and make no update, as

@@ -208,7 +208,7 @@ impl Summary {
                 ));
             }
         }
-        md.push_str(&selection::markdown(&self.algos, self.test_episodes));
+        md.push_str(&best_actors(&self.algos, self.test_episodes));
         md.push_str(&dissertation::markdown(&self.against_the_dissertation));
         if !gifs.is_empty() {
             md.push_str(
@@ -239,4 +239,89 @@ impl Summary {
         md.push_str(&format!("Solved: the mean of deterministic returns over {} episodes reaches {SOLVED_MEAN:.0}.\n", self.test_episodes));
         md
     }
+}
+
+/// The final and best actors' section ([`selection`]), empty when no run kept a best actor.
+fn best_actors(algos: &[AlgoSummary], test_episodes: u64) -> String {
+    if !algos
+        .iter()
+        .any(|a| a.seeds.iter().any(|s| s.best.is_some()))
+    {
+        return String::new();
+    }
+    let mut md = format!(
+        "\n## Final and best actors\n\nEach run evaluated its actor at regular intervals on courses of \
+         its own seed and kept the actor of its best evaluation (as RL Baselines3 Zoo's \
+         EvalCallback keeps best_model). Both actors then played the same solved test \
+         ({test_episodes} deterministic episodes, courses apart from the evaluations').\n\n\
+         | run | final actor: solved test | best-evaluation actor: episode (eval mean) | best-evaluation actor: solved test | solved within |\n\
+         |---|---|---|---|---|\n"
+    );
+    let solved = |yes: bool| if yes { " (solved)" } else { "" };
+    for a in algos {
+        for s in &a.seeds {
+            let final_test = format!(
+                "{:.1} +- {:.1}{}",
+                s.test_mean,
+                s.test_std,
+                solved(s.solved)
+            );
+            let (chosen, best_test) = match &s.best {
+                Some(b) => (
+                    format!(
+                        "{} ({:.1} +- {:.1} over {})",
+                        b.episode, b.eval_mean, b.eval_std, b.eval_episodes
+                    ),
+                    format!(
+                        "{:.1} +- {:.1}{}",
+                        b.test_mean,
+                        b.test_std,
+                        solved(b.solved)
+                    ),
+                ),
+                None => ("no evaluation kept".into(), "-".into()),
+            };
+            let within = s
+                .solved_within
+                .map_or("-".into(), |n| format!("{n} env steps"));
+            md.push_str(&format!(
+                "| {} | {final_test} | {chosen} | {best_test} | {within} |\n",
+                a.run_label(s.seed)
+            ));
+        }
+    }
+    let over: Vec<String> = algos
+        .iter()
+        .filter_map(|a| {
+            let best = a.best.as_ref()?;
+            let iqm = |e: Option<Estimate>| e.map_or("-".into(), |e| e.text(1));
+            let mut within: Vec<u64> = a.seeds.iter().filter_map(|s| s.solved_within).collect();
+            within.sort_unstable();
+            let by_either = match within.as_slice() {
+                [] => String::new(),
+                [one] => format!(", 1 / {} solved by either actor, within {one} env steps", a.seeds.len()),
+                w => format!(
+                    ", {} / {} solved by either actor, within {}-{} env steps",
+                    w.len(),
+                    a.seeds.len(),
+                    w[0],
+                    w[w.len() - 1]
+                ),
+            };
+            Some(format!(
+                "{}: final actor IQM {} ({} / {} solved), best-evaluation actor IQM {} ({} / {} solved){by_either}",
+                a.group,
+                iqm(a.test_iqm),
+                a.solved_seeds,
+                a.seeds.len(),
+                iqm(best.test_iqm),
+                best.solved_seeds,
+                a.seeds.len()
+            ))
+        })
+        .collect();
+    if !over.is_empty() {
+        md.push_str(&format!("\nOver seeds: {}.\n", over.join("; ")));
+    }
+    md
 }

@@ -258,7 +258,7 @@ impl Summary {
                     solved_seeds: seeds.iter().filter(|s| s.solved).count(),
                     wall_seconds: col(&|s| s.wall_seconds),
                     updates_per_s: col(&|s| s.updates_per_s),
-                    best: selection::over_seeds(&seeds, stream),
+                    best: selection::over_seeds(seeds.iter().map(|s| s.best), stream),
                     seeds,
                 }
             })
