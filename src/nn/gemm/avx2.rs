@@ -3,9 +3,9 @@
 //! through its epilogue straight from the registers.
 //!
 //! The generic tiles (`tiles.rs`) do the same multiply-adds, but LLVM spills their sums to
-//! the stack after every tile and stores each row through a copy behind run-time overlap
-//! checks: about 37 ns a tile on the 2-core EPYC, 6.5% of a 256x256x256 product and 40% of
-//! a first layer's 256x28x256 one (measured: 380 against 352 us, 64 against 41 us). Each
+//! the stack after every tile and copies each row back out of it through the epilogue:
+//! about 37 ns a tile on the 2-core EPYC, 7% of a 256x256x256 product and a third of a first
+//! layer's 256x28x256 one (measured: 380 against 352 us, 64 against 41 us). Each
 //! output is still one accumulator's sum over k in order, fused multiply-adds from zero, and
 //! the epilogues are [`super::tiles::finish`]'s operations one for one (ReLU as `max(x, 0)`
 //! with x first, which is `x > 0 ? x : 0` for NaN and both zeros), so the bits are those of
@@ -18,11 +18,14 @@ use pulp::bytemuck::cast;
 use pulp::x86::V3;
 
 use super::tiles::{pack_panel, store_row};
-use super::Epilogue;
+// The tile's rows and columns, as the generic tiles have them for AVX2.
+use super::{Epilogue, AVX2_MR as MR, AVX2_NR as NR};
 
-/// The tile's rows and columns.
-pub(super) const MR: usize = 6;
-pub(super) const NR: usize = 16;
+#[cfg(test)]
+thread_local! {
+    /// How many products this thread ran here: the tests check that they reach these tiles.
+    pub(super) static PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
 
 /// Every tile of `C = A B` (through `epilogue`) for row-major, gapless C (`c`, `m` rows of
 /// `bt.nrows()`): A's rows read in place (`a` row-major, `in_place`) or A packed k-major in
@@ -38,6 +41,10 @@ pub(super) fn tiles(
     epilogue: Epilogue<'_, f32>,
     c: &mut [f32],
 ) {
+    #[cfg(test)]
+    PRODUCTS.with(|n| n.set(n.get() + 1));
+    // Called from code compiled for AVX2 but not inlined into it: vectorize again so that
+    // what follows is compiled with AVX2 and FMA enabled too.
     pulp::Simd::vectorize(
         v3,
         Tiles {
@@ -124,6 +131,9 @@ impl pulp::WithSimd for Tiles<'_, '_, '_, '_, '_, '_> {
 #[inline(always)]
 fn rows_in_place(v3: V3, rows: &[&[f32]; MR], bp: &[f32]) -> Sums {
     let (avx, fma) = (v3.avx, v3.fma);
+    // Each row cut to the panel's k, so that indexing it by p needs no bounds check.
+    let k = bp.len() / NR;
+    let rows: [&[f32]; MR] = std::array::from_fn(|i| &rows[i][..k]);
     let mut sums = [[avx._mm256_setzero_ps(); 2]; MR];
     for (p, b) in bp.chunks_exact(NR).enumerate() {
         let (b0, b1) = (load(b), load(&b[8..]));

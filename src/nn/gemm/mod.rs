@@ -4,9 +4,11 @@
 //!
 //! ndarray's `general_mat_mul` (matrixmultiply) allocates its packing buffers on every call;
 //! the learners' updates must allocate nothing once warm, so this packs into per-thread
-//! buffers that only ever grow (B always; A unless its rows are read in place). The micro-kernel is plain Rust over fixed-size arrays, compiled
-//! once per [`Kernel`] (AVX-512, AVX2+FMA, portable) with a register tile sized for it, and
-//! chosen at run time (no `unsafe` here). It uses `mul_add` throughout and sums over k in
+//! buffers that only ever grow (B always; A unless its rows are read in place). The
+//! micro-kernel is plain Rust over fixed-size arrays, compiled once per [`Kernel`] (AVX-512,
+//! AVX2+FMA, portable) with a register tile sized for it, and chosen at run time (no `unsafe`
+//! here); AVX2's f32 tiles name their vectors instead (`avx2.rs`: the generic code spilled
+//! their sums after every tile), with the same operations. It uses `mul_add` throughout and sums over k in
 //! order for every output element (outputs at most 4 wide are dot products of 8 partial sums
 //! in a fixed tree instead, chosen by shape alone), so results depend neither on the kernel,
 //! nor on blocking, nor on threads.
@@ -144,11 +146,16 @@ thread_local! {
     static PACK_F64: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
+/// AVX2's f32 tile, rows by columns (see [`GemmScalar::run`] for f32): the generic tiles and
+/// `avx2.rs`'s named-vector ones both take it from here.
+const AVX2_MR: usize = 6;
+const AVX2_NR: usize = 16;
+
 impl GemmScalar for f32 {
     fn tile_height(kernel: Kernel) -> usize {
         match kernel {
             Kernel::Avx512 => 10,
-            Kernel::Avx2 => 6,
+            Kernel::Avx2 => AVX2_MR,
             Kernel::Portable => 4,
         }
     }
@@ -156,7 +163,7 @@ impl GemmScalar for f32 {
     fn tile_width(kernel: Kernel) -> usize {
         match kernel {
             Kernel::Avx512 => 32,
-            Kernel::Avx2 => 16,
+            Kernel::Avx2 => AVX2_NR,
             Kernel::Portable => 8,
         }
     }
@@ -176,12 +183,13 @@ impl GemmScalar for f32 {
         c: &mut [f32],
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx2 && (MR, NR) == (avx2::MR, avx2::NR) {
-            if let Some(v3) = pulp::x86::V3::try_new() {
-                avx2::tiles(v3, a, a_in_place, pb, bt, m, epilogue.0, c);
-                return true;
-            }
+        if kernel == Kernel::Avx2 && (MR, NR) == (AVX2_MR, AVX2_NR) {
+            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
+            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+            avx2::tiles(v3, a, a_in_place, pb, bt, m, epilogue.0, c);
+            return true;
         }
+        #[cfg(not(target_arch = "x86_64"))]
         let _ = (kernel, a, a_in_place, pb, bt, m, epilogue, c);
         false
     }
@@ -204,7 +212,7 @@ impl GemmScalar for f32 {
             // which 5 divides) unchanged; the tile's shape changes no sum.
             match kernel {
                 Kernel::Avx512 => oriented::<f32, 10, 32>(kernel, a, b, e, c, pa, pb),
-                Kernel::Avx2 => oriented::<f32, 6, 16>(kernel, a, b, e, c, pa, pb),
+                Kernel::Avx2 => oriented::<f32, AVX2_MR, AVX2_NR>(kernel, a, b, e, c, pa, pb),
                 Kernel::Portable => oriented::<f32, 4, 8>(kernel, a, b, e, c, pa, pb),
             }
         })

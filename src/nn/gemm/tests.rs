@@ -81,9 +81,10 @@ fn matches_naive_on_odd_shapes_and_transposes() {
                 .all(|(x, y)| (x - y).abs() < 1e-12),
             "{m}x{k}x{n}"
         );
-        // Transposed operands, alpha and beta.
-        let at = a.t().to_owned();
-        let bt = b.t().to_owned();
+        // Transposed operands (A^T and B^T stored row-major, seen through `.t()`: `to_owned`
+        // would keep the view's memory order), alpha and beta.
+        let at = a.t().as_standard_layout().into_owned();
+        let bt = b.t().as_standard_layout().into_owned();
         let mut c2 = filled(m, n, 3);
         let before = c2.clone();
         gemm(0.5, at.t(), bt.t(), 2.0, c2.view_mut());
@@ -179,8 +180,10 @@ fn shape_mismatch_panics_with_the_shapes() {
 }
 
 /// Every kernel gives the portable kernel's bits, whichever tile code runs (AVX2's f32 tiles
-/// with named vectors among them): full and partial tiles, A read in place and packed (short
-/// k, and a transposed view), every epilogue, and a NaN that the ReLU must turn into 0.
+/// with named vectors among them, which the AVX2 run must reach): full and partial tiles,
+/// fewer rows than a tile, A and B row-major and transposed views (A read in place and
+/// packed), every epilogue into row- and column-major C, and a NaN that the ReLU must turn
+/// into 0.
 #[test]
 fn every_kernel_gives_the_portable_kernels_bits() {
     use crate::nn::kernel::{with_kernel, Kernel};
@@ -189,39 +192,55 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         (6, 16, 16),
         (13, 100, 17),
         (7, 63, 16),
+        (1, 100, 40),
+        (4, 70, 33),
         (100, 28, 256),
         (101, 256, 48),
         (37, 70, 600),
         (100, 24, 8),
         (100, 24, 14),
+        (50, 70, 14),
     ] {
         let mut a = filled(m, k, 41).mapv(|v| v as f32);
         a[(m / 2, k / 2)] = f32::NAN;
         let b = filled(k, n, 42).mapv(|v| v as f32);
         let bias = filled(1, n, 43).row(0).mapv(|v| v as f32 * 8.0);
         let old = filled(m, n, 44).mapv(|v| v as f32);
-        let at = a.t().to_owned();
+        // A^T and B^T stored row-major, so that `at.t()` and `bt.t()` are column-major views
+        // (`to_owned` would keep the transposed view's memory order).
+        let (at, bt) = (
+            a.t().as_standard_layout().into_owned(),
+            b.t().as_standard_layout().into_owned(),
+        );
         let run = |kernel: Kernel| {
             with_kernel(kernel, || {
                 let mut out = Vec::new();
-                for a in [a.view(), at.t()] {
+                for (a, b) in [
+                    (a.view(), b.view()),
+                    (at.t(), b.view()),
+                    (a.view(), bt.t()),
+                    (at.t(), bt.t()),
+                ] {
                     // 0.3 is inexact, so alpha C + beta old fused and unfused differ.
                     for (alpha, beta) in [(1.0, 0.0), (0.3, 0.0), (0.3, 2.0)] {
                         let mut c = old.clone();
-                        gemm(alpha, a, b.view(), beta, c.view_mut());
+                        gemm(alpha, a, b, beta, c.view_mut());
                         out.push(bits(&c));
                     }
                     let mut c = Array2::from_elem((m, n), f32::NAN);
-                    gemm_bias(a, b.view(), bias.view(), c.view_mut());
+                    gemm_bias(a, b, bias.view(), c.view_mut());
                     out.push(bits(&c));
-                    gemm_bias_relu(a, b.view(), bias.view(), c.view_mut());
+                    gemm_bias_relu(a, b, bias.view(), c.view_mut());
                     out.push(bits(&c));
-                    // A column-major C: a narrow product is solved transposed, its bias by row
-                    // (n = 14: a second row panel, so a bias row read past the first is seen).
-                    let mut ct = Array2::from_elem((n, m), f32::NAN);
-                    gemm_bias(a, b.view(), bias.view(), ct.view_mut().reversed_axes());
+                    // A column-major C: where n < 16 and n < m, C^T = B^T A^T is solved
+                    // instead, into dense C^T with the bias by row (n = 14: two row panels, so
+                    // a bias read from the wrong panel shows); otherwise C is written strided.
+                    let mut ct = old.t().as_standard_layout().into_owned();
+                    gemm(0.3, a, b, 2.0, ct.view_mut().reversed_axes());
                     out.push(bits(&ct));
-                    gemm_bias_relu(a, b.view(), bias.view(), ct.view_mut().reversed_axes());
+                    gemm_bias(a, b, bias.view(), ct.view_mut().reversed_axes());
+                    out.push(bits(&ct));
+                    gemm_bias_relu(a, b, bias.view(), ct.view_mut().reversed_axes());
                     out.push(bits(&ct));
                 }
                 out
@@ -229,7 +248,18 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         };
         let portable = run(Kernel::Portable);
         for kernel in Kernel::supported() {
+            #[cfg(target_arch = "x86_64")]
+            let before = super::avx2::PRODUCTS.with(|p| p.get());
             let got = run(kernel);
+            #[cfg(target_arch = "x86_64")]
+            if kernel == Kernel::Avx2 && m > 1 {
+                // (A single row takes the vector path, which has no tiles.)
+                let after = super::avx2::PRODUCTS.with(|p| p.get());
+                assert!(
+                    after > before,
+                    "{m}x{k}x{n}: no product reached AVX2's tiles"
+                );
+            }
             for (case, (x, y)) in got.iter().zip(&portable).enumerate() {
                 assert!(
                     x == y,
