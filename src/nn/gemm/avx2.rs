@@ -131,9 +131,6 @@ impl pulp::WithSimd for Tiles<'_, '_, '_, '_, '_, '_> {
 #[inline(always)]
 fn rows_in_place(v3: V3, rows: &[&[f32]; MR], bp: &[f32]) -> Sums {
     let (avx, fma) = (v3.avx, v3.fma);
-    // Each row cut to the panel's k, so that indexing it by p needs no bounds check.
-    let k = bp.len() / NR;
-    let rows: [&[f32]; MR] = std::array::from_fn(|i| &rows[i][..k]);
     let mut sums = [[avx._mm256_setzero_ps(); 2]; MR];
     for (p, b) in bp.chunks_exact(NR).enumerate() {
         let (b0, b1) = (load(b), load(&b[8..]));
