@@ -3,8 +3,8 @@
 //! reported. `walker compare` is flags and progress bars over this; a Rust program runs a
 //! study the same way (`tests/it/study.rs`).
 //!
-//! A module of its own, above [`experiment`](crate::experiment) (plans, run folders,
-//! engines) and [`report`](crate::report) (which reads plans), so that neither imports
+//! A module of its own, above [`crate::experiment`] (plans, run folders,
+//! engines) and [`crate::report`] (which reads plans), so that neither imports
 //! the other back.
 
 use std::path::{Path, PathBuf};

@@ -278,7 +278,7 @@ impl<T: Real> Td3Critic<T> {
         }
     }
 
-    /// After a [`CriticNet::forward`]: d(sum_r d_q[r] Q_{heads[r]}(s_r, a_r))/da, each row's
+    /// After a [`CriticNet::forward`]: `d(sum_r d_q[r] Q_{heads[r]}(s_r, a_r))/da`, each row's
     /// gradient through the one head `heads[r]` (0 or 1) names (SAC's actor learns through
     /// the smaller head of each row); no parameter gradients.
     ///

@@ -550,7 +550,7 @@ pub fn write(
     Ok(vec![png_path, svg_path])
 }
 
-/// Where [`write`] puts the curves: the PNG, then the SVG it was rasterised from.
+/// Where [`write()`] puts the curves: the PNG, then the SVG it was rasterised from.
 pub fn files(dir: &Path) -> [PathBuf; 2] {
     [dir.join("curves.png"), dir.join("curves.svg")]
 }

@@ -33,7 +33,7 @@ impl<T: Real> Linear<T> {
     /// Registers `{name}.weight` `[outputs, inputs]` and `{name}.bias` `[outputs]`. A layer
     /// wider than a few units either way stores its weight transposed (`[in, out]`
     /// row-major), so that the forward product reads it without a transpose
-    /// ([`weight_stored_transposed`]); state dicts keep PyTorch's `[out, in]`.
+    /// (`weight_stored_transposed`); state dicts keep PyTorch's `[out, in]`.
     pub fn new(params: &mut Params<T>, name: &str, inputs: usize, outputs: usize) -> Linear<T> {
         let weight_name = crate::nn::params::qualified(name, "weight");
         let weight = if weight_stored_transposed(inputs, outputs) {
