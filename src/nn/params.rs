@@ -254,10 +254,10 @@ impl<T: Real> Params<T> {
 
     /// Polyak averaging, as the study writes it: `target = tau * source + (1 - tau) * target`
     /// for every parameter (not for BatchNorm running statistics, which are buffers).
+    /// With `flush`, subnormal results are set to 0 ([`flush_subnormal`]).
     ///
     /// # Panics
     /// When the two do not have the same layout.
-    /// With `flush`, subnormal results are set to 0 ([`flush_subnormal`]).
     pub fn soft_update_from(&mut self, source: &Params<T>, tau: f64, flush: bool) {
         assert!(
             self.same_layout(source),

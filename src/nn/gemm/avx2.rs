@@ -17,7 +17,7 @@ use ndarray::ArrayView2;
 use pulp::bytemuck::cast;
 use pulp::x86::V3;
 
-use super::tiles::{pack_panel, store_row};
+use super::tiles::{pack_panel, packed_panel, panel_rows, store_row, Panels};
 // The tile's rows and columns, as the generic tiles have them for AVX2.
 use super::{Epilogue, AVX2_MR as MR, AVX2_NR as NR};
 
@@ -28,13 +28,11 @@ thread_local! {
 }
 
 /// Every tile of `C = A B` (through `epilogue`) for row-major, gapless C (`c`, `m` rows of
-/// `bt.nrows()`): A's rows read in place (`a` row-major, `in_place`) or A packed k-major in
-/// panels of [`MR`] rows; B (`bt`, its transpose) packed one column panel at a time into `pb`.
-#[allow(clippy::too_many_arguments)]
+/// `bt.nrows()`): A's panels of [`MR`] rows read in place or packed; B (`bt`, its transpose)
+/// packed one column panel at a time into `pb`.
 pub(super) fn tiles(
     v3: V3,
-    a: &[f32],
-    in_place: bool,
+    panels: Panels<'_, f32>,
     pb: &mut [f32],
     bt: &ArrayView2<f32>,
     m: usize,
@@ -49,8 +47,7 @@ pub(super) fn tiles(
         v3,
         Tiles {
             v3,
-            a,
-            in_place,
+            panels,
             pb,
             bt,
             m,
@@ -62,8 +59,7 @@ pub(super) fn tiles(
 
 struct Tiles<'a, 'p, 'b, 'v, 'e, 'c> {
     v3: V3,
-    a: &'a [f32],
-    in_place: bool,
+    panels: Panels<'a, f32>,
     pb: &'p mut [f32],
     bt: &'b ArrayView2<'v, f32>,
     m: usize,
@@ -86,8 +82,7 @@ impl pulp::WithSimd for Tiles<'_, '_, '_, '_, '_, '_> {
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let Tiles {
             v3,
-            a,
-            in_place,
+            panels,
             pb,
             bt,
             m,
@@ -102,15 +97,9 @@ impl pulp::WithSimd for Tiles<'_, '_, '_, '_, '_, '_> {
             let bp = &pb[..NR * k];
             for ip in 0..m_panels {
                 let i0 = ip * MR;
-                let sums = if in_place {
-                    // A panel's rows past A's last repeat it; their sums are never stored.
-                    let rows: [&[f32]; MR] = std::array::from_fn(|i| {
-                        let start = (i0 + i).min(m - 1) * k;
-                        &a[start..start + k]
-                    });
-                    rows_in_place(v3, &rows, bp)
-                } else {
-                    packed(v3, &a[ip * MR * k..(ip + 1) * MR * k], bp)
+                let sums = match panels {
+                    Panels::Rows(a) => rows_in_place(v3, &panel_rows::<f32, MR>(a, i0, m, k), bp),
+                    Panels::Packed(pa) => packed(v3, packed_panel::<f32, MR>(pa, ip, k), bp),
                 };
                 let mr = MR.min(m - i0);
                 if mr == MR && nr == NR {
@@ -131,6 +120,9 @@ impl pulp::WithSimd for Tiles<'_, '_, '_, '_, '_, '_> {
 #[inline(always)]
 fn rows_in_place(v3: V3, rows: &[&[f32]; MR], bp: &[f32]) -> Sums {
     let (avx, fma) = (v3.avx, v3.fma);
+    // Each row cut to the panel's k, so that indexing it by p needs no check in the loop.
+    let k = bp.len() / NR;
+    let rows: [&[f32]; MR] = std::array::from_fn(|i| &rows[i][..k]);
     let mut sums = [[avx._mm256_setzero_ps(); 2]; MR];
     for (p, b) in bp.chunks_exact(NR).enumerate() {
         let (b0, b1) = (load(b), load(&b[8..]));

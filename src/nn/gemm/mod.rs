@@ -8,8 +8,8 @@
 //! micro-kernel is plain Rust over fixed-size arrays, compiled once per [`Kernel`] (AVX-512,
 //! AVX2+FMA, portable) with a register tile sized for it, and chosen at run time (no `unsafe`
 //! here); AVX2's f32 tiles name their vectors instead (`avx2.rs`: the generic code spilled
-//! their sums after every tile), with the same operations. It uses `mul_add` throughout and sums over k in
-//! order for every output element (outputs at most 4 wide are dot products of 8 partial sums
+//! their sums after every tile), with the same operations. It uses `mul_add` throughout and
+//! sums over k in order for every output element (outputs at most 4 wide are dot products of 8 partial sums
 //! in a fixed tree instead, chosen by shape alone), so results depend neither on the kernel,
 //! nor on blocking, nor on threads.
 
@@ -116,22 +116,19 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
         false
     }
     /// Every MR x NR tile of a product into gapless row-major C (`m` rows) with the vectors
-    /// named, where this type and `kernel` have such tiles: A's rows in place (`a`
-    /// row-major) or A packed (`a` its panels), B packed panel by panel into `pb`. False
-    /// (nothing done) where not.
+    /// named, where this type and `kernel` have such tiles: A's panels in place or packed,
+    /// B packed panel by panel into `pb`. False (nothing done) where not.
     #[doc(hidden)]
-    #[allow(clippy::too_many_arguments)]
     fn explicit_tiles<const MR: usize, const NR: usize>(
         kernel: Kernel,
-        a: &[Self],
-        a_in_place: bool,
+        panels: tiles::Panels<'_, Self>,
         pb: &mut [Self],
         bt: &ArrayView2<Self>,
         m: usize,
         epilogue: EpilogueArg<'_, Self>,
         c: &mut [Self],
     ) -> bool {
-        let _ = (kernel, a, a_in_place, pb, bt, m, epilogue, c);
+        let _ = (kernel, panels, pb, bt, m, epilogue, c);
         false
     }
 }
@@ -174,8 +171,7 @@ impl GemmScalar for f32 {
 
     fn explicit_tiles<const MR: usize, const NR: usize>(
         kernel: Kernel,
-        a: &[f32],
-        a_in_place: bool,
+        panels: tiles::Panels<'_, f32>,
         pb: &mut [f32],
         bt: &ArrayView2<f32>,
         m: usize,
@@ -186,11 +182,11 @@ impl GemmScalar for f32 {
         if kernel == Kernel::Avx2 && (MR, NR) == (AVX2_MR, AVX2_NR) {
             // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
             let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
-            avx2::tiles(v3, a, a_in_place, pb, bt, m, epilogue.0, c);
+            avx2::tiles(v3, panels, pb, bt, m, epilogue.0, c);
             return true;
         }
         #[cfg(not(target_arch = "x86_64"))]
-        let _ = (kernel, a, a_in_place, pb, bt, m, epilogue, c);
+        let _ = (kernel, panels, pb, bt, m, epilogue, c);
         false
     }
 

@@ -128,12 +128,8 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     if dense {
         // Row-major C without gaps (a prefix of a RowBuf, a weight gradient): one slice.
         let data = c.as_slice_memory_order_mut().expect("dense C");
-        let (a_data, in_place) = match panels {
-            Panels::Rows(a) => (a, true),
-            Panels::Packed(pa) => (pa, false),
-        };
         let e = EpilogueArg(epilogue);
-        if T::explicit_tiles::<MR, NR>(kernel, a_data, in_place, pb, &bt, m, e, data) {
+        if T::explicit_tiles::<MR, NR>(kernel, panels, pb, &bt, m, e, data) {
             return;
         }
         tiles::<T, MR, NR>(
@@ -194,14 +190,31 @@ const IN_PLACE_MR: usize = 6;
 /// multiply-adds do not pay for finding its rows, and packing A was measured faster.
 const IN_PLACE_K: usize = 64;
 
-/// A's panels of MR rows, as the tiles read them.
+/// A's panels of MR rows, as the tiles read them. (`pub` only so that
+/// [`GemmScalar::explicit_tiles`] can take it; the module is private.)
 #[derive(Clone, Copy)]
-enum Panels<'a, T> {
+pub enum Panels<'a, T> {
     /// A itself, row-major: a panel is MR of its rows (the last panel repeats A's last row
     /// where A runs out; those sums are never stored).
     Rows(&'a [T]),
     /// Packed by [`pack`]: k-major panels, zero-padded.
     Packed(&'a [T]),
+}
+
+/// The MR rows of A (row-major, `m` x `k`) in the panel that starts at row `i0`, A's last row
+/// standing in for those past its end.
+#[inline(always)]
+pub(super) fn panel_rows<T, const MR: usize>(a: &[T], i0: usize, m: usize, k: usize) -> [&[T]; MR] {
+    std::array::from_fn(|i| {
+        let start = (i0 + i).min(m - 1) * k;
+        &a[start..start + k]
+    })
+}
+
+/// Panel `ip` of A packed by [`pack`] (MR rows, k-major).
+#[inline(always)]
+pub(super) fn packed_panel<T, const MR: usize>(pa: &[T], ip: usize, k: usize) -> &[T] {
+    &pa[ip * MR * k..(ip + 1) * MR * k]
 }
 
 /// Every tile of a product: B (`bt`, its transpose) packed one column panel at a time into
@@ -226,14 +239,11 @@ fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
             let mut acc = [[T::zero(); NR]; MR];
             match panels {
                 Panels::Rows(a) => {
-                    let rows: [&[T]; MR] = std::array::from_fn(|i| {
-                        let start = (i0 + i).min(m - 1) * k;
-                        &a[start..start + k]
-                    });
+                    let rows = panel_rows::<T, MR>(a, i0, m, k);
                     microkernel_rows::<T, MR, NR>(&rows, bp, &mut acc);
                 }
                 Panels::Packed(pa) => {
-                    microkernel::<T, MR, NR>(&pa[ip * MR * k..(ip + 1) * MR * k], bp, &mut acc);
+                    microkernel::<T, MR, NR>(packed_panel::<T, MR>(pa, ip, k), bp, &mut acc);
                 }
             }
             store(i0, j0, MR.min(m - i0), nr, &acc);
