@@ -134,7 +134,8 @@ impl<H: Handle, P, T> Slots<H, P, T> {
     }
 }
 
-/// Both handles ([`BodyId`], [`JointId`]) are a slot [`Key`] under their own name, so bodies and joints cannot be mixed up.
+/// Both handles ([`BodyId`], [`JointId`]) are a slot [`Key`] under their own name, so bodies
+/// and joints cannot be mixed up.
 macro_rules! impl_handle {
     ($handle:ident, $kind:literal) => {
         impl Handle for $handle {

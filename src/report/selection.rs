@@ -1,7 +1,8 @@
 //! Final against best: a run evaluated every K episodes keeps the actor of its best
 //! evaluation (`best-actor.safetensors`), and the report puts that actor's solved test beside
 //! the final actor's, each labelled. The evaluations play their own courses, so the solved
-//! test that judges the best actor did not choose it.
+//! test that judges the best actor did not choose it. Here the numbers; report.md's section
+//! is written with the rest of it (`summary/markdown.rs`).
 
 use serde::{Deserialize, Serialize};
 
