@@ -8,7 +8,7 @@ use super::{Epilogue, GemmScalar};
 /// Outputs this narrow (a policy's 4 actions, a critic's 1 value) are dot products.
 pub const DOT_MAX_N: usize = 4;
 /// Partial sums per dot product, one vector of f32.
-const LANES: usize = 8;
+pub(super) const LANES: usize = 8;
 /// `C[i, j] = A[i, :] . Bt[j, :]` for row-major A and Bt: eight partial sums over k (p = l
 /// mod 8, in order, from zero, the k % 8 tail into the first lanes) added in a fixed tree.
 /// Used whenever C has at most [`DOT_MAX_N`] columns, so a layer gives the same bits

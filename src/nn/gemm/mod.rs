@@ -7,8 +7,9 @@
 //! buffers that only ever grow (B always; A unless its rows are read in place). The
 //! micro-kernel is plain Rust over fixed-size arrays, compiled once per [`Kernel`] (AVX-512,
 //! AVX2+FMA, portable) with a register tile sized for it, and chosen at run time (no `unsafe`
-//! here); AVX2's f32 tiles name their vectors instead (`avx2.rs`: the generic code spilled
-//! their sums after every tile), with the same operations. It uses `mul_add` throughout and
+//! here); AVX2's f32 tiles, rank-1 sums and dot products name their vectors instead
+//! (`avx2.rs`, `avx2_dot.rs`: the generic code kept their sums in memory or one chain at a
+//! time), with the same operations. It uses `mul_add` throughout and
 //! sums over k in order for every output element (outputs at most 4 wide are dot products of 8 partial sums
 //! in a fixed tree instead, chosen by shape alone), so results depend neither on the kernel,
 //! nor on blocking, nor on threads.
@@ -24,6 +25,8 @@ use super::threads::available;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx2_dot;
 mod dot;
 #[cfg(test)]
 mod tests;
@@ -131,6 +134,35 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
         let _ = (kernel, panels, pb, bt, m, epilogue, c);
         false
     }
+    /// The leading columns of a short-k or thin product (`tiles.rs`'s `rank1`: row-major `b`,
+    /// dense row-major `c`) with the vectors named, where this type and `kernel` have them;
+    /// how many columns it did in every row (0: none).
+    #[doc(hidden)]
+    fn explicit_rank1(
+        kernel: Kernel,
+        a: ArrayView2<Self>,
+        b: &[Self],
+        epilogue: EpilogueArg<'_, Self>,
+        c: &mut [Self],
+    ) -> usize {
+        let _ = (kernel, a, b, epilogue, c);
+        0
+    }
+    /// The dot-product path (`dot.rs`) with the vectors named, where this type and `kernel`
+    /// have it: row-major `a` (C's rows) and `bt` (C's columns), both `k` wide. False
+    /// (nothing done) where not.
+    #[doc(hidden)]
+    fn explicit_dot(
+        kernel: Kernel,
+        a: &[Self],
+        bt: &[Self],
+        k: usize,
+        epilogue: EpilogueArg<'_, Self>,
+        c: &mut ArrayViewMut2<Self>,
+    ) -> bool {
+        let _ = (kernel, a, bt, k, epilogue, c);
+        false
+    }
 }
 
 /// Opaque carrier of the epilogue through [`GemmScalar::run`].
@@ -187,6 +219,44 @@ impl GemmScalar for f32 {
         }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = (kernel, panels, pb, bt, m, epilogue, c);
+        false
+    }
+
+    fn explicit_rank1(
+        kernel: Kernel,
+        a: ArrayView2<f32>,
+        b: &[f32],
+        epilogue: EpilogueArg<'_, f32>,
+        c: &mut [f32],
+    ) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Avx2 {
+            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
+            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+            return avx2::rank1(v3, a, b, epilogue.0, c);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (kernel, a, b, epilogue, c);
+        0
+    }
+
+    fn explicit_dot(
+        kernel: Kernel,
+        a: &[f32],
+        bt: &[f32],
+        k: usize,
+        epilogue: EpilogueArg<'_, f32>,
+        c: &mut ArrayViewMut2<f32>,
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Avx2 {
+            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
+            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+            avx2_dot::dot(v3, a, bt, k, epilogue.0, c);
+            return true;
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (kernel, a, bt, k, epilogue, c);
         false
     }
 
@@ -411,7 +481,11 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
     pb: &mut Vec<T>,
 ) {
     let (m, n) = (a.nrows(), b.ncols());
-    if n <= DOT_MAX_N && a.as_slice().is_some() && b.t().as_slice().is_some() {
+    if let (true, Some(rows), Some(cols)) = (n <= DOT_MAX_N, a.as_slice(), b.t().as_slice()) {
+        let mut c = c;
+        if T::explicit_dot(kernel, rows, cols, b.nrows(), EpilogueArg(epilogue), &mut c) {
+            return;
+        }
         kernel.dispatch(Dot {
             a,
             bt: b.reversed_axes(),

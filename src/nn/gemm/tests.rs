@@ -200,6 +200,19 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         (100, 24, 8),
         (100, 24, 14),
         (50, 70, 14),
+        // Rank-1 sums (k <= 4, or fewer rows than a tile, each row count its own block):
+        // whole column steps, single vectors and a tail.
+        (20, 1, 300),
+        (9, 4, 77),
+        (1, 256, 136),
+        (2, 70, 100),
+        (3, 40, 76),
+        (5, 3, 8),
+        // The dot path (at most 4 columns): blocks of rows and the rows after them.
+        (100, 256, 1),
+        (11, 13, 4),
+        (7, 9, 3),
+        (5, 17, 2),
     ] {
         let mut a = filled(m, k, 41).mapv(|v| v as f32);
         a[(m / 2, k / 2)] = f32::NAN;
@@ -252,12 +265,11 @@ fn every_kernel_gives_the_portable_kernels_bits() {
             let before = super::avx2::PRODUCTS.with(|p| p.get());
             let got = run(kernel);
             #[cfg(target_arch = "x86_64")]
-            if kernel == Kernel::Avx2 && m > 1 {
-                // (A single row takes the vector path, which has no tiles.)
+            if kernel == Kernel::Avx2 {
                 let after = super::avx2::PRODUCTS.with(|p| p.get());
                 assert!(
                     after > before,
-                    "{m}x{k}x{n}: no product reached AVX2's tiles"
+                    "{m}x{k}x{n}: no product reached AVX2's named vectors"
                 );
             }
             for (case, (x, y)) in got.iter().zip(&portable).enumerate() {
@@ -265,6 +277,56 @@ fn every_kernel_gives_the_portable_kernels_bits() {
                     x == y,
                     "{m}x{k}x{n}, case {case}: {kernel} differs from portable"
                 );
+            }
+        }
+    }
+}
+
+/// The dot path's sums as its documentation writes them, one element at a time: eight
+/// partial sums over k (p mod 8) from zero, the k % 8 tail into the first lanes, added in
+/// the fixed tree. The path computes several rows and columns side by side; every element
+/// must still be exactly this, whatever the block it fell in (rows past the last full block
+/// included).
+#[test]
+fn the_dot_path_gives_each_element_its_written_out_sum() {
+    fn written_out(row: &[f32], col: &[f32]) -> f32 {
+        let k = row.len();
+        let full = k - k % 8;
+        let mut lanes = [0.0f32; 8];
+        for p in 0..full {
+            lanes[p % 8] = row[p].mul_add(col[p], lanes[p % 8]);
+        }
+        for p in full..k {
+            lanes[p - full] = row[p].mul_add(col[p], lanes[p - full]);
+        }
+        ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3]))
+            + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]))
+    }
+    for kernel in Kernel::supported() {
+        for n in 1..=DOT_MAX_N {
+            for &k in &[1, 7, 8, 24, 259] {
+                for m in [1, 2, 3, 9, 17] {
+                    let a = filled(m, k, 21 + k as u64).mapv(|v| v as f32);
+                    let w = filled(n, k, 22 + n as u64).mapv(|v| v as f32);
+                    let bias = filled(1, n, 23).row(0).mapv(|v| v as f32);
+                    let mut c = Array2::<f32>::zeros((m, n));
+                    crate::nn::kernel::with_kernel(kernel, || {
+                        gemm_bias(a.view(), w.t(), bias.view(), c.view_mut())
+                    });
+                    for i in 0..m {
+                        for j in 0..n {
+                            let want = written_out(
+                                a.row(i).as_slice().unwrap(),
+                                w.row(j).as_slice().unwrap(),
+                            ) + bias[j];
+                            assert_eq!(
+                                c[(i, j)].to_bits(),
+                                want.to_bits(),
+                                "{kernel:?} {m}x{k}x{n} [{i},{j}]"
+                            );
+                        }
+                    }
+                }
             }
         }
     }

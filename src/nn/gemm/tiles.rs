@@ -96,7 +96,7 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     }
     let dense = c.strides() == [n as isize, 1];
     if (k <= RANK1_MAX || m < MR) && dense && b.as_slice().is_some() {
-        rank1::<T>(a, b, epilogue, c, pb);
+        rank1::<T>(kernel, a, b, epilogue, c);
         return;
     }
     let m_panels = m.div_ceil(MR);
@@ -254,31 +254,51 @@ fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
 /// Products this short in k, or this thin in m, are sums of rank-1 updates.
 const RANK1_MAX: usize = 4;
 
+/// Columns of a row of C that one step of [`rank1`] sums over all of k before storing them
+/// (AVX2's named-vector path keeps them in eight registers: enough independent sums to
+/// keep both FMA pipes busy when k is long and a single row is summed).
+pub(super) const RANK1_COLUMNS: usize = 64;
+
 /// `C[i, :] = sum_p A[i, p] B[p, :]` accumulated over p in order from zero, exactly as the
-/// packed kernel accumulates, so both give the same bits; for row-major B and dense C.
+/// packed kernel accumulates, so both give the same bits; for row-major B and dense C. Each
+/// row is done [`RANK1_COLUMNS`] columns at a time, their sums kept over all of k and stored
+/// once through the epilogue (summed in a buffer as long as the row instead, a 256x4x256
+/// product took twice a 256x8x256 one's time: its sums were loaded and stored at every p).
+/// Where the type and kernel have it, [`GemmScalar::explicit_rank1`] does the columns that
+/// fill whole vectors, with the vectors named.
 #[inline(always)]
 fn rank1<T: GemmScalar>(
+    kernel: Kernel,
     a: ArrayView2<T>,
     b: ArrayView2<T>,
     epilogue: Epilogue<'_, T>,
     mut c: ArrayViewMut2<T>,
-    scratch: &mut Vec<T>,
 ) {
-    let (m, k) = a.dim();
-    let n = b.ncols();
+    let (m, n) = (a.nrows(), b.ncols());
     let b = b.as_slice().expect("row-major B");
-    grow(scratch, n);
-    let acc = &mut scratch[..n];
     let out = c.as_slice_memory_order_mut().expect("dense C");
+    let done = T::explicit_rank1(kernel, a, b, EpilogueArg(epilogue), out);
     for i in 0..m {
-        acc.fill(T::zero());
-        for p in 0..k {
-            let x = a[(i, p)];
-            for (s, &w) in acc.iter_mut().zip(&b[p * n..(p + 1) * n]) {
-                *s = x.mul_add(w, *s);
+        let x = a.row(i);
+        for j0 in (done..n).step_by(RANK1_COLUMNS) {
+            let width = RANK1_COLUMNS.min(n - j0);
+            let mut acc = [T::zero(); RANK1_COLUMNS];
+            for (p, &x) in x.iter().enumerate() {
+                let w = &b[p * n + j0..p * n + j0 + width];
+                if let Ok(w) = <&[T; RANK1_COLUMNS]>::try_from(w) {
+                    // Fixed length: one vectorized loop.
+                    for (s, &w) in acc.iter_mut().zip(w) {
+                        *s = x.mul_add(w, *s);
+                    }
+                } else {
+                    for (s, &w) in acc.iter_mut().zip(w) {
+                        *s = x.mul_add(w, *s);
+                    }
+                }
             }
+            let start = i * n + j0;
+            store_slice(epilogue, &mut out[start..start + width], &acc, i, j0);
         }
-        store_slice(epilogue, &mut out[i * n..(i + 1) * n], acc, i, 0);
     }
 }
 
