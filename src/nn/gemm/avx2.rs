@@ -286,7 +286,7 @@ impl pulp::WithSimd for Rank1<'_, '_, '_, '_> {
         let zero = avx._mm256_setzero_ps();
         // The epilogue matched once for the product, each case its own loop.
         match epilogue {
-            Epilogue::Scale { alpha, beta } if beta == 0.0 => {
+            Epilogue::Scale { alpha, beta: 0.0 } => {
                 let alpha = avx._mm256_set1_ps(alpha);
                 rank1_rows(v3, a, b, n, c, |_, _, sum, _| avx._mm256_mul_ps(alpha, sum))
             }
