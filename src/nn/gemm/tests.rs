@@ -200,6 +200,10 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         (100, 24, 8),
         (100, 24, 14),
         (50, 70, 14),
+        // A last row panel of each height (13, 50, 15, 100, 101: 1 to 5 rows after the full
+        // panels), in place (k >= 64) and packed.
+        (15, 70, 20),
+        (15, 20, 20),
         // Rank-1 sums (k <= 4, or fewer rows than a tile, each row count its own block):
         // whole column steps, single vectors and a tail.
         (20, 1, 300),
