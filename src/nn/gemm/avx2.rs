@@ -73,8 +73,9 @@ struct Tiles<'a, 'p, 'b, 'v, 'e, 'c> {
 
 type Sums = [[__m256; 2]; MR];
 
+/// Eight floats from the start of `v`.
 #[inline(always)]
-fn load(v: &[f32]) -> __m256 {
+pub(super) fn load(v: &[f32]) -> __m256 {
     let v: [f32; 8] = v[..8].try_into().expect("8 values");
     cast(v)
 }
@@ -346,6 +347,7 @@ fn rank1_blocks<const R: usize, const V: usize>(
     c: &mut [f32],
     f: &impl Fn(usize, usize, __m256, __m256) -> __m256,
 ) -> usize {
+    debug_assert_eq!(a.nrows() % R, 0, "whole blocks of rows");
     let wide = n - n % (8 * V);
     let vectors = n - n % 8;
     for i0 in (0..a.nrows()).step_by(R) {

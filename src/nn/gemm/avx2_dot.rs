@@ -1,12 +1,13 @@
 //! AVX2's f32 dot-product path (`dot.rs`'s sums) with several sums side by side.
 //!
 //! Each dot product is one vector of eight partial sums, and a multiply-add on it waits for
-//! the one before: one sum at a time ran at a sixth of the FMA pipes' rate (a critic's
-//! 256x256x1 output layer 8.3 us, where the pipes need 1.4). Here eight sums advance
+//! the one before: one sum at a time ran at a seventh of the FMA pipes' rate (a critic's
+//! 256x256x1 output layer 10.2 us alone, where the pipes need 1.4; 4.5 now). Here eight sums advance
 //! together, rows by columns (8 x 1, 4 x 2, 2 x 4; 2 x 3 leaves two registers idle), and
 //! their trees are added with vector shuffles. Every sum is still its own eight lanes over k
 //! in order from zero, the k % 8 tail into the first lanes, added in `dot.rs`'s tree, so the
-//! bits are those of every other kernel.
+//! bits are those of every other kernel (NaN payloads apart, which no kernel pins: `hadd`
+//! adds a pair as l1 + l0, and of two NaNs an addition keeps its first operand's).
 
 use std::arch::x86_64::__m256;
 
@@ -14,6 +15,7 @@ use ndarray::ArrayViewMut2;
 use pulp::bytemuck::cast;
 use pulp::x86::V3;
 
+use super::avx2::load;
 use super::dot::LANES;
 use super::tiles::finish;
 use super::Epilogue;
@@ -139,31 +141,27 @@ fn block<const R: usize, const N: usize>(
         );
     }
     if full < k {
-        // The tail into the first lanes; the others add 0 * 0, which leaves each sum as it
-        // was: a sum that starts at +0 and only ever has products added is never -0, and
-        // NaN and the infinities stay what they are.
-        let tail = |v: &[f32]| {
-            let mut padded = [0.0f32; LANES];
+        // The tail into the first lanes. The others add A's -0 times B's +0: s + (-0) is s
+        // for every s (both zeros, the infinities and NaN included), so they stay as they
+        // were. (With +0 padding a lane at -0, which tiny products of opposite signs leave,
+        // would turn +0.)
+        let tail = |v: &[f32], pad: f32| {
+            let mut padded = [pad; LANES];
             padded[..k - full].copy_from_slice(&v[full..k]);
             cast::<[f32; LANES], __m256>(padded)
         };
         step(
-            std::array::from_fn(|r| tail(rows[r])),
-            std::array::from_fn(|j| tail(cols[j])),
+            std::array::from_fn(|r| tail(rows[r], -0.0)),
+            std::array::from_fn(|j| tail(cols[j], 0.0)),
         );
     }
     sums
 }
 
-#[inline(always)]
-fn load(v: &[f32]) -> __m256 {
-    let v: [f32; LANES] = v[..LANES].try_into().expect("8 values");
-    cast(v)
-}
-
-/// `dot.rs`'s tree of each sum, one at a time, row by row.
+/// `dot.rs`'s tree of each sum, one at a time, row by row (at most eight sums).
 #[inline(always)]
 fn trees<const R: usize, const N: usize>(lanes: &[[__m256; N]; R]) -> [f32; 8] {
+    const { assert!(R * N <= 8, "at most eight sums a block") };
     let mut out = [0.0; 8];
     for (r, row) in lanes.iter().enumerate() {
         for (j, &v) in row.iter().enumerate() {
@@ -177,9 +175,11 @@ fn trees<const R: usize, const N: usize>(lanes: &[[__m256; N]; R]) -> [f32; 8] {
 /// The same trees for eight sums at once: `hadd` adds neighbouring lanes (`l0 + l1`,
 /// `l2 + l3` in each half), a second `hadd` adds those pairs, and the halves' results are
 /// added last, which is the tree's order, each addition the same (addition commutes bit
-/// for bit).
+/// for bit, NaN payloads apart).
 #[inline(always)]
 fn trees_of_eight<const R: usize, const N: usize>(v3: V3, lanes: &[[__m256; N]; R]) -> [f32; 8] {
+    // (Compiled for every block, called for those of eight sums.)
+    debug_assert_eq!(R * N, 8, "eight sums");
     let avx = v3.avx;
     let s: [__m256; 8] = std::array::from_fn(|s| lanes[s / N][s % N]);
     let pairs = [

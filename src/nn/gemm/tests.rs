@@ -335,3 +335,28 @@ fn the_dot_path_gives_each_element_its_written_out_sum() {
         }
     }
 }
+
+/// Products too small for a float, of opposite signs, leave every partial sum at -0, and a
+/// k % 8 tail must leave the lanes it does not reach so: the sum is -0, not +0.
+#[test]
+fn the_dot_path_keeps_a_sum_of_negative_underflows_at_minus_zero() {
+    for kernel in Kernel::supported() {
+        for k in [8, 9, 17] {
+            for n in 1..=DOT_MAX_N {
+                let a = Array2::<f32>::from_elem((9, k), 1e-25);
+                let w = Array2::<f32>::from_elem((n, k), -1e-25);
+                let mut c = Array2::<f32>::from_elem((9, n), 1.0);
+                crate::nn::kernel::with_kernel(kernel, || {
+                    gemm(1.0, a.view(), w.t(), 0.0, c.view_mut())
+                });
+                for v in c.iter() {
+                    assert_eq!(
+                        v.to_bits(),
+                        (-0.0f32).to_bits(),
+                        "{kernel:?} k={k} n={n}: {v}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -263,7 +263,8 @@ pub(super) const RANK1_COLUMNS: usize = 64;
 /// packed kernel accumulates, so both give the same bits; for row-major B and dense C. Each
 /// row is done [`RANK1_COLUMNS`] columns at a time, their sums kept over all of k and stored
 /// once through the epilogue (summed in a buffer as long as the row instead, a 256x4x256
-/// product took twice a 256x8x256 one's time: its sums were loaded and stored at every p).
+/// product took 39 us, twice a 256x8x256 one's 20 through the tiles: its sums were loaded
+/// and stored at every p).
 /// Where the type and kernel have it, [`GemmScalar::explicit_rank1`] does the columns that
 /// fill whole vectors, with the vectors named.
 #[inline(always)]
