@@ -210,6 +210,7 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         (9, 4, 77),
         (1, 256, 136),
         (2, 70, 100),
+        (2, 70, 40),
         (3, 40, 76),
         (5, 3, 8),
         // The dot path (at most 4 columns): blocks of rows and the rows after them.
