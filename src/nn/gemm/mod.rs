@@ -180,6 +180,14 @@ thread_local! {
 const AVX2_MR: usize = 6;
 const AVX2_NR: usize = 16;
 
+/// AVX2's instructions where `kernel` is the AVX2 one (which runs only where the CPU has
+/// them, `Kernel::dispatch`): the f32 paths with named vectors take them.
+#[cfg(target_arch = "x86_64")]
+fn avx2_of(kernel: Kernel) -> Option<pulp::x86::V3> {
+    (kernel == Kernel::Avx2)
+        .then(|| pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it"))
+}
+
 impl GemmScalar for f32 {
     fn tile_height(kernel: Kernel) -> usize {
         match kernel {
@@ -211,9 +219,7 @@ impl GemmScalar for f32 {
         c: &mut [f32],
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx2 && (MR, NR) == (AVX2_MR, AVX2_NR) {
-            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
-            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+        if let (Some(v3), true) = (avx2_of(kernel), (MR, NR) == (AVX2_MR, AVX2_NR)) {
             avx2::tiles(v3, panels, pb, bt, m, epilogue.0, c);
             return true;
         }
@@ -230,9 +236,7 @@ impl GemmScalar for f32 {
         c: &mut [f32],
     ) -> usize {
         #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx2 {
-            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
-            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+        if let Some(v3) = avx2_of(kernel) {
             return avx2::rank1(v3, a, b, epilogue.0, c);
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -249,9 +253,7 @@ impl GemmScalar for f32 {
         c: &mut ArrayViewMut2<f32>,
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if kernel == Kernel::Avx2 {
-            // The Avx2 kernel runs only where the CPU has it (`Kernel::dispatch`).
-            let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+        if let Some(v3) = avx2_of(kernel) {
             avx2_dot::dot(v3, a, bt, k, epilogue.0, c);
             return true;
         }
