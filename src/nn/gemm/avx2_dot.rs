@@ -15,8 +15,8 @@ use ndarray::ArrayViewMut2;
 use pulp::bytemuck::cast;
 use pulp::x86::V3;
 
-use super::avx2::load;
 use super::dot::LANES;
+use super::lanes::load8 as load;
 use super::tiles::finish;
 use super::Epilogue;
 
@@ -31,7 +31,7 @@ pub(super) fn dot(
     c: &mut ArrayViewMut2<'_, f32>,
 ) {
     #[cfg(test)]
-    super::avx2::PRODUCTS.with(|n| n.set(n.get() + 1));
+    super::named_tiles::PRODUCTS.with(|n| n.set(n.get() + 1));
     // Called from code compiled for AVX2 but not inlined into it: vectorize again so that
     // what follows is compiled with AVX2 and FMA enabled too.
     pulp::Simd::vectorize(

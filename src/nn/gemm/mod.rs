@@ -7,8 +7,9 @@
 //! buffers that only ever grow (B always; A unless its rows are read in place). The
 //! micro-kernel is plain Rust over fixed-size arrays, compiled once per [`Kernel`] (AVX-512,
 //! AVX2+FMA, portable) with a register tile sized for it, and chosen at run time (no `unsafe`
-//! here); AVX2's f32 tiles, rank-1 sums and dot products name their vectors instead
-//! (`avx2.rs`, `avx2_dot.rs`: the generic code kept their sums in memory or one chain at a
+//! here); the f32 tiles of AVX2 and AVX-512 (`named_tiles.rs` over `lanes.rs`) and the
+//! rank-1 sums and dot products of both (AVX2's vectors, `avx2.rs`, `avx2_dot.rs`) name
+//! their vectors instead (the generic code kept their sums in memory or one chain at a
 //! time), with the same operations. It uses `mul_add` throughout and
 //! sums over k in order for every output element (outputs at most 4 wide are dot products of 8 partial sums
 //! in a fixed tree instead, chosen by shape alone), so results depend neither on the kernel,
@@ -28,6 +29,9 @@ mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx2_dot;
 mod dot;
+mod lanes;
+#[cfg(any(target_arch = "x86_64", test))]
+mod named_tiles;
 #[cfg(test)]
 mod tests;
 mod tiles;
@@ -175,23 +179,33 @@ thread_local! {
     static PACK_F64: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
 }
 
-/// AVX2's f32 tile, rows by columns (see [`GemmScalar::run`] for f32): the generic tiles and
-/// `avx2.rs`'s named-vector ones both take it from here.
+/// AVX2's and AVX-512's f32 tiles, rows by columns (see [`GemmScalar::run`] for f32): the
+/// generic tiles and `named_tiles.rs`'s both take them from here.
 const AVX2_MR: usize = 6;
 const AVX2_NR: usize = 16;
+const AVX512_MR: usize = 10;
+const AVX512_NR: usize = 32;
 
-/// AVX2's instructions where `kernel` is the AVX2 one (which runs only where the CPU has
-/// them, `Kernel::dispatch`): the f32 paths with named vectors take them.
+/// AVX2's instructions where `kernel` is the AVX2 or the AVX-512 one (which run only where
+/// the CPU has them, `Kernel::dispatch`; every AVX-512 CPU has AVX2): the rank-1 and dot
+/// paths with named vectors take them.
 #[cfg(target_arch = "x86_64")]
 fn avx2_of(kernel: Kernel) -> Option<pulp::x86::V3> {
-    (kernel == Kernel::Avx2)
-        .then(|| pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it"))
+    matches!(kernel, Kernel::Avx2 | Kernel::Avx512)
+        .then(|| pulp::x86::V3::try_new().expect("AVX2 or AVX-512 kernel on a CPU without AVX2"))
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Set by [`tests::with_emulated_avx512_tiles`]: this thread's f32 products take
+    /// AVX-512's 10 x 32 tiles with named vectors, emulated (`lanes::Emulated16`).
+    static EMULATED_AVX512_TILES: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 impl GemmScalar for f32 {
     fn tile_height(kernel: Kernel) -> usize {
         match kernel {
-            Kernel::Avx512 => 10,
+            Kernel::Avx512 => AVX512_MR,
             Kernel::Avx2 => AVX2_MR,
             Kernel::Portable => 4,
         }
@@ -199,7 +213,7 @@ impl GemmScalar for f32 {
 
     fn tile_width(kernel: Kernel) -> usize {
         match kernel {
-            Kernel::Avx512 => 32,
+            Kernel::Avx512 => AVX512_NR,
             Kernel::Avx2 => AVX2_NR,
             Kernel::Portable => 8,
         }
@@ -218,13 +232,31 @@ impl GemmScalar for f32 {
         epilogue: EpilogueArg<'_, f32>,
         c: &mut [f32],
     ) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if let (Some(v3), true) = (avx2_of(kernel), (MR, NR) == (AVX2_MR, AVX2_NR)) {
-            avx2::tiles(v3, panels, pb, bt, m, epilogue.0, c);
+        let e = epilogue.0;
+        #[cfg(test)]
+        if EMULATED_AVX512_TILES.with(std::cell::Cell::get) && (MR, NR) == (AVX512_MR, AVX512_NR) {
+            let emulated = lanes::Emulated16;
+            named_tiles::tiles::<_, AVX512_MR, AVX512_NR>(emulated, panels, pb, bt, m, e, c);
             return true;
         }
+        // The shapes are checked at run time and named as constants in the calls, so that
+        // each named-vector tile is compiled only at its own shape.
+        #[cfg(target_arch = "x86_64")]
+        match kernel {
+            Kernel::Avx2 if (MR, NR) == (AVX2_MR, AVX2_NR) => {
+                let v3 = pulp::x86::V3::try_new().expect("AVX2 kernel on a CPU without it");
+                named_tiles::tiles::<_, AVX2_MR, AVX2_NR>(v3, panels, pb, bt, m, e, c);
+                return true;
+            }
+            Kernel::Avx512 if (MR, NR) == (AVX512_MR, AVX512_NR) => {
+                let v4 = pulp::x86::V4::try_new().expect("AVX-512 kernel on a CPU without it");
+                named_tiles::tiles::<_, AVX512_MR, AVX512_NR>(v4, panels, pb, bt, m, e, c);
+                return true;
+            }
+            _ => {}
+        }
         #[cfg(not(target_arch = "x86_64"))]
-        let _ = (kernel, panels, pb, bt, m, epilogue, c);
+        let _ = (kernel, panels, pb, bt, m, e, c);
         false
     }
 
@@ -278,8 +310,12 @@ impl GemmScalar for f32 {
             // two B vectors and one broadcast of A). AVX2's 6 rows were measured against 5
             // on the Zen 3 EPYC: SAC's update (batch 256) 2.7% faster, TD3's (batch 100,
             // which 5 divides) unchanged; the tile's shape changes no sum.
+            #[cfg(test)]
+            if EMULATED_AVX512_TILES.with(std::cell::Cell::get) {
+                return oriented::<f32, AVX512_MR, AVX512_NR>(kernel, a, b, e, c, pa, pb);
+            }
             match kernel {
-                Kernel::Avx512 => oriented::<f32, 10, 32>(kernel, a, b, e, c, pa, pb),
+                Kernel::Avx512 => oriented::<f32, AVX512_MR, AVX512_NR>(kernel, a, b, e, c, pa, pb),
                 Kernel::Avx2 => oriented::<f32, AVX2_MR, AVX2_NR>(kernel, a, b, e, c, pa, pb),
                 Kernel::Portable => oriented::<f32, 4, 8>(kernel, a, b, e, c, pa, pb),
             }

@@ -1,6 +1,20 @@
 use super::*;
 use ndarray::Array2;
 
+/// Runs `f` with this thread's f32 products on AVX-512's 10 x 32 tiles with named vectors,
+/// each vector emulated a float at a time (`lanes::Emulated16`), under the portable kernel
+/// otherwise: the tile code AVX-512 runs, checked on a CPU without it.
+pub(super) fn with_emulated_avx512_tiles<R>(f: impl FnOnce() -> R) -> R {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            EMULATED_AVX512_TILES.with(|e| e.set(self.0));
+        }
+    }
+    let _restore = Restore(EMULATED_AVX512_TILES.with(|e| e.replace(true)));
+    crate::nn::kernel::with_kernel(crate::nn::kernel::Kernel::Portable, f)
+}
+
 fn naive(a: &ArrayView2<f64>, b: &ArrayView2<f64>) -> Array2<f64> {
     let (m, k) = a.dim();
     let n = b.ncols();
@@ -179,8 +193,9 @@ fn shape_mismatch_panics_with_the_shapes() {
     gemm(1.0, a.view(), b.view(), 0.0, c.view_mut());
 }
 
-/// Every kernel gives the portable kernel's bits, whichever tile code runs (AVX2's f32 tiles
-/// with named vectors among them, which the AVX2 run must reach): full and partial tiles,
+/// Every kernel gives the portable kernel's bits, whichever tile code runs (the f32 tiles
+/// with named vectors among them, which the AVX2 run must reach, and AVX-512's, emulated on
+/// any CPU and run for real where it has AVX-512): full and partial tiles,
 /// fewer rows than a tile, A and B row-major and transposed views (A read in place and
 /// packed), every epilogue into row- and column-major C, and a NaN that the ReLU must turn
 /// into 0.
@@ -265,13 +280,31 @@ fn every_kernel_gives_the_portable_kernels_bits() {
             })
         };
         let portable = run(Kernel::Portable);
+        let before = super::named_tiles::PRODUCTS.with(|p| p.get());
+        let emulated = with_emulated_avx512_tiles(|| run(Kernel::Portable));
+        let after = super::named_tiles::PRODUCTS.with(|p| p.get());
+        // Products too short or thin for the tiles take the rank-1 or dot path instead (a
+        // product narrower than a tile and than it is tall is solved transposed).
+        let rows = if n < AVX512_NR && n < m { n } else { m };
+        if k > 4 && rows >= AVX512_MR && n > DOT_MAX_N {
+            assert!(
+                after > before,
+                "{m}x{k}x{n}: no product reached the emulated tiles"
+            );
+        }
+        for (case, (x, y)) in emulated.iter().zip(&portable).enumerate() {
+            assert!(
+                x == y,
+                "{m}x{k}x{n}, case {case}: AVX-512's named-vector tiles (emulated) differ from portable"
+            );
+        }
         for kernel in Kernel::supported() {
             #[cfg(target_arch = "x86_64")]
-            let before = super::avx2::PRODUCTS.with(|p| p.get());
+            let before = super::named_tiles::PRODUCTS.with(|p| p.get());
             let got = run(kernel);
             #[cfg(target_arch = "x86_64")]
             if kernel == Kernel::Avx2 {
-                let after = super::avx2::PRODUCTS.with(|p| p.get());
+                let after = super::named_tiles::PRODUCTS.with(|p| p.get());
                 assert!(
                     after > before,
                     "{m}x{k}x{n}: no product reached AVX2's named vectors"

@@ -1,0 +1,225 @@
+//! The f32 tiles with the vectors named: MR rows by two vectors of columns (AVX2: 6 x 16,
+//! twelve accumulators beside two B vectors and one broadcast of A in the sixteen registers;
+//! AVX-512: 10 x 32, twenty of the thirty-two), each full tile stored through its epilogue
+//! straight from the registers. One piece of code for every width (`lanes.rs`).
+//!
+//! The generic tiles (`tiles.rs`) do the same multiply-adds, but LLVM spills their sums to
+//! the stack after every tile and copies each row back out of it through the epilogue:
+//! about 37 ns a tile on the 2-core EPYC, 7% of a 256x256x256 product and a third of a first
+//! layer's 256x28x256 one (measured with AVX2: 380 against 352 us, 64 against 41 us). Each
+//! output is still one accumulator's sum over k in order, fused multiply-adds from zero, and
+//! the epilogues are [`super::tiles::finish`]'s operations one for one (ReLU as `max(x, 0)`
+//! with x first, which is `x > 0 ? x : 0` for NaN and both zeros), so the bits are those of
+//! every other kernel.
+
+use ndarray::ArrayView2;
+use pulp::bytemuck::cast;
+
+use super::lanes::Lanes;
+use super::tiles::{pack_panel, packed_panel, panel_rows, store_row, Panels};
+use super::Epilogue;
+
+#[cfg(test)]
+thread_local! {
+    /// How many products this thread ran with named vectors (here, in `avx2.rs` and in
+    /// `avx2_dot.rs`): the tests check that they reach them.
+    pub(super) static PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// Every tile of `C = A B` (through `epilogue`) for row-major, gapless C (`c`, `m` rows of
+/// `bt.nrows()`): A's panels of `MR` rows read in place or packed; B (`bt`, its transpose)
+/// packed one column panel of `NR` (two of `lanes`' vectors) at a time into `pb`.
+pub(super) fn tiles<L: Lanes, const MR: usize, const NR: usize>(
+    lanes: L,
+    panels: Panels<'_, f32>,
+    pb: &mut [f32],
+    bt: &ArrayView2<f32>,
+    m: usize,
+    epilogue: Epilogue<'_, f32>,
+    c: &mut [f32],
+) {
+    const { assert!(NR == 2 * L::WIDTH, "a tile is two vectors wide") };
+    #[cfg(test)]
+    PRODUCTS.with(|n| n.set(n.get() + 1));
+    // Called from code compiled for the instruction set but not inlined into it: vectorize
+    // again so that what follows is compiled with it enabled too.
+    lanes.vectorize(Tiles::<L, MR, NR> {
+        lanes,
+        panels,
+        pb,
+        bt,
+        m,
+        epilogue,
+        c,
+    });
+}
+
+struct Tiles<'a, 'p, 'b, 'v, 'e, 'c, L, const MR: usize, const NR: usize> {
+    lanes: L,
+    panels: Panels<'a, f32>,
+    pb: &'p mut [f32],
+    bt: &'b ArrayView2<'v, f32>,
+    m: usize,
+    epilogue: Epilogue<'e, f32>,
+    c: &'c mut [f32],
+}
+
+impl<L: Lanes, const MR: usize, const NR: usize> pulp::WithSimd
+    for Tiles<'_, '_, '_, '_, '_, '_, L, MR, NR>
+{
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Tiles {
+            lanes,
+            panels,
+            pb,
+            bt,
+            m,
+            epilogue,
+            c,
+        } = self;
+        let (n, k) = bt.dim();
+        let m_panels = m.div_ceil(MR);
+        for j0 in (0..n).step_by(NR) {
+            let nr = NR.min(n - j0);
+            pack_panel::<f32, NR>(bt, j0, &mut pb[..NR * k]);
+            let bp = &pb[..NR * k];
+            for ip in 0..m_panels {
+                let i0 = ip * MR;
+                let sums = match panels {
+                    Panels::Rows(a) => {
+                        rows_in_place::<L, MR, NR>(lanes, &panel_rows::<f32, MR>(a, i0, m, k), bp)
+                    }
+                    Panels::Packed(pa) => {
+                        packed::<L, MR, NR>(lanes, packed_panel::<f32, MR>(pa, ip, k), bp)
+                    }
+                };
+                let mr = MR.min(m - i0);
+                if mr == MR && nr == NR {
+                    store_full::<L, MR, NR>(lanes, epilogue, &sums, &mut c[i0 * n..], n, i0, j0);
+                } else {
+                    let sums: [[f32; NR]; MR] = cast(sums);
+                    for (i, row) in sums.iter().enumerate().take(mr) {
+                        let start = (i0 + i) * n + j0;
+                        store_row::<f32, NR>(epilogue, &mut c[start..start + nr], row, i0 + i, j0);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `sums[i] = sum_p rows[i][p] * bp[p]` over p in order from zero.
+#[inline(always)]
+fn rows_in_place<L: Lanes, const MR: usize, const NR: usize>(
+    lanes: L,
+    rows: &[&[f32]; MR],
+    bp: &[f32],
+) -> [[L::V; 2]; MR] {
+    // Each row cut to the panel's k, so that indexing it by p needs no check in the loop.
+    let k = bp.len() / NR;
+    let rows: [&[f32]; MR] = std::array::from_fn(|i| &rows[i][..k]);
+    let mut sums = [[lanes.zero(); 2]; MR];
+    for (p, b) in bp.chunks_exact(NR).enumerate() {
+        let (b0, b1) = (lanes.load(b), lanes.load(&b[L::WIDTH..]));
+        for i in 0..MR {
+            let x = lanes.splat(rows[i][p]);
+            sums[i][0] = lanes.mul_add(x, b0, sums[i][0]);
+            sums[i][1] = lanes.mul_add(x, b1, sums[i][1]);
+        }
+    }
+    sums
+}
+
+/// [`rows_in_place`] on a packed panel: `ap[p * MR + i]` is row i's p-th value.
+#[inline(always)]
+fn packed<L: Lanes, const MR: usize, const NR: usize>(
+    lanes: L,
+    ap: &[f32],
+    bp: &[f32],
+) -> [[L::V; 2]; MR] {
+    let mut sums = [[lanes.zero(); 2]; MR];
+    for (x, b) in ap.chunks_exact(MR).zip(bp.chunks_exact(NR)) {
+        let (b0, b1) = (lanes.load(b), lanes.load(&b[L::WIDTH..]));
+        for i in 0..MR {
+            let x = lanes.splat(x[i]);
+            sums[i][0] = lanes.mul_add(x, b0, sums[i][0]);
+            sums[i][1] = lanes.mul_add(x, b1, sums[i][1]);
+        }
+    }
+    sums
+}
+
+/// One full tile into rows `i0..i0 + MR`, columns `j0..j0 + NR` of C (`c` from row i0, rows
+/// `n` apart), with [`super::tiles::finish`]'s operations.
+#[inline(always)]
+fn store_full<L: Lanes, const MR: usize, const NR: usize>(
+    lanes: L,
+    epilogue: Epilogue<'_, f32>,
+    sums: &[[L::V; 2]; MR],
+    c: &mut [f32],
+    n: usize,
+    i0: usize,
+    j0: usize,
+) {
+    let w = L::WIDTH;
+    let zero = lanes.zero();
+    let relu = |x: L::V| lanes.max(x, zero);
+    match epilogue {
+        Epilogue::Scale { alpha, beta } if beta == 0.0 && alpha == 1.0 => {
+            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, _| v);
+        }
+        Epilogue::Scale { alpha, beta: 0.0 } => {
+            let alpha = lanes.splat(alpha);
+            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, _| lanes.mul(alpha, v));
+        }
+        Epilogue::Scale { alpha, beta } => {
+            let (alpha, beta) = (lanes.splat(alpha), lanes.splat(beta));
+            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, old| {
+                lanes.mul_add(alpha, v, lanes.mul(beta, old))
+            });
+        }
+        Epilogue::BiasCols(bias) => {
+            let bias = [lanes.load(&bias[j0..]), lanes.load(&bias[j0 + w..])];
+            put::<L, MR, NR>(sums, c, n, j0, |_, h, v, _| lanes.add(v, bias[h]));
+        }
+        Epilogue::BiasReluCols(bias) => {
+            let bias = [lanes.load(&bias[j0..]), lanes.load(&bias[j0 + w..])];
+            put::<L, MR, NR>(sums, c, n, j0, |_, h, v, _| relu(lanes.add(v, bias[h])));
+        }
+        Epilogue::BiasRows(bias) => {
+            let bias = &bias[i0..i0 + MR];
+            put::<L, MR, NR>(sums, c, n, j0, |i, _, v, _| {
+                lanes.add(v, lanes.splat(bias[i]))
+            });
+        }
+        Epilogue::BiasReluRows(bias) => {
+            let bias = &bias[i0..i0 + MR];
+            put::<L, MR, NR>(sums, c, n, j0, |i, _, v, _| {
+                relu(lanes.add(v, lanes.splat(bias[i])))
+            });
+        }
+    }
+}
+
+/// `C[i, j0 + WIDTH h..][..WIDTH] = f(i, h, sums[i][h], the old values there)` for the
+/// tile's rows.
+#[inline(always)]
+fn put<L: Lanes, const MR: usize, const NR: usize>(
+    sums: &[[L::V; 2]; MR],
+    c: &mut [f32],
+    n: usize,
+    j0: usize,
+    f: impl Fn(usize, usize, L::V, L::V) -> L::V,
+) {
+    for (i, sums) in sums.iter().enumerate() {
+        let out: &mut [f32; NR] = (&mut c[i * n + j0..i * n + j0 + NR])
+            .try_into()
+            .expect("NR values");
+        let old: [L::V; 2] = cast(*out);
+        let row = [f(i, 0, sums[0], old[0]), f(i, 1, sums[1], old[1])];
+        *out = cast(row);
+    }
+}
