@@ -140,11 +140,7 @@ impl Learner {
         let mut staged: Vec<AdamState<f32>> = Vec::with_capacity(slots.len());
         for (slot, &step) in slots.iter().zip(steps) {
             let params = slot.params;
-            let mut state = AdamState {
-                step,
-                exp_avg: vec![0.0; params.len()],
-                exp_avg_sq: vec![0.0; params.len()],
-            };
+            let mut state = AdamState::zeroed(step, params);
             for spec in params.specs() {
                 let name = format!("{}.{}", slot.name, spec.name);
                 let m = file.tensor::<f32>(&format!("{name}.exp_avg"), &spec.shape)?;

@@ -48,7 +48,7 @@ fn check_actor<A: ActorNet<f64>>(name: &str, mut actor: A, batch: usize, sample:
         &analytic[..],
         "{name}: gradients accumulated"
     );
-    let indices = sample.map(|n| sample_indices(analytic.len(), n, &mut rng));
+    let indices = sample.map(|n| sample_indices(fresh.params().specs(), n, &mut rng));
     let num = numeric(fresh.params().values(), indices.as_deref(), |v| {
         let mut a = fresh.clone();
         a.params_mut().values_mut().copy_from_slice(v);
@@ -56,16 +56,14 @@ fn check_actor<A: ActorNet<f64>>(name: &str, mut actor: A, batch: usize, sample:
     });
     if std::env::var("GRADCHECK_DEBUG").is_ok() {
         for &(i, n) in &num {
+            // A gap between tensors (each starts a cache line) belongs to none.
             let spec = fresh
                 .params()
                 .specs()
                 .iter()
                 .find(|s| s.range().contains(&i))
-                .unwrap();
-            eprintln!(
-                "{} {i} analytic {:.6e} numeric {:.6e}",
-                spec.name, analytic[i], n
-            );
+                .map_or("(gap)", |s| s.name.as_str());
+            eprintln!("{spec} {i} analytic {:.6e} numeric {:.6e}", analytic[i], n);
         }
     }
     check(&format!("{name} parameters"), &analytic, &num);
@@ -90,7 +88,7 @@ fn check_critic<C: CriticNet<f64>>(name: &str, mut critic: C, batch: usize, samp
         &analytic[..],
         "{name}: gradients accumulated"
     );
-    let indices = sample.map(|n| sample_indices(analytic.len(), n, &mut rng));
+    let indices = sample.map(|n| sample_indices(fresh.params().specs(), n, &mut rng));
     let loss = |c: &mut C, o: ArrayView2<f64>, a: ArrayView2<f64>| {
         c.forward(o, a, Mode::Train);
         (0..heads)
@@ -128,7 +126,11 @@ fn spread<N>(
     params: impl Fn(&mut N) -> &mut crate::nn::Params<f64>,
     rng: &mut Pcg64,
 ) -> N {
-    crate::nn::init::uniform(params(&mut net).values_mut(), -0.5, 0.5, rng);
+    let params = params(&mut net);
+    let ranges: Vec<_> = params.specs().iter().map(|s| s.range()).collect();
+    for range in ranges {
+        crate::nn::init::uniform(&mut params.values_mut()[range], -0.5, 0.5, rng);
+    }
     net
 }
 

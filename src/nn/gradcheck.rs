@@ -6,6 +6,7 @@
 
 use ndarray::Array2;
 
+use super::params::TensorSpec;
 use crate::rng::Pcg64;
 use rand::Rng;
 
@@ -63,12 +64,23 @@ pub fn random_matrix(rows: usize, cols: usize, rng: &mut Pcg64) -> Array2<f64> {
     Array2::from_shape_fn((rows, cols), |_| rng.random_range(-1.0..1.0))
 }
 
-/// Indices spread over a long parameter vector: every tensor boundary region and a sample.
-pub fn sample_indices(len: usize, count: usize, rng: &mut Pcg64) -> Vec<usize> {
+/// Indices spread over a long parameter vector: `count` draws over the tensors' elements
+/// (`specs`, in order, the gaps between tensors left out), as buffer indices.
+pub fn sample_indices(specs: &[TensorSpec], count: usize, rng: &mut Pcg64) -> Vec<usize> {
+    let len: usize = specs.iter().map(TensorSpec::len).sum();
+    let at = |mut q: usize| {
+        for spec in specs {
+            if q < spec.len() {
+                return spec.offset + q;
+            }
+            q -= spec.len();
+        }
+        unreachable!("an element index below the elements' count")
+    };
     if len <= count {
-        return (0..len).collect();
+        return (0..len).map(at).collect();
     }
-    let mut idx: Vec<usize> = (0..count).map(|_| rng.random_range(0..len)).collect();
+    let mut idx: Vec<usize> = (0..count).map(|_| at(rng.random_range(0..len))).collect();
     idx.sort_unstable();
     idx.dedup();
     idx

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::buffer::LineVec;
 use super::params::{flush_subnormal, Params};
 use super::Real;
 
@@ -47,12 +48,24 @@ impl AdamConfig {
     }
 }
 
-/// The moments and step count; `exp_avg` and `exp_avg_sq` follow the Params layout.
+/// The moments and step count; `exp_avg` and `exp_avg_sq` follow the Params layout (and,
+/// like the parameters, start on a cache line, so that the pass's vectors line up).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdamState<T> {
     pub step: u64,
-    pub exp_avg: Vec<T>,
-    pub exp_avg_sq: Vec<T>,
+    pub exp_avg: LineVec<T>,
+    pub exp_avg_sq: LineVec<T>,
+}
+
+impl<T: Real> AdamState<T> {
+    /// Step `step`, both moments 0, for `params`' layout.
+    pub fn zeroed(step: u64, params: &Params<T>) -> AdamState<T> {
+        AdamState {
+            step,
+            exp_avg: LineVec::filled(params.len(), T::zero()),
+            exp_avg_sq: LineVec::filled(params.len(), T::zero()),
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -65,11 +78,7 @@ impl<T: Real> Adam<T> {
     pub fn new(config: AdamConfig, params: &Params<T>) -> Adam<T> {
         Adam {
             config,
-            state: AdamState {
-                step: 0,
-                exp_avg: vec![T::zero(); params.len()],
-                exp_avg_sq: vec![T::zero(); params.len()],
-            },
+            state: AdamState::zeroed(0, params),
         }
     }
 

@@ -2,6 +2,7 @@
 
 use ndarray::{ArrayView1, ArrayView2, ArrayViewMut1, ArrayViewMut2, ShapeBuilder};
 
+use super::buffer::{line_elements, LineVec};
 use super::Real;
 
 /// `module.leaf` as PyTorch names state_dict entries; a top-level module (empty name) gives
@@ -130,16 +131,18 @@ impl Slot1 {
 /// `state_dict` would name it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Params<T> {
-    values: Vec<T>,
-    grads: Vec<T>,
+    /// On a cache line, each tensor a whole number of lines in (`push`), so that every
+    /// matrix starts on one.
+    values: LineVec<T>,
+    grads: LineVec<T>,
     specs: Vec<TensorSpec>,
 }
 
 impl<T: Real> Default for Params<T> {
     fn default() -> Self {
         Params {
-            values: Vec::new(),
-            grads: Vec::new(),
+            values: LineVec::default(),
+            grads: LineVec::default(),
             specs: Vec::new(),
         }
     }
@@ -155,10 +158,14 @@ impl<T: Real> Params<T> {
             self.specs.iter().all(|s| s.name != name),
             "parameter '{name}' registered twice"
         );
-        let offset = self.values.len();
+        // Each tensor starts a cache line: the products read a weight's rows 16 floats at a
+        // time, and a row that spans two lines is read twice. The gap between tensors stays
+        // 0 (no gradient reaches it, so every optimizer and soft update leaves it so), and
+        // nothing outside this buffer sees it: files and views go by each tensor's place.
+        let offset = self.values.len().next_multiple_of(line_elements::<T>());
         let len: usize = shape.iter().product();
-        self.values.resize(offset + len, T::zero());
-        self.grads.resize(offset + len, T::zero());
+        self.values.grow(offset + len, T::zero());
+        self.grads.grow(offset + len, T::zero());
         self.specs.push(TensorSpec {
             name: name.to_string(),
             shape,
@@ -375,14 +382,16 @@ mod tests {
         let mut p = Params::<f64>::new();
         let w = p.add_matrix("fc.weight", 2, 3);
         let b = p.add_vector("fc.bias", 2);
-        assert_eq!(p.len(), 8);
+        // Each tensor starts a cache line: 8 f64 a line, so the bias 8 in.
+        assert_eq!((w.offset, b.offset, p.len()), (0, 8, 10));
+        assert_eq!(p.values().as_ptr() as usize % 64, 0);
         p.values_mut()
             .iter_mut()
             .enumerate()
             .for_each(|(i, v)| *v = i as f64);
         assert_eq!(w.view(p.values())[(1, 2)], 5.0);
-        assert_eq!(b.view(p.values())[1], 7.0);
-        assert_eq!(p.tensor("fc.bias").unwrap(), vec![6.0, 7.0]);
+        assert_eq!(b.view(p.values())[1], 9.0);
+        assert_eq!(p.tensor("fc.bias").unwrap(), vec![8.0, 9.0]);
         assert!(p.tensor("nope").is_none());
     }
 

@@ -21,6 +21,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use ndarray::{ArrayView1, ArrayView2, ArrayViewMut2, Axis};
 use num_traits::Float;
 
+use super::buffer::LineVec;
 use super::kernel::{active, Kernel};
 use super::threads::available;
 
@@ -175,8 +176,9 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
 pub struct EpilogueArg<'a, T>(Epilogue<'a, T>);
 
 thread_local! {
-    static PACK_F32: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
-    static PACK_F64: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    // On a cache line, so that each 16-float row of a packed panel is one line.
+    static PACK_F32: RefCell<(LineVec<f32>, LineVec<f32>)> = const { RefCell::new((LineVec::new(), LineVec::new())) };
+    static PACK_F64: RefCell<(LineVec<f64>, LineVec<f64>)> = const { RefCell::new((LineVec::new(), LineVec::new())) };
 }
 
 /// AVX2's and AVX-512's f32 tiles, rows by columns (see [`GemmScalar::run`] for f32): the
@@ -515,8 +517,8 @@ fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
     b: ArrayView2<'_, T>,
     epilogue: Epilogue<'_, T>,
     c: ArrayViewMut2<'_, T>,
-    pa: &mut Vec<T>,
-    pb: &mut Vec<T>,
+    pa: &mut LineVec<T>,
+    pb: &mut LineVec<T>,
 ) {
     let (m, n) = (a.nrows(), b.ncols());
     if let (true, Some(rows), Some(cols)) = (n <= DOT_MAX_N, a.as_slice(), b.t().as_slice()) {
@@ -562,8 +564,8 @@ struct Gemm<'a, 'b, 'e, 'c, 'p, T, const MR: usize, const NR: usize> {
     b: ArrayView2<'b, T>,
     epilogue: Epilogue<'e, T>,
     c: ArrayViewMut2<'c, T>,
-    pa: &'p mut Vec<T>,
-    pb: &'p mut Vec<T>,
+    pa: &'p mut LineVec<T>,
+    pb: &'p mut LineVec<T>,
 }
 
 impl<T: GemmScalar, const MR: usize, const NR: usize> pulp::WithSimd

@@ -4,12 +4,11 @@
 use ndarray::{s, ArrayView2, ArrayViewMut2};
 
 use super::{Epilogue, EpilogueArg, GemmScalar};
+use crate::nn::buffer::LineVec;
 use crate::nn::kernel::Kernel;
 
-fn grow<T: Default + Clone>(buf: &mut Vec<T>, len: usize) {
-    if buf.len() < len {
-        buf.resize(len, T::default());
-    }
+fn grow<T: Default + Clone>(buf: &mut LineVec<T>, len: usize) {
+    buf.grow(len, T::default());
 }
 
 #[inline(always)]
@@ -86,8 +85,8 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     b: ArrayView2<T>,
     epilogue: Epilogue<'_, T>,
     mut c: ArrayViewMut2<T>,
-    pa: &mut Vec<T>,
-    pb: &mut Vec<T>,
+    pa: &mut LineVec<T>,
+    pb: &mut LineVec<T>,
 ) {
     let (m, k) = a.dim();
     let n = b.ncols();
