@@ -11,6 +11,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+#[cfg(doc)]
+use crate::agent::csv::MetricsRow;
 use crate::agent::verify::{self, Depth, RunState, Verified, VerifyError};
 use crate::agent::{best, evaluate, RunConfig, TrainedActor, Trainer};
 use crate::experiment::{run_dir, ComparePlan, ExperimentError, RunSpec, PLAN_FILE};
@@ -66,6 +68,8 @@ pub struct RunAudit {
     pub verified: Verified,
     /// Episodes retrained and found identical, when replayed.
     pub replayed: Option<u64>,
+    /// How many of them learned (updated the networks, [`MetricsRow::learned`]).
+    pub replayed_learning: u64,
     /// Actor files (final, best) of a run replayed whole that the retrained run's are
     /// byte for byte.
     pub replayed_actors: usize,
@@ -79,6 +83,10 @@ pub struct Checks {
     /// Retrain each run's first N episodes and compare its CSVs byte for byte
     /// ([`REPLAY_ALL`]: every episode, and then its actors' files too).
     pub replay: u64,
+    /// And on through each run's first N episodes that learned ([`MetricsRow::learned`]):
+    /// a run's first episodes may only gather random steps (SAC's 10,000 fill 15 to 27 of
+    /// them), and a replay that ends there checks no update.
+    pub replay_learning: u64,
     /// Play each solved test's first N episodes again with the actor it names and compare
     /// the returns bit for bit.
     pub retest: u64,
@@ -114,6 +122,7 @@ pub fn folder(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         return Ok(Audit {
             runs: vec![RunAudit {
                 name: dir.display().to_string(),
+                replayed_learning: learning_within(&verified, replayed),
                 verified,
                 replayed,
                 replayed_actors,
@@ -140,9 +149,34 @@ fn split(replayed: Option<(u64, usize)>) -> (Option<u64>, usize) {
 
 fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (ReplayedWhole, Replayed) {
     (
-        replay_run(dir, verified, checks.replay),
+        replay_run(dir, verified, episodes_to_replay(verified, checks)),
         retest_run(dir, verified, checks.retest),
     )
+}
+
+/// The episodes a replay retrains: the first `checks.replay`, and on through the run's
+/// `checks.replay_learning`-th episode that learned (all of them when fewer learned).
+fn episodes_to_replay(verified: &Verified, checks: Checks) -> u64 {
+    let Some(nth) = checks.replay_learning.checked_sub(1) else {
+        return checks.replay;
+    };
+    let through = usize::try_from(nth)
+        .ok()
+        .and_then(|nth| verified.metrics.iter().filter(|r| r.learned()).nth(nth))
+        .map_or(verified.state.checkpointed(), |row| row.episode);
+    // At least one: a run with nothing trained yet is then replayed as far as it goes (0
+    // episodes), as `--replay` replays it, not passed over.
+    checks.replay.max(through).max(1)
+}
+
+/// How many of a run's first `replayed` episodes learned.
+fn learning_within(verified: &Verified, replayed: Option<u64>) -> u64 {
+    let replayed = replayed.unwrap_or(0);
+    verified
+        .metrics
+        .iter()
+        .filter(|r| r.episode <= replayed && r.learned())
+        .count() as u64
 }
 
 /// Whether the actor a solved test names is kept in the run's folder (a published copy may
@@ -164,7 +198,7 @@ fn notes(
     retested: Option<u64>,
 ) -> Vec<String> {
     let mut out = Vec::new();
-    if checks.replay > 0 && replayed.is_none() {
+    if (checks.replay > 0 || checks.replay_learning > 0) && replayed.is_none() {
         out.push(replay_note(dir, config));
     }
     if checks.retest > 0 && retested.is_none() {
@@ -320,6 +354,7 @@ fn comparison(dir: &Path, checks: Checks) -> Result<Audit, AuditError> {
         unchecked.extend(verified.unchecked.iter().cloned());
         runs.push(RunAudit {
             name: run.label(),
+            replayed_learning: learning_within(&verified, replayed),
             verified,
             replayed,
             replayed_actors,

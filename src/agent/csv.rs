@@ -45,6 +45,15 @@ pub struct MetricsRow {
     pub actor_loss: Option<f64>,
 }
 
+impl MetricsRow {
+    /// Whether the networks learned in this episode (its updates' losses are recorded): what
+    /// tells a run's first, random episodes (the warm-up before `learning_starts`) from the
+    /// rest.
+    pub fn learned(&self) -> bool {
+        self.critic_loss.is_some()
+    }
+}
+
 /// One periodic evaluation of the deterministic actor (`eval.csv`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalRow {

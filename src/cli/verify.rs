@@ -12,7 +12,7 @@ use walker::audit::{self, ReportText};
 #[derive(Debug, Args)]
 #[command(
     about = "Check that a run, a comparison or a published folder is what it says: configs against the plan, metrics against the checkpoints, actors loadable and finite, solved tests, summary.json and report.md rebuilt and compared whole",
-    after_help = "Example: walker verify scripts/results/compare-thesis --replay 3\n         walker verify runs/compare-corrected"
+    after_help = "Example: walker verify scripts/results/compare-thesis --replay 3\n         walker verify scripts/results/compare-td3-sac-3seeds --replay 3 --replay-learning 1\n         walker verify runs/compare-corrected"
 )]
 pub struct VerifyArgs {
     /// A run folder (with config.toml) or a comparison's folder (with compare.toml).
@@ -23,6 +23,12 @@ pub struct VerifyArgs {
     /// final and best actors' files too (as long as the training took).
     #[arg(long, value_name = "N|all", default_value = "0", value_parser = parse_replay)]
     replay: u64,
+    /// Retrain (as --replay does) on through each run's first N episodes that learned, those
+    /// whose metrics.csv row has losses: a run's first episodes may only gather random
+    /// steps (SAC's 10,000 fill 15 to 27 of them), and a replay that ends there checks no
+    /// update. With --replay, whichever reaches further.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    replay_learning: u64,
     /// Also play each solved test's first N episodes again with the actor it names and
     /// compare the returns bit for bit with solved.json and solved-best.json.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -40,6 +46,7 @@ fn parse_replay(s: &str) -> Result<u64, String> {
 pub fn run(args: &VerifyArgs) -> Result<()> {
     let checks = audit::Checks {
         replay: args.replay,
+        replay_learning: args.replay_learning,
         retest: args.retest,
     };
     let found = audit::folder(&args.dir, checks)?;
@@ -68,6 +75,10 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
                 ));
             } else {
                 line.push_str(&format!("; first {n} episodes replayed byte for byte"));
+            }
+            if args.replay_learning > 0 {
+                let learned = run.replayed_learning;
+                line.push_str(&format!(" ({learned} of them learning)"));
             }
         }
         if let Some(n) = run.retested.filter(|&n| n > 0) {
@@ -101,7 +112,7 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
     let mut missed = Vec::new();
     for (asked, done, what) in [
         (
-            args.replay,
+            args.replay.max(args.replay_learning),
             found.runs.iter().filter(|r| r.replayed.is_some()).count(),
             "replayed",
         ),

@@ -1089,11 +1089,12 @@ fn a_run_that_breaks_a_newer_rule_still_verifies_and_never_trains_again() {
         .unwrap());
 }
 
-/// SAC learns only after 10,000 random steps, past the three episodes of every published
-/// folder that CI replays: this replays a published SAC run through its first thousand
-/// updates (its 19th episode crosses step 10,000, its 20th ends at 11,046) byte for byte, so
-/// that a change to the products or to the update that moves one bit of SAC's training
-/// fails here and not only in a new study. (About 12 s: 1,046 updates of batch 256.)
+/// SAC learns only after 10,000 random steps, past the three episodes `--replay 3` retrains:
+/// `--replay-learning 2` replays a published SAC run on through its second episode that
+/// learned (its 19th episode crosses step 10,000, its 20th ends at 11,046: 1,046 updates)
+/// byte for byte, so that a change to the products or to the update that moves one bit of
+/// SAC's training fails here and in CI (`--replay-learning 1` on every published folder),
+/// not only in a new study. (About 12 s: 1,046 updates of batch 256.)
 #[test]
 fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
     let run = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -1110,10 +1111,10 @@ fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
         2,
         "episodes 19 and 20 have updates: {learning:?}"
     );
-    let out = verify(&run, &["--replay", "20"]);
+    let out = verify(&run, &["--replay", "3", "--replay-learning", "2"]);
     ok(&out);
     assert!(
-        stdout(&out).contains("first 20 episodes replayed byte for byte"),
+        stdout(&out).contains("first 20 episodes replayed byte for byte (2 of them learning)"),
         "{}",
         stdout(&out)
     );
