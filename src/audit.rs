@@ -92,6 +92,13 @@ pub struct Checks {
     pub retest: u64,
 }
 
+impl Checks {
+    /// Whether a replay was asked for.
+    pub fn replays(&self) -> bool {
+        self.replay > 0 || self.replay_learning > 0
+    }
+}
+
 /// `Checks::replay` for a whole run: every episode retrained, and the final and best actors
 /// compared with the run's files byte for byte.
 pub const REPLAY_ALL: u64 = u64::MAX;
@@ -155,7 +162,8 @@ fn replay_and_retest(dir: &Path, verified: &Verified, checks: Checks) -> (Replay
 }
 
 /// The episodes a replay retrains: the first `checks.replay`, and on through the run's
-/// `checks.replay_learning`-th episode that learned (all of them when fewer learned).
+/// `checks.replay_learning`-th episode that learned (all its episodes when fewer learned: a
+/// run that ended within them, so a short one).
 fn episodes_to_replay(verified: &Verified, checks: Checks) -> u64 {
     let Some(nth) = checks.replay_learning.checked_sub(1) else {
         return checks.replay;
@@ -198,7 +206,7 @@ fn notes(
     retested: Option<u64>,
 ) -> Vec<String> {
     let mut out = Vec::new();
-    if (checks.replay > 0 || checks.replay_learning > 0) && replayed.is_none() {
+    if checks.replays() && replayed.is_none() {
         out.push(replay_note(dir, config));
     }
     if checks.retest > 0 && retested.is_none() {

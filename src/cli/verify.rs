@@ -26,7 +26,8 @@ pub struct VerifyArgs {
     /// Retrain (as --replay does) on through each run's first N episodes that learned, those
     /// whose metrics.csv row has losses: a run's first episodes may only gather random
     /// steps (SAC's 10,000 fill 15 to 27 of them), and a replay that ends there checks no
-    /// update. With --replay, whichever reaches further.
+    /// update. A run that ended before N learned is replayed whole. With --replay, whichever
+    /// reaches further.
     #[arg(long, value_name = "N", default_value_t = 0)]
     replay_learning: u64,
     /// Also play each solved test's first N episodes again with the actor it names and
@@ -66,19 +67,22 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
             line.push_str(" (published copy)");
         }
         if let Some(n) = run.replayed {
+            let learning = if args.replay_learning > 0 {
+                format!(" ({} of them learning)", run.replayed_learning)
+            } else {
+                String::new()
+            };
             // A finished run replayed to its last episode has its actors compared too.
             if matches!(v.state, RunState::Complete { episode } if episode == n) {
                 line.push_str(&format!(
-                    "; all {n} episodes replayed byte for byte, and {} actor file{} the same bits",
+                    "; all {n} episodes{learning} replayed byte for byte, and {} actor file{} the same bits",
                     run.replayed_actors,
                     if run.replayed_actors == 1 { "" } else { "s" }
                 ));
             } else {
-                line.push_str(&format!("; first {n} episodes replayed byte for byte"));
-            }
-            if args.replay_learning > 0 {
-                let learned = run.replayed_learning;
-                line.push_str(&format!(" ({learned} of them learning)"));
+                line.push_str(&format!(
+                    "; first {n} episodes{learning} replayed byte for byte"
+                ));
             }
         }
         if let Some(n) = run.retested.filter(|&n| n > 0) {
@@ -112,18 +116,18 @@ pub fn run(args: &VerifyArgs) -> Result<()> {
     let mut missed = Vec::new();
     for (asked, done, what) in [
         (
-            args.replay.max(args.replay_learning),
+            checks.replays(),
             found.runs.iter().filter(|r| r.replayed.is_some()).count(),
             "replayed",
         ),
         (
-            args.retest,
+            args.retest > 0,
             found.runs.iter().filter(|r| r.retested.is_some()).count(),
             "retested",
         ),
     ] {
         let not = found.runs.len() - done;
-        if asked > 0 && not > 0 {
+        if asked && not > 0 {
             missed.push(format!("{not} not {what}"));
         }
     }

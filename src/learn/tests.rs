@@ -126,11 +126,7 @@ fn spread<N>(
     params: impl Fn(&mut N) -> &mut crate::nn::Params<f64>,
     rng: &mut Pcg64,
 ) -> N {
-    let params = params(&mut net);
-    let ranges: Vec<_> = params.specs().iter().map(|s| s.range()).collect();
-    for range in ranges {
-        crate::nn::init::uniform(&mut params.values_mut()[range], -0.5, 0.5, rng);
-    }
+    crate::nn::init::uniform_tensors(params(&mut net), -0.5, 0.5, rng);
     net
 }
 

@@ -14,6 +14,16 @@ pub fn uniform<T: Real>(values: &mut [T], low: f64, high: f64, rng: &mut Pcg64) 
     }
 }
 
+/// Uniform draws into each of `params`' tensors in turn, none into the gaps between them
+/// (each tensor starts a cache line): what the tests spread over a whole network.
+#[cfg(test)]
+pub fn uniform_tensors<T: Real>(params: &mut Params<T>, low: f64, high: f64, rng: &mut Pcg64) {
+    let ranges: Vec<_> = params.specs().iter().map(|s| s.range()).collect();
+    for range in ranges {
+        uniform(&mut params.values_mut()[range], low, high, rng);
+    }
+}
+
 pub fn constant<T: Real>(values: &mut [T], value: f64) {
     values.fill(T::of(value));
 }

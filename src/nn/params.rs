@@ -232,6 +232,8 @@ impl<T: Real> Params<T> {
         &self.specs
     }
 
+    /// The buffer's length: every tensor's elements and the gaps that start each tensor on
+    /// a cache line (what an optimizer's moments must match).
     pub fn len(&self) -> usize {
         self.values.len()
     }

@@ -1114,7 +1114,7 @@ fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
     let out = verify(&run, &["--replay", "3", "--replay-learning", "2"]);
     ok(&out);
     assert!(
-        stdout(&out).contains("first 20 episodes replayed byte for byte (2 of them learning)"),
+        stdout(&out).contains("first 20 episodes (2 of them learning) replayed byte for byte"),
         "{}",
         stdout(&out)
     );

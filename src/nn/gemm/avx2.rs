@@ -26,7 +26,7 @@ pub(super) fn rank1(
     c: &mut [f32],
 ) -> usize {
     #[cfg(test)]
-    super::named_tiles::PRODUCTS.with(|n| n.set(n.get() + 1));
+    super::named_tiles::NAMED_VECTOR_PRODUCTS.with(|n| n.set(n.get() + 1));
     // Called from code compiled for AVX2 (or AVX-512) but not inlined into it: vectorize
     // again so that what follows is compiled with AVX2 and FMA enabled too.
     pulp::Simd::vectorize(
@@ -100,9 +100,9 @@ impl pulp::WithSimd for Rank1<'_, '_, '_, '_> {
 
 /// Every row's first `n - n % 8` columns (returned), each 8 of them stored as
 /// `f(i, j, sum, old)`. A short k (a rank-1 update) takes one row at a time, 64 columns;
-/// a product of fewer rows than a tile (a weight gradient of a layer 1 or 4 wide) takes all
-/// of its rows together, so that B is read once, with as many columns as keep eight to
-/// twelve sums going.
+/// a product of 2 to 5 rows (fewer than a tile: a weight gradient of a layer 1 or 4 wide)
+/// takes all of its rows together, so that B is read once, with as many columns as keep
+/// eight to twelve sums going; 6 to 9 rows (under AVX-512's 10-row tiles) go one at a time.
 #[inline(always)]
 fn rank1_rows(
     v3: V3,

@@ -31,7 +31,7 @@ pub(super) fn dot(
     c: &mut ArrayViewMut2<'_, f32>,
 ) {
     #[cfg(test)]
-    super::named_tiles::PRODUCTS.with(|n| n.set(n.get() + 1));
+    super::named_tiles::NAMED_VECTOR_PRODUCTS.with(|n| n.set(n.get() + 1));
     // Called from code compiled for AVX2 but not inlined into it: vectorize again so that
     // what follows is compiled with AVX2 and FMA enabled too.
     pulp::Simd::vectorize(

@@ -30,6 +30,7 @@ mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx2_dot;
 mod dot;
+#[cfg(any(target_arch = "x86_64", test))]
 mod lanes;
 #[cfg(any(target_arch = "x86_64", test))]
 mod named_tiles;
@@ -176,7 +177,8 @@ pub trait GemmScalar: Float + Copy + Default + Send + Sync + 'static {
 pub struct EpilogueArg<'a, T>(Epilogue<'a, T>);
 
 thread_local! {
-    // On a cache line, so that each 16-float row of a packed panel is one line.
+    // On a cache line, so that each panel's rows (16 floats of AVX2's B, 32 of AVX-512's) are
+    // whole lines.
     static PACK_F32: RefCell<(LineVec<f32>, LineVec<f32>)> = const { RefCell::new((LineVec::new(), LineVec::new())) };
     static PACK_F64: RefCell<(LineVec<f64>, LineVec<f64>)> = const { RefCell::new((LineVec::new(), LineVec::new())) };
 }
@@ -202,6 +204,8 @@ thread_local! {
     /// Set by [`tests::with_emulated_avx512_tiles`]: this thread's f32 products take
     /// AVX-512's 10 x 32 tiles with named vectors, emulated (`lanes::Emulated16`).
     static EMULATED_AVX512_TILES: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    /// How many products this thread ran through them.
+    static EMULATED_TILE_PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
 }
 
 impl GemmScalar for f32 {
@@ -237,6 +241,7 @@ impl GemmScalar for f32 {
         let e = epilogue.0;
         #[cfg(test)]
         if EMULATED_AVX512_TILES.with(std::cell::Cell::get) && (MR, NR) == (AVX512_MR, AVX512_NR) {
+            EMULATED_TILE_PRODUCTS.with(|n| n.set(n.get() + 1));
             let emulated = lanes::Emulated16;
             named_tiles::tiles::<_, AVX512_MR, AVX512_NR>(emulated, panels, pb, bt, m, e, c);
             return true;

@@ -21,13 +21,14 @@ use super::Epilogue;
 
 #[cfg(test)]
 thread_local! {
-    /// How many products this thread ran with named vectors (here, in `avx2.rs` and in
-    /// `avx2_dot.rs`): the tests check that they reach them.
-    pub(super) static PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+    /// How many products this thread ran with named vectors (tiles here, rank-1 sums in
+    /// `avx2.rs`, dot products in `avx2_dot.rs`): the tests check that they reach them.
+    pub(super) static NAMED_VECTOR_PRODUCTS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
 }
 
 /// Every tile of `C = A B` (through `epilogue`) for row-major, gapless C (`c`, `m` rows of
-/// `bt.nrows()`): A's panels of `MR` rows read in place or packed; B (`bt`, its transpose)
+/// `bt.nrows()`): A's panels of `MR` rows read in place (AVX2's, `tiles.rs`'s `IN_PLACE_MR`)
+/// or packed; B (`bt`, its transpose)
 /// packed one column panel of `NR` (two of `lanes`' vectors) at a time into `pb`.
 pub(super) fn tiles<L: Lanes, const MR: usize, const NR: usize>(
     lanes: L,
@@ -40,7 +41,7 @@ pub(super) fn tiles<L: Lanes, const MR: usize, const NR: usize>(
 ) {
     const { assert!(NR == 2 * L::WIDTH, "a tile is two vectors wide") };
     #[cfg(test)]
-    PRODUCTS.with(|n| n.set(n.get() + 1));
+    NAMED_VECTOR_PRODUCTS.with(|n| n.set(n.get() + 1));
     // Called from code compiled for the instruction set but not inlined into it: vectorize
     // again so that what follows is compiled with it enabled too.
     lanes.vectorize(Tiles::<L, MR, NR> {

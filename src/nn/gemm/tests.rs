@@ -2,8 +2,10 @@ use super::*;
 use ndarray::Array2;
 
 /// Runs `f` with this thread's f32 products on AVX-512's 10 x 32 tiles with named vectors,
-/// each vector emulated a float at a time (`lanes::Emulated16`), under the portable kernel
-/// otherwise: the tile code AVX-512 runs, checked on a CPU without it.
+/// each vector emulated a float at a time (`lanes::Emulated16`): the tile code AVX-512 runs,
+/// checked on a CPU without it. Under `avx512_emulation_kernel()` the rest of each product
+/// (rank-1 sums, dot products, packing) is AVX-512's too. This thread only: a product split
+/// over threads would run its other part on the helper's own tiles (the tests run one).
 pub(super) fn with_emulated_avx512_tiles<R>(f: impl FnOnce() -> R) -> R {
     struct Restore(bool);
     impl Drop for Restore {
@@ -12,7 +14,18 @@ pub(super) fn with_emulated_avx512_tiles<R>(f: impl FnOnce() -> R) -> R {
         }
     }
     let _restore = Restore(EMULATED_AVX512_TILES.with(|e| e.replace(true)));
-    crate::nn::kernel::with_kernel(crate::nn::kernel::Kernel::Portable, f)
+    f()
+}
+
+/// The kernel the emulated AVX-512 tiles run beside: AVX2's where the CPU has it (AVX-512's
+/// kernel takes AVX2's named rank-1 and dot paths), else the portable one.
+fn avx512_emulation_kernel() -> crate::nn::kernel::Kernel {
+    use crate::nn::kernel::Kernel;
+    if Kernel::Avx2.is_supported() {
+        Kernel::Avx2
+    } else {
+        Kernel::Portable
+    }
 }
 
 fn naive(a: &ArrayView2<f64>, b: &ArrayView2<f64>) -> Array2<f64> {
@@ -280,13 +293,13 @@ fn every_kernel_gives_the_portable_kernels_bits() {
             })
         };
         let portable = run(Kernel::Portable);
-        let before = super::named_tiles::PRODUCTS.with(|p| p.get());
-        let emulated = with_emulated_avx512_tiles(|| run(Kernel::Portable));
-        let after = super::named_tiles::PRODUCTS.with(|p| p.get());
+        let before = EMULATED_TILE_PRODUCTS.with(|p| p.get());
+        let emulated = with_emulated_avx512_tiles(|| run(avx512_emulation_kernel()));
+        let after = EMULATED_TILE_PRODUCTS.with(|p| p.get());
         // Products too short or thin for the tiles take the rank-1 or dot path instead (a
         // product narrower than a tile and than it is tall is solved transposed).
         let rows = if n < AVX512_NR && n < m { n } else { m };
-        if k > 4 && rows >= AVX512_MR && n > DOT_MAX_N {
+        if k > tiles::RANK1_MAX && rows >= AVX512_MR && n > DOT_MAX_N {
             assert!(
                 after > before,
                 "{m}x{k}x{n}: no product reached the emulated tiles"
@@ -300,14 +313,14 @@ fn every_kernel_gives_the_portable_kernels_bits() {
         }
         for kernel in Kernel::supported() {
             #[cfg(target_arch = "x86_64")]
-            let before = super::named_tiles::PRODUCTS.with(|p| p.get());
+            let before = super::named_tiles::NAMED_VECTOR_PRODUCTS.with(|p| p.get());
             let got = run(kernel);
             #[cfg(target_arch = "x86_64")]
-            if kernel == Kernel::Avx2 {
-                let after = super::named_tiles::PRODUCTS.with(|p| p.get());
+            if matches!(kernel, Kernel::Avx2 | Kernel::Avx512) {
+                let after = super::named_tiles::NAMED_VECTOR_PRODUCTS.with(|p| p.get());
                 assert!(
                     after > before,
-                    "{m}x{k}x{n}: no product reached AVX2's named vectors"
+                    "{m}x{k}x{n}: no product reached {kernel}'s named vectors"
                 );
             }
             for (case, (x, y)) in got.iter().zip(&portable).enumerate() {

@@ -251,7 +251,7 @@ fn tiles<T: GemmScalar, const MR: usize, const NR: usize>(
 }
 
 /// Products this short in k, or this thin in m, are sums of rank-1 updates.
-const RANK1_MAX: usize = 4;
+pub(super) const RANK1_MAX: usize = 4;
 
 /// Columns of a row of C that one step of [`rank1`] sums over all of k before storing them
 /// (AVX2's named-vector path keeps them in eight registers: enough independent sums to

@@ -30,7 +30,7 @@ fn linear_gradients_here() {
     let mut rng = Pcg64::for_purpose(1, 1);
     let mut p = Params::<f64>::new();
     let mut layer = Linear::new(&mut p, "fc", 5, 7);
-    crate::nn::init::uniform(p.values_mut(), -1.0, 1.0, &mut rng);
+    crate::nn::init::uniform_tensors(&mut p, -1.0, 1.0, &mut rng);
     let x = random_matrix(6, 5, &mut rng);
     let r = random_matrix(6, 7, &mut rng);
     layer.forward(p.values(), x.view());
@@ -62,7 +62,7 @@ fn fused_relu_equals_linear_then_relu() {
             let mut rng = Pcg64::for_purpose(1, 2);
             let mut p = Params::<f32>::new();
             let mut plain = Linear::new(&mut p, "fc", 30, 40);
-            crate::nn::init::uniform(p.values_mut(), -1.0, 1.0, &mut rng);
+            crate::nn::init::uniform_tensors(&mut p, -1.0, 1.0, &mut rng);
             let mut fused = plain.clone();
             fused.fuse_relu();
             let mut relu = Relu::default();
@@ -133,7 +133,7 @@ fn batch_norm_gradients_in_train_and_eval_mode() {
         let mut rng = Pcg64::for_purpose(1, 3);
         let mut p = Params::<f64>::new();
         let mut bn = BatchNorm1d::new(&mut p, "bn", 6);
-        crate::nn::init::uniform(p.values_mut(), 0.5, 1.5, &mut rng);
+        crate::nn::init::uniform_tensors(&mut p, 0.5, 1.5, &mut rng);
         bn.running_mean = ndarray::Array1::from_shape_fn(6, |i| 0.1 * i as f64);
         bn.running_var = ndarray::Array1::from_shape_fn(6, |i| 0.5 + 0.2 * i as f64);
         let x = random_matrix(8, 6, &mut rng);
