@@ -4,12 +4,12 @@
 //! 256x256x256 product on a 2-core EPYC; gathering each panel slot from its rows was slower
 //! still. Only values move: the bits of every product are unchanged.
 
-/// `panel[p * R + i] = rows[i][p]` for every p below `k`, R a multiple of 8 and f32, with
-/// AVX2 when the CPU has it and the thread's kernel is not the portable one (which keeps to
-/// the baseline instruction set). Returns false, having written nothing, otherwise.
+/// `panel[p * R + i] = rows[i][p]` for every p below `k`, R at least 8 and f32, with AVX2
+/// when the CPU has it and the thread's kernel is not the portable one (which keeps to the
+/// baseline instruction set). Returns false, having written nothing, otherwise.
 pub(super) fn rows_into_panel_f32<const R: usize>(rows: &[&[f32]; R], panel: &mut [f32]) -> bool {
     #[cfg(target_arch = "x86_64")]
-    if R.is_multiple_of(8) && crate::nn::kernel::active() != crate::nn::kernel::Kernel::Portable {
+    if R >= 8 && crate::nn::kernel::active() != crate::nn::kernel::Kernel::Portable {
         if let Some(v3) = pulp::x86::V3::try_new() {
             pulp::Simd::vectorize(v3, Transpose { v3, rows, panel });
             return true;
@@ -38,8 +38,10 @@ impl<const R: usize> pulp::WithSimd for Transpose<'_, '_, '_, R> {
         let avx = v3.avx;
         let k = rows.first().map_or(0, |r| r.len());
         let full = k - k % 8;
+        // Blocks of 8 rows; when 8 does not divide R (AVX-512's 10-row A panels) the last
+        // block overlaps the one before and writes some values twice, the same ones.
         for p0 in (0..full).step_by(8) {
-            for h in (0..R).step_by(8) {
+            for h in (0..R.div_ceil(8)).map(|b| (8 * b).min(R.saturating_sub(8))) {
                 let r: [__m256; 8] = std::array::from_fn(|i| {
                     let v: [f32; 8] = rows[h + i][p0..p0 + 8].try_into().expect("8 values");
                     cast(v)
@@ -96,7 +98,8 @@ mod tests {
     use super::*;
 
     /// Every value lands where the element-by-element transpose puts it, for k with and
-    /// without a tail and for panels of 8, 16 and 32 rows; the portable kernel declines.
+    /// without a tail and for panels of 8, 10 (blocks that overlap), 16 and 32 rows; the
+    /// portable kernel declines.
     #[test]
     fn rows_land_where_the_plain_transpose_puts_them() {
         fn check<const R: usize>(k: usize) {
@@ -124,6 +127,7 @@ mod tests {
         }
         for k in [1, 7, 8, 24, 28, 256, 259] {
             check::<8>(k);
+            check::<10>(k);
             check::<16>(k);
             check::<32>(k);
         }
