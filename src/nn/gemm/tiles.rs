@@ -7,10 +7,6 @@ use super::{Epilogue, EpilogueArg, GemmScalar};
 use crate::nn::buffer::LineVec;
 use crate::nn::kernel::Kernel;
 
-fn grow<T: Default + Clone>(buf: &mut LineVec<T>, len: usize) {
-    buf.grow(len, T::default());
-}
-
 #[inline(always)]
 pub(super) fn finish<T: GemmScalar>(
     epilogue: Epilogue<'_, T>,
@@ -99,7 +95,7 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
         return;
     }
     let m_panels = m.div_ceil(MR);
-    grow(pb, NR * k);
+    pb.grow(NR * k, T::zero());
     // A row-major A (a layer's input or its output gradient) is read in place, MR row
     // slices a tile, when the tile has at most IN_PLACE_MR rows and k is at least
     // IN_PLACE_K; otherwise (a transposed view such as a weight gradient's input, a short k,
@@ -114,7 +110,7 @@ pub(super) fn gemm_packed<T: GemmScalar, const MR: usize, const NR: usize>(
     let panels = if let Some(rows) = in_place {
         Panels::Rows(rows)
     } else {
-        grow(pa, m_panels * MR * k);
+        pa.grow(m_panels * MR * k, T::zero());
         pack::<T, MR>(&a, &mut pa[..m_panels * MR * k]);
         Panels::Packed(&pa[..m_panels * MR * k])
     };
