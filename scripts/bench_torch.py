@@ -5,7 +5,10 @@ batch 256, the temperature learned): the same work `walker bench learner` times 
 8.7 and 8.14, their networks and optimizers). Prints JSON {"td3_ms_per_update",
 "ddpg_ms_per_update", "sac_ms_per_update", "torch", "threads"}: each the mean over every timed
 update, and beside it "*_best_ms_per_update", the fastest block of 10 updates (as `walker
-bench learner` times them; on a shared host the mean wanders with its slow minutes).
+bench learner` times them; on a shared host the mean wanders with its slow minutes), and
+"*_mflop_per_update", the FLOPs of PyTorch's matrix products in an update (two updates
+counted by torch's FlopCounterMode, halved: TD3's actor learns every other one), which
+`walker bench learner` prints for its own.
 
     python3 scripts/bench_torch.py [--updates 400] [--threads 1]
 """
@@ -18,6 +21,7 @@ import time
 
 import torch
 import torch.nn.functional as F
+from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from torch_fixtures import (DdpgActor, DdpgCritic, SacActor, SoftQNetwork, Td3Actor, Td3Critic,  # noqa: E402
@@ -173,6 +177,10 @@ def main():
         ("ddpg", lambda: ddpg.learn(b), max(1, args.updates // 2)),
         ("sac", lambda: sac.train(b256), max(1, args.updates // 2)),
     ):
+        with FlopCounterMode(display=False) as flops:
+            step()
+            step()
+        result[f"{name}_mflop_per_update"] = flops.get_total_flops() / 2 / 1e6
         mean, best = time_it(step, n)
         result[f"{name}_ms_per_update"] = mean
         result[f"{name}_best_ms_per_update"] = best

@@ -12,6 +12,7 @@ use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
 use crate::learn::bench::random_batch;
 use crate::learn::Batch;
+use crate::nn::gemm::multiply_add_peak;
 use crate::rng::Pcg64;
 
 #[derive(Debug, thiserror::Error)]
@@ -32,7 +33,34 @@ pub enum StepBenchError {
 pub struct UpdateTiming {
     pub mean_ms: f64,
     pub best_block_ms: f64,
+    /// The multiply-adds of an update's matrix products (m k n each), the same every update
+    /// (SAC's actor step splits the batch between the critics' heads, but every row goes
+    /// through one).
+    pub multiply_adds: u64,
+    /// One thread's multiply-add peak with the active kernel (a second), the better of two
+    /// measurements just before and just after the updates: a shared host's clock moves, so
+    /// the peak is the one of the minute the updates ran in.
+    pub peak_multiply_adds_per_s: f64,
+    /// The threads the updates ran on.
+    pub threads: usize,
 }
+
+impl UpdateTiming {
+    /// The update's products in GFLOP/s (two per multiply-add) in the fastest block.
+    pub fn best_gflops(&self) -> f64 {
+        2.0 * self.multiply_adds as f64 / (self.best_block_ms * 1e6)
+    }
+
+    /// The fastest block's products as a share of what the threads' multiply-add units
+    /// could do in that time: how much faster any code could make them on this CPU.
+    pub fn fraction_of_peak(&self) -> f64 {
+        let rate = self.multiply_adds as f64 / (self.best_block_ms / 1e3);
+        rate / (self.peak_multiply_adds_per_s * self.threads as f64)
+    }
+}
+
+/// How long each measurement of the multiply-add peak beside [`update_ms`] runs.
+const PEAK_SECONDS: f64 = 0.2;
 
 /// Updates per timed block of [`update_ms`] (`scripts/bench_torch.py` times alike).
 pub const UPDATE_BLOCK: usize = 10;
@@ -53,7 +81,10 @@ pub fn update_ms(
     for _ in 0..warmup {
         learner.update(&batch, &mut rng);
     }
+    let kernel = crate::nn::kernel::active();
+    let peak_before = multiply_add_peak(kernel, PEAK_SECONDS);
     let updates = updates.max(1);
+    let products_before = crate::nn::gemm::multiply_adds();
     let mut total = 0.0;
     let mut best_block_ms = f64::INFINITY;
     let mut done = 0;
@@ -75,6 +106,9 @@ pub fn update_ms(
     Ok(UpdateTiming {
         mean_ms: total / updates as f64,
         best_block_ms,
+        multiply_adds: (crate::nn::gemm::multiply_adds() - products_before) / updates as u64,
+        peak_multiply_adds_per_s: peak_before.max(multiply_add_peak(kernel, PEAK_SECONDS)),
+        threads,
     })
 }
 
@@ -114,4 +148,42 @@ pub fn training_steps_per_s(
         };
     }
     Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::{Algo, Preset};
+
+    /// SAC's update on the `paper` preset makes exactly CleanRL's products, no more, each
+    /// row's multiply-adds listed (obs 24, action 4, 256-256, batch 256): a product run
+    /// twice, or a gradient computed that no step uses, changes the count.
+    #[test]
+    fn a_sac_update_counts_the_multiply_adds_of_cleanrls_products() {
+        let config = AgentConfig::preset(Preset::Paper, Algo::Sac);
+        assert_eq!(config.batch_size, 256);
+        let actor_forward = 24 * 256 + 256 * 256 + 2 * 256 * 4;
+        let head_forward = 28 * 256 + 256 * 256 + 256;
+        let critic_forward = 2 * head_forward;
+        // Weight gradients, then the input gradients of the output and the hidden layer
+        // (the first layer's input gradient is not wanted).
+        let head_backward = head_forward + 256 + 256 * 256;
+        // Through one head a row, down to the first layer's inputs (the action's 4 among
+        // them).
+        let action_gradient = 256 + 256 * 256 + 28 * 256;
+        let actor_backward = actor_forward + 2 * 4 * 256 + 256 * 256;
+        let per_row = actor_forward          // the next states' sample
+            + critic_forward                 // the targets' critics
+            + critic_forward                 // the critics' step
+            + 2 * head_backward
+            + actor_forward                  // the actor step's sample
+            + critic_forward                 // through the updated critics
+            + action_gradient
+            + actor_backward;
+        let timing = update_ms(&config, 1, 2, 1).unwrap();
+        assert_eq!(timing.multiply_adds, 256 * per_row as u64);
+        assert!(timing.peak_multiply_adds_per_s > 0.0 && timing.threads == 1);
+        let fraction = timing.fraction_of_peak();
+        assert!(fraction > 0.0 && fraction.is_finite(), "{fraction}");
+    }
 }

@@ -189,6 +189,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 json!(t.update.best_block_ms),
             );
             record.insert(format!("{algo}_batch"), json!(t.batch));
+            record.insert(
+                format!("{algo}_mflop_per_update"),
+                json!(2.0 * t.update.multiply_adds as f64 / 1e6),
+            );
+            record.insert(format!("{algo}_best_gflops"), json!(t.update.best_gflops()));
+            record.insert(
+                format!("{algo}_peak_gflops"),
+                json!(2.0 * t.update.peak_multiply_adds_per_s / 1e9),
+            );
+            record.insert(
+                format!("{algo}_fraction_of_peak"),
+                json!(t.update.fraction_of_peak()),
+            );
             record.insert(format!("{algo}_updates_per_s"), json!(t.steps_per_s));
         }
         if let Some(g) = &sgemm {
@@ -225,6 +238,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 "learner: {}, {threads} thread{}",
                 each.join(", "),
                 if threads == 1 { "" } else { "s" }
+            ))?;
+        }
+        if !timed.is_empty() {
+            let each: Vec<String> = timed
+                .iter()
+                .map(|t| {
+                    format!(
+                        "{} {:.0} MFLOP, {:.1} GFLOP/s ({:.0}% of {:.1})",
+                        t.row.label,
+                        2.0 * t.update.multiply_adds as f64 / 1e6,
+                        t.update.best_gflops(),
+                        100.0 * t.update.fraction_of_peak(),
+                        2.0 * t.update.peak_multiply_adds_per_s * threads as f64 / 1e9,
+                    )
+                })
+                .collect();
+            out.text(&format!(
+                "an update's products in its best block, against the threads' multiply-add peak \
+                 measured beside it: {}",
+                each.join(", ")
             ))?;
         }
         if let Some(g) = &sgemm {

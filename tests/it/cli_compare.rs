@@ -358,10 +358,17 @@ fn bench_prints_json_figures() {
         "sac_ms_per_update",
         "sac_best_ms_per_update",
         "sac_updates_per_s",
+        "sac_best_gflops",
+        "sac_peak_gflops",
         "sgemm_gflops",
     ] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
     }
+    // The products' count is not timed: SAC's is CleanRL's (`agent::bench`'s test).
+    let sac_mflop = v["sac_mflop_per_update"].as_f64().unwrap();
+    assert_eq!((sac_mflop * 1e6).round(), 551_419_904.0, "{sac_mflop}");
+    let fraction = v["td3_fraction_of_peak"].as_f64().unwrap();
+    assert!(fraction > 0.0 && fraction.is_finite(), "{fraction}");
 }
 
 #[test]

@@ -34,6 +34,7 @@ mod dot;
 mod lanes;
 #[cfg(any(target_arch = "x86_64", test))]
 mod named_tiles;
+mod rate;
 #[cfg(test)]
 mod tests;
 mod tiles;
@@ -41,6 +42,7 @@ mod transpose;
 
 use dot::Dot;
 pub use dot::DOT_MAX_N;
+pub use rate::{multiply_add_peak, multiply_adds};
 use tiles::gemm_packed;
 
 /// What happens to the accumulated products on their way into C.
@@ -378,6 +380,12 @@ fn check_shapes<T>(a: &ArrayView2<T>, b: &ArrayView2<T>, c: &ArrayViewMut2<T>) {
     );
 }
 
+/// Checks a product's shapes and counts its multiply-adds for [`multiply_adds`].
+fn admit<T>(a: &ArrayView2<T>, b: &ArrayView2<T>, c: &ArrayViewMut2<T>) {
+    check_shapes(a, b, c);
+    rate::count(a.nrows() * a.ncols() * b.ncols());
+}
+
 /// `C = alpha * A B + beta * C` for any strides (transposed views included).
 ///
 /// # Panics
@@ -389,7 +397,7 @@ pub fn gemm<T: GemmScalar>(
     beta: T,
     c: ArrayViewMut2<T>,
 ) {
-    check_shapes(&a, &b, &c);
+    admit(&a, &b, &c);
     // A column-major C (the gradient of a weight stored transposed): the transposed
     // problem `C^T = B^T A^T` writes rows. Each element is the same sum in the same order
     // (as long as C^T is not narrow enough for the dot-product path).
@@ -437,14 +445,15 @@ pub fn gemm_bias_relu<T: GemmScalar>(
     split(active(), a, b, Epilogue::BiasReluCols(bias), c, available())
 }
 
-/// The bias of a bias epilogue as a slice, once the shapes are checked.
+/// The bias of a bias epilogue as a slice, once the shapes are checked (and the product
+/// counted).
 fn checked_bias<'a, T: GemmScalar>(
     a: &ArrayView2<T>,
     b: &ArrayView2<T>,
     bias: &ArrayView1<'a, T>,
     c: &ArrayViewMut2<T>,
 ) -> &'a [T] {
-    check_shapes(a, b, c);
+    admit(a, b, c);
     assert_eq!(
         bias.len(),
         c.ncols(),

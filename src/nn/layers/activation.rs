@@ -35,23 +35,63 @@ impl Pointwise for ReluFn {
     }
 }
 
-/// `dx[i] = F'(out[rows[i]]) dy[i]` row by row: the backward of some rows of a batch.
+/// `dx[i] = F'(out[rows[i]]) dy[i]` row by row: the backward of some rows of a batch
+/// (compiled for the detected instruction set: in SAC's actor step this is one critic row
+/// in two, every update).
 pub fn grad_of_rows<T: Real, F: Pointwise>(
     out: ArrayView2<T>,
     rows: &[usize],
     dy: ArrayView2<T>,
-    mut dx: ArrayViewMut2<T>,
+    dx: ArrayViewMut2<T>,
 ) {
     assert_eq!(rows.len(), dy.nrows(), "one output gradient per row");
-    for ((mut d, g), &r) in dx
-        .axis_iter_mut(Axis(0))
-        .zip(dy.axis_iter(Axis(0)))
-        .zip(rows)
-    {
-        Zip::from(&mut d)
-            .and(&g)
-            .and(out.row(r))
-            .for_each(|d, &g, &y| *d = F::grad(y, g));
+    crate::nn::kernel::active().dispatch(GradOfRows::<T, F> {
+        out,
+        rows,
+        dy,
+        dx,
+        function: PhantomData,
+    });
+}
+
+struct GradOfRows<'o, 'r, 'g, 'd, T, F> {
+    out: ArrayView2<'o, T>,
+    rows: &'r [usize],
+    dy: ArrayView2<'g, T>,
+    dx: ArrayViewMut2<'d, T>,
+    function: PhantomData<F>,
+}
+
+impl<T: Real, F: Pointwise> pulp::WithSimd for GradOfRows<'_, '_, '_, '_, T, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let GradOfRows {
+            out,
+            rows,
+            dy,
+            mut dx,
+            ..
+        } = self;
+        for ((mut d, g), &r) in dx
+            .axis_iter_mut(Axis(0))
+            .zip(dy.axis_iter(Axis(0)))
+            .zip(rows)
+        {
+            let y = out.row(r);
+            match (d.as_slice_mut(), g.as_slice(), y.as_slice()) {
+                (Some(d), Some(g), Some(y)) => {
+                    for ((d, &g), &y) in d.iter_mut().zip(g).zip(y) {
+                        *d = F::grad(y, g);
+                    }
+                }
+                _ => Zip::from(&mut d)
+                    .and(&g)
+                    .and(&y)
+                    .for_each(|d, &g, &y| *d = F::grad(y, g)),
+            }
+        }
     }
 }
 
