@@ -118,8 +118,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 out.line(&serde_json::to_value(&t)?)?;
             } else {
                 out.text(&format!(
-                    "{:8} {:12} {:4}x{:4}x{:4} {:6.1} GFLOP/s",
-                    t.kernel, t.product, t.m, t.k, t.n, t.gflops
+                    "{:8} {:12} {:4}x{:4}x{:4} {:6.1} GFLOP/s ({:.0}% of the kernel's peak, {:.1})",
+                    t.kernel,
+                    t.product,
+                    t.m,
+                    t.k,
+                    t.n,
+                    t.gflops,
+                    100.0 * t.gflops / t.peak_gflops,
+                    t.peak_gflops
                 ))?;
             }
         }

@@ -9,7 +9,7 @@ use rand_distr::StandardNormal;
 
 use super::batch::Batch;
 use super::networks::{ACT, OBS};
-use crate::nn::gemm::{gemm, gemm_bias};
+use crate::nn::gemm::{gemm, gemm_bias, multiply_add_peak};
 use crate::nn::kernel::{with_kernel, Kernel};
 use crate::nn::layers::Linear;
 use crate::nn::params::Params;
@@ -84,6 +84,9 @@ pub struct ProductTiming {
     pub k: usize,
     pub n: usize,
     pub gflops: f64,
+    /// The kernel's multiply-add peak on the threads the product ran on, in GFLOP/s
+    /// (measured once per kernel, just before its products): what no product can pass.
+    pub peak_gflops: f64,
 }
 
 /// The study's layer shapes `(inputs, outputs)` at batch 100: TD3's actor and critics,
@@ -104,11 +107,11 @@ pub fn bench_products(
 ) -> Result<Vec<ProductTiming>, rayon_core::ThreadPoolBuildError> {
     let _pool = crate::nn::threads::pool_for(threads)?;
     Ok(crate::nn::threads::with_helpers_awake(|| {
-        products_here(iterations)
+        products_here(iterations, threads)
     }))
 }
 
-fn products_here(iterations: usize) -> Vec<ProductTiming> {
+fn products_here(iterations: usize, threads: usize) -> Vec<ProductTiming> {
     let batch = 100;
     let mut out = Vec::new();
     for kernel in Kernel::supported() {
@@ -117,6 +120,7 @@ fn products_here(iterations: usize) -> Vec<ProductTiming> {
             Kernel::Portable if cfg!(target_arch = "x86_64") => (iterations / 50).max(2),
             _ => iterations,
         };
+        let peak_gflops = 2.0 * multiply_add_peak(kernel, 0.2) * threads as f64 / 1e9;
         with_kernel(kernel, || {
             for (inputs, outputs) in LAYERS {
                 let x = Array2::<f32>::from_shape_fn((batch, inputs), |(i, j)| {
@@ -156,6 +160,7 @@ fn products_here(iterations: usize) -> Vec<ProductTiming> {
                         k,
                         n,
                         gflops: flop * iterations as f64 / seconds / 1e9,
+                        peak_gflops,
                     });
                 };
                 time("forward", (batch, inputs, outputs), &mut || {

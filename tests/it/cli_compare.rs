@@ -369,6 +369,20 @@ fn bench_prints_json_figures() {
     assert_eq!((sac_mflop * 1e6).round(), 551_419_904.0, "{sac_mflop}");
     let fraction = v["td3_fraction_of_peak"].as_f64().unwrap();
     assert!(fraction > 0.0 && fraction.is_finite(), "{fraction}");
+    let out = walker()
+        .args(["bench", "products", "--iterations", "2", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let lines = String::from_utf8_lossy(&out.stdout);
+    // Each product of the study's six layers, on every kernel this CPU has.
+    assert_eq!(lines.lines().count() % 18, 0, "{lines}");
+    for line in lines.lines() {
+        let v: Value = serde_json::from_str(line).unwrap();
+        for key in ["gflops", "peak_gflops"] {
+            assert!(v[key].as_f64().unwrap() > 0.0, "{key} in {line}");
+        }
+    }
 }
 
 #[test]
