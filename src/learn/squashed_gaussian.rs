@@ -19,6 +19,7 @@
 use ndarray::{Array2, ArrayView1, ArrayView2, Axis};
 
 use super::networks::Network;
+use crate::nn::gemm::gemm;
 use crate::nn::init::torch_linear_default;
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::{load_state_dict, state_dict, Match};
@@ -211,13 +212,19 @@ impl<T: Real> SquashedGaussianActor<T> {
         let (values, grads) = self.params.split();
         let hidden = self.fc2.output();
         self.mean
-            .backward(values, Some(&mut *grads), hidden, self.d_mean.view(), true);
+            .backward(values, Some(&mut *grads), hidden, self.d_mean.view(), false);
         self.log_std
-            .backward(values, Some(&mut *grads), hidden, self.d_raw.view(), true);
+            .backward(values, Some(&mut *grads), hidden, self.d_raw.view(), false);
+        // The trunk's gradient, the heads' input gradients summed: the second product adds
+        // its sums to the first's as it stores them (beta 1 is `s + old`, one rounding), the
+        // bits of the two gradients computed apart and added, without writing both out first.
         let (h_rows, h_cols) = hidden.dim();
-        let mut d_trunk = self.d_trunk.prepare(h_rows, h_cols);
-        d_trunk.assign(&self.mean.grad_input());
-        d_trunk += &self.log_std.grad_input();
+        let d_trunk = self.d_trunk.prepare(h_rows, h_cols);
+        let w_mean = self.mean.weight.view(values);
+        gemm(T::one(), self.d_mean.view(), w_mean, T::zero(), d_trunk);
+        let w_log_std = self.log_std.weight.view(values);
+        let d_trunk = self.d_trunk.view_mut();
+        gemm(T::one(), self.d_raw.view(), w_log_std, T::one(), d_trunk);
         self.fc2.backward(
             values,
             Some(&mut *grads),
