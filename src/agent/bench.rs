@@ -12,7 +12,7 @@ use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::env::{BipedalWalker, EnvError};
 use crate::learn::bench::random_batch;
 use crate::learn::Batch;
-use crate::nn::gemm::multiply_add_peak;
+use crate::nn::gemm::{multiply_add_peak, PEAK_SECONDS};
 use crate::rng::Pcg64;
 
 #[derive(Debug, thiserror::Error)]
@@ -33,10 +33,11 @@ pub enum StepBenchError {
 pub struct UpdateTiming {
     pub mean_ms: f64,
     pub best_block_ms: f64,
-    /// The multiply-adds of an update's matrix products (m k n each), the same every update
-    /// (SAC's actor step splits the batch between the critics' heads, but every row goes
-    /// through one).
-    pub multiply_adds: u64,
+    /// The multiply-adds of an update's matrix products (m k n each), the mean over the timed
+    /// updates: TD3's actor learns every other update; SAC's and DDPG's updates make the same
+    /// products each time (SAC's actor step splits the batch between the critics' heads, but
+    /// every row goes through one).
+    pub multiply_adds: f64,
     /// One thread's multiply-add peak with the active kernel (a second), the better of two
     /// measurements just before and just after the updates: a shared host's clock moves, so
     /// the peak is the one of the minute the updates ran in.
@@ -48,19 +49,21 @@ pub struct UpdateTiming {
 impl UpdateTiming {
     /// The update's products in GFLOP/s (two per multiply-add) in the fastest block.
     pub fn best_gflops(&self) -> f64 {
-        2.0 * self.multiply_adds as f64 / (self.best_block_ms * 1e6)
+        2.0 * self.multiply_adds / (self.best_block_ms * 1e6)
     }
 
-    /// The fastest block's products as a share of what the threads' multiply-add units
-    /// could do in that time: how much faster any code could make them on this CPU.
+    /// The threads' multiply-add peak in GFLOP/s: one thread's times the threads.
+    pub fn peak_gflops(&self) -> f64 {
+        2.0 * self.peak_multiply_adds_per_s * self.threads as f64 / 1e9
+    }
+
+    /// The fastest block's products as a share of [`UpdateTiming::peak_gflops`], what the
+    /// threads' multiply-add units could do in that time (its inverse: how much faster any
+    /// code could make them on this CPU).
     pub fn fraction_of_peak(&self) -> f64 {
-        let rate = self.multiply_adds as f64 / (self.best_block_ms / 1e3);
-        rate / (self.peak_multiply_adds_per_s * self.threads as f64)
+        self.best_gflops() / self.peak_gflops()
     }
 }
-
-/// How long each measurement of the multiply-add peak beside [`update_ms`] runs.
-const PEAK_SECONDS: f64 = 0.2;
 
 /// Updates per timed block of [`update_ms`] (`scripts/bench_torch.py` times alike).
 pub const UPDATE_BLOCK: usize = 10;
@@ -106,7 +109,7 @@ pub fn update_ms(
     Ok(UpdateTiming {
         mean_ms: total / updates as f64,
         best_block_ms,
-        multiply_adds: (crate::nn::gemm::multiply_adds() - products_before) / updates as u64,
+        multiply_adds: (crate::nn::gemm::multiply_adds() - products_before) as f64 / updates as f64,
         peak_multiply_adds_per_s: peak_before.max(multiply_add_peak(kernel, PEAK_SECONDS)),
         threads,
     })
@@ -155,11 +158,13 @@ mod tests {
     use super::*;
     use crate::agent::{Algo, Preset};
 
-    /// SAC's update on the `paper` preset makes exactly CleanRL's products, no more, each
-    /// row's multiply-adds listed (obs 24, action 4, 256-256, batch 256): a product run
-    /// twice, or a gradient computed that no step uses, changes the count.
+    /// SAC's update on the `paper` preset makes the products listed here row by row (obs 24,
+    /// action 4, 256-256, batch 256): those CleanRL's update needs, and the critics' first
+    /// layer's input gradient on all 28 inputs, though only the action's 4 are read. A
+    /// product run twice, or another gradient computed, changes the count. (PyTorch's own
+    /// run of CleanRL's update makes more: `scripts/bench_torch.py` counts them.)
     #[test]
-    fn a_sac_update_counts_the_multiply_adds_of_cleanrls_products() {
+    fn a_sac_update_makes_the_products_listed_row_by_row() {
         let config = AgentConfig::preset(Preset::Paper, Algo::Sac);
         assert_eq!(config.batch_size, 256);
         let actor_forward = 24 * 256 + 256 * 256 + 2 * 256 * 4;
@@ -181,9 +186,26 @@ mod tests {
             + action_gradient
             + actor_backward;
         let timing = update_ms(&config, 1, 2, 1).unwrap();
-        assert_eq!(timing.multiply_adds, 256 * per_row as u64);
+        assert_eq!(timing.multiply_adds, (256 * per_row) as f64);
         assert!(timing.peak_multiply_adds_per_s > 0.0 && timing.threads == 1);
         let fraction = timing.fraction_of_peak();
         assert!(fraction > 0.0 && fraction.is_finite(), "{fraction}");
+    }
+
+    #[test]
+    fn the_rates_are_two_flops_a_multiply_add_against_every_threads_peak() {
+        let one = UpdateTiming {
+            mean_ms: 2.0,
+            best_block_ms: 1.0,
+            multiply_adds: 1e6,
+            peak_multiply_adds_per_s: 1e9,
+            threads: 1,
+        };
+        assert_eq!(one.best_gflops(), 2.0);
+        assert_eq!(one.peak_gflops(), 2.0);
+        assert_eq!(one.fraction_of_peak(), 1.0);
+        let two = UpdateTiming { threads: 2, ..one };
+        assert_eq!(two.peak_gflops(), 4.0);
+        assert_eq!(two.fraction_of_peak(), 0.5);
     }
 }

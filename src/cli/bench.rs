@@ -118,7 +118,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 out.line(&serde_json::to_value(&t)?)?;
             } else {
                 out.text(&format!(
-                    "{:8} {:12} {:4}x{:4}x{:4} {:6.1} GFLOP/s ({:.0}% of the kernel's peak, {:.1})",
+                    "{:8} {:12} {:4}x{:4}x{:4} {:6.1} GFLOP/s ({:.0}% of one thread's peak, {:.1})",
                     t.kernel,
                     t.product,
                     t.m,
@@ -198,13 +198,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             record.insert(format!("{algo}_batch"), json!(t.batch));
             record.insert(
                 format!("{algo}_mflop_per_update"),
-                json!(2.0 * t.update.multiply_adds as f64 / 1e6),
+                json!(2.0 * t.update.multiply_adds / 1e6),
             );
             record.insert(format!("{algo}_best_gflops"), json!(t.update.best_gflops()));
-            record.insert(
-                format!("{algo}_peak_gflops"),
-                json!(2.0 * t.update.peak_multiply_adds_per_s / 1e9),
-            );
+            record.insert(format!("{algo}_peak_gflops"), json!(t.update.peak_gflops()));
             record.insert(
                 format!("{algo}_fraction_of_peak"),
                 json!(t.update.fraction_of_peak()),
@@ -254,10 +251,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     format!(
                         "{} {:.0} MFLOP, {:.1} GFLOP/s ({:.0}% of {:.1})",
                         t.row.label,
-                        2.0 * t.update.multiply_adds as f64 / 1e6,
+                        2.0 * t.update.multiply_adds / 1e6,
                         t.update.best_gflops(),
                         100.0 * t.update.fraction_of_peak(),
-                        2.0 * t.update.peak_multiply_adds_per_s * threads as f64 / 1e9,
+                        t.update.peak_gflops(),
                     )
                 })
                 .collect();

@@ -9,7 +9,7 @@ use rand_distr::StandardNormal;
 
 use super::batch::Batch;
 use super::networks::{ACT, OBS};
-use crate::nn::gemm::{gemm, gemm_bias, multiply_add_peak};
+use crate::nn::gemm::{gemm, gemm_bias, multiply_add_peak, PEAK_SECONDS};
 use crate::nn::kernel::{with_kernel, Kernel};
 use crate::nn::layers::Linear;
 use crate::nn::params::Params;
@@ -84,8 +84,9 @@ pub struct ProductTiming {
     pub k: usize,
     pub n: usize,
     pub gflops: f64,
-    /// The kernel's multiply-add peak on the threads the product ran on, in GFLOP/s
-    /// (measured once per kernel, just before its products): what no product can pass.
+    /// One thread's multiply-add peak with this kernel, in GFLOP/s (measured once per kernel,
+    /// before the products and the helper threads start): what no product on one thread can
+    /// pass. (With `--threads`, a product large enough to be split can.)
     pub peak_gflops: f64,
 }
 
@@ -106,21 +107,27 @@ pub fn bench_products(
     threads: usize,
 ) -> Result<Vec<ProductTiming>, rayon_core::ThreadPoolBuildError> {
     let _pool = crate::nn::threads::pool_for(threads)?;
+    // Before the helpers spin (on a 2-vCPU host they may share a core with this thread).
+    let peaks: Vec<(Kernel, f64)> = Kernel::supported()
+        .map(|kernel| {
+            let peak = multiply_add_peak(kernel, PEAK_SECONDS);
+            (kernel, 2.0 * peak / 1e9)
+        })
+        .collect();
     Ok(crate::nn::threads::with_helpers_awake(|| {
-        products_here(iterations, threads)
+        products_here(iterations, &peaks)
     }))
 }
 
-fn products_here(iterations: usize, threads: usize) -> Vec<ProductTiming> {
+fn products_here(iterations: usize, peaks: &[(Kernel, f64)]) -> Vec<ProductTiming> {
     let batch = 100;
     let mut out = Vec::new();
-    for kernel in Kernel::supported() {
+    for &(kernel, peak_gflops) in peaks {
         // The portable kernel's fused multiply-adds are in software on x86: far slower.
         let iterations = match kernel {
             Kernel::Portable if cfg!(target_arch = "x86_64") => (iterations / 50).max(2),
             _ => iterations,
         };
-        let peak_gflops = 2.0 * multiply_add_peak(kernel, 0.2) * threads as f64 / 1e9;
         with_kernel(kernel, || {
             for (inputs, outputs) in LAYERS {
                 let x = Array2::<f32>::from_shape_fn((batch, inputs), |(i, j)| {

@@ -19,7 +19,6 @@
 use ndarray::{Array2, ArrayView1, ArrayView2, Axis};
 
 use super::networks::Network;
-use crate::nn::gemm::gemm;
 use crate::nn::init::torch_linear_default;
 use crate::nn::serialize::{Loaded, SerializeError, TensorData};
 use crate::nn::state_dict::{load_state_dict, state_dict, Match};
@@ -215,16 +214,15 @@ impl<T: Real> SquashedGaussianActor<T> {
             .backward(values, Some(&mut *grads), hidden, self.d_mean.view(), false);
         self.log_std
             .backward(values, Some(&mut *grads), hidden, self.d_raw.view(), false);
-        // The trunk's gradient, the heads' input gradients summed: the second product adds
-        // its sums to the first's as it stores them (beta 1 is `s + old`, one rounding), the
-        // bits of the two gradients computed apart and added, without writing both out first.
+        // The trunk's gradient, the heads' input gradients summed: the second adds its sums
+        // to the first's as it stores them, the bits of the two computed apart and added.
         let (h_rows, h_cols) = hidden.dim();
         let d_trunk = self.d_trunk.prepare(h_rows, h_cols);
-        let w_mean = self.mean.weight.view(values);
-        gemm(T::one(), self.d_mean.view(), w_mean, T::zero(), d_trunk);
-        let w_log_std = self.log_std.weight.view(values);
+        self.mean
+            .input_grad_into(values, self.d_mean.view(), T::zero(), d_trunk);
         let d_trunk = self.d_trunk.view_mut();
-        gemm(T::one(), self.d_raw.view(), w_log_std, T::one(), d_trunk);
+        self.log_std
+            .input_grad_into(values, self.d_raw.view(), T::one(), d_trunk);
         self.fc2.backward(
             values,
             Some(&mut *grads),
@@ -428,6 +426,38 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("fc3.bias"), "{e}");
+    }
+
+    /// The trunk's gradient, each head's input gradient added as it is stored, has the bits
+    /// of the two computed apart and added, on every kernel, at the `paper` sizes in f32 (so
+    /// that the products take training's paths).
+    #[test]
+    fn the_trunks_gradient_is_both_heads_input_gradients_added() {
+        use crate::nn::gemm::gemm;
+        use crate::nn::kernel::{with_kernel, Kernel};
+        let mut rng = Pcg64::new(4, 0);
+        let f32s = |rows, cols, rng: &mut Pcg64| noise(rows, cols, rng).mapv(|x| x as f32);
+        let (obs, eps) = (f32s(256, 24, &mut rng), f32s(256, 4, &mut rng));
+        let d_action = f32s(256, 4, &mut rng);
+        let d_log_prob = f32s(256, 1, &mut rng).column(0).to_owned();
+        for kernel in Kernel::supported() {
+            with_kernel(kernel, || {
+                let mut a =
+                    SquashedGaussianActor::<f32>::new(24, 4, [256, 256], &mut Pcg64::new(9, 0));
+                a.sample(obs.view(), eps.view());
+                a.backward(obs.view(), d_action.view(), d_log_prob.view());
+                let values = a.params.values();
+                let mut mean = Array2::<f32>::zeros((256, 256));
+                let mut log_std = Array2::<f32>::zeros((256, 256));
+                let w = a.mean.weight.view(values);
+                gemm(1.0, a.d_mean.view(), w, 0.0, mean.view_mut());
+                let w = a.log_std.weight.view(values);
+                gemm(1.0, a.d_raw.view(), w, 0.0, log_std.view_mut());
+                let added = &mean + &log_std;
+                let bits = |m: ArrayView2<f32>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(a.d_trunk.view()), bits(added.view()), "{kernel}");
+            });
+        }
     }
 
     /// L = sum(w_a * a) + sum(w_l * log-pi): both paths of the backward, every parameter,

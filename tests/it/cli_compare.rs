@@ -364,7 +364,7 @@ fn bench_prints_json_figures() {
     ] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
     }
-    // The products' count is not timed: SAC's is CleanRL's (`agent::bench`'s test).
+    // The products' count is not timed: SAC's are listed in `agent::bench`'s test.
     let sac_mflop = v["sac_mflop_per_update"].as_f64().unwrap();
     assert_eq!((sac_mflop * 1e6).round(), 551_419_904.0, "{sac_mflop}");
     let fraction = v["td3_fraction_of_peak"].as_f64().unwrap();
@@ -376,7 +376,8 @@ fn bench_prints_json_figures() {
     assert!(out.status.success());
     let lines = String::from_utf8_lossy(&out.stdout);
     // Each product of the study's six layers, on every kernel this CPU has.
-    assert_eq!(lines.lines().count() % 18, 0, "{lines}");
+    let count = lines.lines().count();
+    assert!(count >= 18 && count.is_multiple_of(18), "{lines}");
     for line in lines.lines() {
         let v: Value = serde_json::from_str(line).unwrap();
         for key in ["gflops", "peak_gflops"] {

@@ -42,7 +42,7 @@ mod transpose;
 
 use dot::Dot;
 pub use dot::DOT_MAX_N;
-pub use rate::{multiply_add_peak, multiply_adds};
+pub use rate::{multiply_add_peak, multiply_adds, PEAK_SECONDS};
 use tiles::gemm_packed;
 
 /// What happens to the accumulated products on their way into C.

@@ -27,12 +27,18 @@ pub fn multiply_adds() -> u64 {
 /// Independent sums in the peak's loop: more than the multiply-add units times their
 /// latency (2 x 4 cycles on the AVX2 and AVX-512 cores measured), so that none waits.
 const CHAINS: usize = 12;
-/// Loop trips per timed block (12 x 8 x 200,000 multiply-adds, about 6 ms with AVX2).
+/// Loop trips per timed block (12 x 8 x 200,000 multiply-adds with AVX2, about 0.4 ms at
+/// the 2-core EPYC's peak).
 const BLOCK: usize = 200_000;
+/// How long [`multiply_add_peak`] runs its blocks.
+pub const PEAK_SECONDS: f64 = 0.2;
 
 /// The most multiply-adds a second that one thread reaches with `kernel`'s vectors, from
 /// registers only (no loads, stores or products around them): the fastest of the blocks
-/// run within `seconds` (at least one). What no product on this core can pass.
+/// run within `seconds` (at least one). What no product on one thread can pass. (The
+/// fastest block: a slowdown that comes and goes within milliseconds does not show in it.)
+/// With the portable kernel it is an unfused multiply and add, which its products (a
+/// software `fmaf` each, on x86) are far from.
 pub fn multiply_add_peak(kernel: Kernel, seconds: f64) -> f64 {
     kernel.dispatch(Peak { seconds })
 }

@@ -36,8 +36,11 @@ impl Pointwise for ReluFn {
 }
 
 /// `dx[i] = F'(out[rows[i]]) dy[i]` row by row: the backward of some rows of a batch
-/// (compiled for the detected instruction set: in SAC's actor step this is one critic row
-/// in two, every update).
+/// (compiled for the detected instruction set: SAC's actor step runs each critic head on the
+/// rows whose gradient goes through it, about half the batch each, every update).
+///
+/// # Panics
+/// When `dy`, `dx` and `out`'s rows are not all as wide, or `dy` and `dx` not as tall.
 pub fn grad_of_rows<T: Real, F: Pointwise>(
     out: ArrayView2<T>,
     rows: &[usize],
@@ -45,6 +48,12 @@ pub fn grad_of_rows<T: Real, F: Pointwise>(
     dx: ArrayViewMut2<T>,
 ) {
     assert_eq!(rows.len(), dy.nrows(), "one output gradient per row");
+    assert_eq!(dx.dim(), dy.dim(), "one input gradient per output gradient");
+    assert_eq!(
+        out.ncols(),
+        dy.ncols(),
+        "the outputs are the gradients' width"
+    );
     crate::nn::kernel::active().dispatch(GradOfRows::<T, F> {
         out,
         rows,

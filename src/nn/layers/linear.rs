@@ -1,7 +1,7 @@
 //! `y = x W^T + b`, with W stored `[out, in]` like PyTorch; optionally `y = max(x W^T + b, 0)`,
 //! the ReLU after a Linear fused into the product's epilogue (one pass over y fewer).
 
-use ndarray::{ArrayView2, Axis, Zip};
+use ndarray::{ArrayView2, ArrayViewMut2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, DOT_MAX_N};
@@ -160,10 +160,21 @@ impl<T: Real> Linear<T> {
             gemm(T::one(), dy.t(), x, T::zero(), weight.view_mut(grads));
         }
         if want_dx {
-            let w = weight.view(values);
             let dx = grad_in.prepare(dy.nrows(), weight.cols);
-            gemm(T::one(), dy, w, T::zero(), dx);
+            input_grad(weight, values, dy, T::zero(), dx);
         }
+    }
+
+    /// `dx = dy W + beta dx`: the input gradient for the output gradient `dy` (no ReLU of
+    /// this layer's applied), written into `dx` instead of the layer's own buffer. With beta 1
+    /// it is added to what `dx` holds as each sum is stored, one rounding, the bits of the two
+    /// computed apart and added: two heads reading one input write its gradient once.
+    pub fn input_grad_into(&self, values: &[T], dy: ArrayView2<T>, beta: T, dx: ArrayViewMut2<T>) {
+        assert!(
+            !self.relu,
+            "Linear::input_grad_into: a fused ReLU's mask is not applied"
+        );
+        input_grad(&self.weight, values, dy, beta, dx);
     }
 
     /// The input gradient of some rows of the last forward only: `dy`'s row `i` is the
@@ -191,6 +202,17 @@ impl<T: Real> Linear<T> {
         let dx = grad_in.prepare_within(dy.nrows(), batch, weight.cols);
         gemm(T::one(), dy, w, T::zero(), dx);
     }
+}
+
+/// `dx = dy W + beta dx`, W read where the layer keeps it.
+fn input_grad<T: Real>(
+    weight: &Slot2,
+    values: &[T],
+    dy: ArrayView2<T>,
+    beta: T,
+    dx: ArrayViewMut2<T>,
+) {
+    gemm(T::one(), dy, weight.view(values), beta, dx);
 }
 
 /// The backward of a fused ReLU, `d = y > 0 ? dy : 0` over rows of `db.len()` (or any)

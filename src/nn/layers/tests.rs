@@ -182,3 +182,31 @@ fn batch_norm_train_mode_refuses_a_single_row() {
     let mut bn = BatchNorm1d::new(&mut p, "bn", 3);
     bn.forward(p.values(), Array2::zeros((1, 3)).view(), Mode::Train);
 }
+
+/// Some rows' backward gives each row the function's gradient at its own output, whether the
+/// rows are slices (the vectorized loop) or strided views (element by element).
+#[test]
+fn the_backward_of_some_rows_is_the_same_on_slices_and_strided_views() {
+    use crate::nn::layers::activation::{grad_of_rows, ReluFn, TanhFn};
+    let mut rng = Pcg64::for_purpose(1, 7);
+    let out = random_matrix(6, 5, &mut rng);
+    let rows = [4, 1, 3];
+    let dy = random_matrix(3, 5, &mut rng);
+    fn both<F: Pointwise>(out: &Array2<f64>, rows: &[usize], dy: &Array2<f64>) {
+        let mut dx = Array2::<f64>::zeros((3, 5));
+        grad_of_rows::<f64, F>(out.view(), rows, dy.view(), dx.view_mut());
+        for (i, &r) in rows.iter().enumerate() {
+            for j in 0..5 {
+                assert_eq!(dx[[i, j]], F::grad(out[[r, j]], dy[[i, j]]));
+            }
+        }
+        // The same values seen column-major, each row a strided view.
+        let out_t = out.t().as_standard_layout().into_owned();
+        let dy_t = dy.t().as_standard_layout().into_owned();
+        let mut dx_t = Array2::<f64>::zeros((5, 3));
+        grad_of_rows::<f64, F>(out_t.t(), rows, dy_t.t(), dx_t.view_mut().reversed_axes());
+        assert_eq!(dx_t.t(), dx);
+    }
+    both::<ReluFn>(&out, &rows, &dy);
+    both::<TanhFn>(&out, &rows, &dy);
+}
