@@ -159,10 +159,9 @@ mod tests {
     use crate::agent::{Algo, Preset};
 
     /// SAC's update on the `paper` preset makes the products listed here row by row (obs 24,
-    /// action 4, 256-256, batch 256): those CleanRL's update needs, and the critics' first
-    /// layer's input gradient on all 28 inputs, though only the action's 4 are read. A
-    /// product run twice, or another gradient computed, changes the count. (PyTorch's own
-    /// run of CleanRL's update makes more: `scripts/bench_torch.py` counts them.)
+    /// action 4, 256-256, batch 256), those CleanRL's update needs: a product run twice, or
+    /// a gradient computed that no step reads, changes the count. (PyTorch's own run of
+    /// CleanRL's update makes more: `scripts/bench_torch.py` counts them.)
     #[test]
     fn a_sac_update_makes_the_products_listed_row_by_row() {
         let config = AgentConfig::preset(Preset::Paper, Algo::Sac);
@@ -173,9 +172,8 @@ mod tests {
         // Weight gradients, then the input gradients of the output and the hidden layer
         // (the first layer's input gradient is not wanted).
         let head_backward = head_forward + 256 + 256 * 256;
-        // Through one head a row, down to the first layer's inputs (the action's 4 among
-        // them).
-        let action_gradient = 256 + 256 * 256 + 28 * 256;
+        // Through one head a row, down to the first layer's 4 action inputs.
+        let action_gradient = 256 + 256 * 256 + 4 * 256;
         let actor_backward = actor_forward + 2 * 4 * 256 + 256 * 256;
         let per_row = actor_forward          // the next states' sample
             + critic_forward                 // the targets' critics

@@ -318,9 +318,9 @@ impl<T: Real> Td3Critic<T> {
             for (d, &r) in d.iter_mut().zip(rows.iter()) {
                 *d = d_q[[r, 0]];
             }
-            let g = head.input_grad_of_rows(values, rows, d_rows.view());
+            let actions = *obs_dim..input.view().ncols();
+            let g = head.input_grad_of_rows(values, rows, d_rows.view(), actions);
             for (g, &r) in g.axis_iter(Axis(0)).zip(rows.iter()) {
-                let g = g.slice(s![*obs_dim..]);
                 Zip::from(out.row_mut(r))
                     .and(&g)
                     .for_each(|o, &g| *o = g + T::zero());
@@ -377,12 +377,13 @@ impl<T: Real> CriticNet<T> for Td3Critic<T> {
         _action: ArrayView2<T>,
         d_q: ArrayView2<T>,
     ) -> ArrayView2<'_, T> {
-        let obs_dim = self.obs_dim;
-        let grad = self
-            .q1
-            .backward(self.params.values(), None, self.input.view(), d_q, true)
-            .expect("input gradient requested");
-        grad.slice_move(s![.., obs_dim..])
+        // Every row, the action's input columns only (the same sums as the whole backward).
+        let rows = &mut self.rows[0];
+        rows.clear();
+        rows.extend(0..d_q.nrows());
+        let actions = self.obs_dim..self.input.view().ncols();
+        self.q1
+            .input_grad_of_rows(self.params.values(), rows, d_q, actions)
     }
 }
 
@@ -499,6 +500,40 @@ pub const ACT: usize = crate::env::constants::ACT_DIM;
 mod tests {
     use super::*;
     use crate::learn::squashed_gaussian::noise;
+
+    /// TD3's actor step reads the action columns of the first critic's input gradient, 4
+    /// of 28: the bits of the whole backward's columns, at the study's sizes in f32 (the
+    /// columns computed transposed), on every kernel, and at fewer rows than a dot product's
+    /// columns (the whole product, its columns copied).
+    #[test]
+    fn the_first_critics_action_gradient_is_its_whole_input_gradients_action_columns() {
+        use crate::nn::kernel::{with_kernel, Kernel};
+        for kernel in Kernel::supported() {
+            for n in [100, 3] {
+                with_kernel(kernel, || {
+                    let mut rng = Pcg64::new(22, 0);
+                    let mut critic = Td3Critic::<f32>::new(OBS, ACT, [400, 300], &mut rng);
+                    let obs = noise(n, OBS, &mut rng).mapv(|v| v as f32);
+                    let action = noise(n, ACT, &mut rng).mapv(|v| v.tanh() as f32);
+                    let d_q = noise(n, 1, &mut rng).mapv(|v| v as f32);
+                    critic.forward_q1(obs.view(), action.view(), Mode::Train);
+                    let input = critic.input.view().to_owned();
+                    let values = critic.params.values().to_vec();
+                    let whole = critic
+                        .q1
+                        .backward(&values, None, input.view(), d_q.view(), true)
+                        .unwrap()
+                        .slice(s![.., OBS..])
+                        .to_owned();
+                    let got = critic
+                        .action_grad_q1(obs.view(), action.view(), d_q.view())
+                        .to_owned();
+                    let bits = |a: &Array2<f32>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&got), bits(&whole), "{kernel}, {n} rows");
+                });
+            }
+        }
+    }
 
     /// SAC's actor step through the smaller head of each row gives the bits that running
     /// both heads backward on every row (the other head's rows zero) and summing gave, on

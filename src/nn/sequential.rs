@@ -1,5 +1,7 @@
 //! A chain of layers; the shape of every network in the study except the DDPG critic.
 
+use std::ops::Range;
+
 use ndarray::ArrayView2;
 
 use super::layers::{BatchNorm1d, Linear, Mode, Relu, Tanh};
@@ -140,18 +142,22 @@ impl<T: Real> Sequential<T> {
         want_dx.then(|| self.layers[0].grad_input())
     }
 
-    /// dL/dx of some rows of the last forward, no parameter gradients: `dy`'s row `i` is the
-    /// output gradient at row `rows[i]`, and so is the result's. Each row is the same sums
-    /// as [`Sequential::backward`] gives it on the whole batch (rows do not mix), for a
-    /// fraction of the work when most rows' gradients are zero.
+    /// dL/dx of some rows of the last forward and some input columns, no parameter
+    /// gradients: `dy`'s row `i` is the output gradient at row `rows[i]`, and so is the
+    /// result's; its columns are the inputs `columns`. Each value is the sum
+    /// [`Sequential::backward`] gives it on the whole batch (rows do not mix, nor do
+    /// columns), for a fraction of the work when most rows' gradients are zero or few inputs
+    /// are wanted.
     ///
     /// # Panics
-    /// On a network with a batch norm, whose gradient mixes the rows of a batch.
+    /// On a network with a batch norm, whose gradient mixes the rows of a batch; on columns
+    /// other than all the inputs when the first layer is not a linear one.
     pub fn input_grad_of_rows(
         &mut self,
         values: &[T],
         rows: &[usize],
         dy: ArrayView2<T>,
+        columns: Range<usize>,
     ) -> ArrayView2<'_, T> {
         assert_eq!(rows.len(), dy.nrows(), "one output gradient per row");
         let last = self.layers.len() - 1;
@@ -162,7 +168,14 @@ impl<T: Real> Sequential<T> {
                 None => dy.view(),
             };
             match &mut current[i] {
-                Layer::Linear(l) => l.backward_rows(values, rows, grad_out),
+                Layer::Linear(l) => {
+                    let wanted = if i == 0 {
+                        columns.clone()
+                    } else {
+                        0..l.inputs()
+                    };
+                    l.backward_rows(values, rows, grad_out, wanted)
+                }
                 Layer::Relu(l) => l.backward_rows(rows, grad_out),
                 Layer::Tanh(l) => l.backward_rows(rows, grad_out),
                 Layer::BatchNorm(_) => {
@@ -170,7 +183,12 @@ impl<T: Real> Sequential<T> {
                 }
             }
         }
-        self.layers[0].grad_input()
+        let dx = self.layers[0].grad_input();
+        assert!(
+            matches!(self.layers[0], Layer::Linear(_)) || columns == (0..dx.ncols()),
+            "some input columns' gradient needs a linear first layer"
+        );
+        dx
     }
 
     pub fn batch_norms(&self) -> impl Iterator<Item = &BatchNorm1d<T>> {

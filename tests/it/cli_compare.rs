@@ -366,7 +366,7 @@ fn bench_prints_json_figures() {
     }
     // The products' count is not timed: SAC's are listed in `agent::bench`'s test.
     let sac_mflop = v["sac_mflop_per_update"].as_f64().unwrap();
-    assert_eq!((sac_mflop * 1e6).round(), 551_419_904.0, "{sac_mflop}");
+    assert_eq!((sac_mflop * 1e6).round(), 548_274_176.0, "{sac_mflop}");
     let fraction = v["td3_fraction_of_peak"].as_f64().unwrap();
     assert!(fraction > 0.0 && fraction.is_finite(), "{fraction}");
     let out = walker()

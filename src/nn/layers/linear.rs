@@ -1,7 +1,9 @@
 //! `y = x W^T + b`, with W stored `[out, in]` like PyTorch; optionally `y = max(x W^T + b, 0)`,
 //! the ReLU after a Linear fused into the product's epilogue (one pass over y fewer).
 
-use ndarray::{ArrayView2, ArrayViewMut2, Axis, Zip};
+use std::ops::Range;
+
+use ndarray::{s, ArrayView2, ArrayViewMut2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
 use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, DOT_MAX_N};
@@ -27,6 +29,8 @@ pub struct Linear<T> {
     /// dL/d(pre-activation) when the ReLU is fused.
     grad_pre: RowBuf<T>,
     grad_in: RowBuf<T>,
+    /// A few input columns' gradient, transposed (see [`Linear::backward_rows`]).
+    grad_in_t: RowBuf<T>,
 }
 
 impl<T: Real> Linear<T> {
@@ -48,6 +52,7 @@ impl<T: Real> Linear<T> {
             out: RowBuf::default(),
             grad_pre: RowBuf::default(),
             grad_in: RowBuf::default(),
+            grad_in_t: RowBuf::default(),
         }
     }
 
@@ -109,6 +114,7 @@ impl<T: Real> Linear<T> {
             out,
             grad_pre,
             grad_in,
+            ..
         } = self;
         let (rows, cols) = dy.dim();
         // dy in one slice (a RowBuf, as every network passes): the ReLU's backward and the
@@ -177,19 +183,36 @@ impl<T: Real> Linear<T> {
         input_grad(&self.weight, values, dy, beta, dx);
     }
 
-    /// The input gradient of some rows of the last forward only: `dy`'s row `i` is the
-    /// gradient at row `rows[i]`, and so is the result's (in [`Linear::grad_input`]). No
-    /// parameter gradients. Each row is the same sum as in [`Linear::backward`] on the whole
-    /// batch: a row of a product does not depend on the others.
-    pub fn backward_rows(&mut self, values: &[T], rows: &[usize], dy: ArrayView2<T>) {
+    /// The input gradient of some rows of the last forward only, and of the input columns
+    /// `columns` only: `dy`'s row `i` is the gradient at row `rows[i]`, and so is the
+    /// result's (in [`Linear::grad_input`], `columns.len()` wide). No parameter gradients.
+    /// Each value is the sum [`Linear::backward`] gives it on the whole batch and every
+    /// column: a row of a product does not depend on the others, nor does a column. (A
+    /// critic's actor step reads the gradient of its first layer's 4 action inputs of 28.)
+    ///
+    /// # Panics
+    /// When `columns` is not within the layer's inputs.
+    pub fn backward_rows(
+        &mut self,
+        values: &[T],
+        rows: &[usize],
+        dy: ArrayView2<T>,
+        columns: Range<usize>,
+    ) {
         let Linear {
             weight,
             relu,
             out,
             grad_pre,
             grad_in,
+            grad_in_t,
             ..
         } = self;
+        assert!(
+            columns.start <= columns.end && columns.end <= weight.cols,
+            "Linear: input columns {columns:?} of {}",
+            weight.cols
+        );
         let batch = out.rows();
         let dy = if *relu {
             let d = grad_pre.prepare_within(dy.nrows(), batch, dy.ncols());
@@ -199,8 +222,24 @@ impl<T: Real> Linear<T> {
             dy.reborrow()
         };
         let w = weight.view(values);
-        let dx = grad_in.prepare_within(dy.nrows(), batch, weight.cols);
-        gemm(T::one(), dy, w, T::zero(), dx);
+        let width = columns.len();
+        let mut dx = grad_in.prepare_within(dy.nrows(), batch, width);
+        // A product at most DOT_MAX_N wide is a dot product, summed in another order than
+        // the whole layer's product (its tiles). So a few columns of a wider layer are
+        // computed transposed, `dx^T = W[:, columns]^T dy^T`, whose tiles make the same sums
+        // (each one's products over the outputs in order), and copied; where there are as
+        // few rows, the whole product is computed and its columns copied.
+        if width == weight.cols || width > DOT_MAX_N || weight.cols <= DOT_MAX_N {
+            gemm(T::one(), dy, w.slice(s![.., columns]), T::zero(), dx);
+        } else if dy.nrows() > DOT_MAX_N {
+            let t = grad_in_t.prepare(width, dy.nrows());
+            gemm(T::one(), w.slice(s![.., columns]).t(), dy.t(), T::zero(), t);
+            dx.assign(&grad_in_t.view().t());
+        } else {
+            let all = grad_in_t.prepare(dy.nrows(), weight.cols);
+            gemm(T::one(), dy, w, T::zero(), all);
+            dx.assign(&grad_in_t.view().slice(s![.., columns]));
+        }
     }
 }
 
