@@ -29,8 +29,25 @@ pub struct Linear<T> {
     /// dL/d(pre-activation) when the ReLU is fused.
     grad_pre: RowBuf<T>,
     grad_in: RowBuf<T>,
-    /// A few input columns' gradient, transposed (see [`Linear::backward_rows`]).
-    grad_in_t: RowBuf<T>,
+    /// Room for a few input columns' gradient (see [`Linear::backward_rows`]), boxed: most
+    /// layers never use it.
+    columns: Box<ColumnBuffers<T>>,
+}
+
+/// A few input columns' gradient transposed, and all of them for a few rows.
+#[derive(Debug, Clone)]
+struct ColumnBuffers<T> {
+    transposed: RowBuf<T>,
+    all: RowBuf<T>,
+}
+
+impl<T: Real> Default for ColumnBuffers<T> {
+    fn default() -> Self {
+        ColumnBuffers {
+            transposed: RowBuf::default(),
+            all: RowBuf::default(),
+        }
+    }
 }
 
 impl<T: Real> Linear<T> {
@@ -52,7 +69,7 @@ impl<T: Real> Linear<T> {
             out: RowBuf::default(),
             grad_pre: RowBuf::default(),
             grad_in: RowBuf::default(),
-            grad_in_t: RowBuf::default(),
+            columns: Box::default(),
         }
     }
 
@@ -205,7 +222,7 @@ impl<T: Real> Linear<T> {
             out,
             grad_pre,
             grad_in,
-            grad_in_t,
+            columns: scratch,
             ..
         } = self;
         assert!(
@@ -232,13 +249,17 @@ impl<T: Real> Linear<T> {
         if width == weight.cols || width > DOT_MAX_N || weight.cols <= DOT_MAX_N {
             gemm(T::one(), dy, w.slice(s![.., columns]), T::zero(), dx);
         } else if dy.nrows() > DOT_MAX_N {
-            let t = grad_in_t.prepare(width, dy.nrows());
+            // In the first rows' columns of a buffer as wide as the batch, so that a part of
+            // the batch (its width varying from call to call) never reallocates it.
+            let rows = dy.nrows();
+            let mut t = scratch.transposed.prepare(width, batch);
+            let t = t.slice_mut(s![.., ..rows]);
             gemm(T::one(), w.slice(s![.., columns]).t(), dy.t(), T::zero(), t);
-            dx.assign(&grad_in_t.view().t());
+            dx.assign(&scratch.transposed.view().slice(s![.., ..rows]).t());
         } else {
-            let all = grad_in_t.prepare(dy.nrows(), weight.cols);
+            let all = scratch.all.prepare_within(dy.nrows(), batch, weight.cols);
             gemm(T::one(), dy, w, T::zero(), all);
-            dx.assign(&grad_in_t.view().slice(s![.., columns]));
+            dx.assign(&scratch.all.view().slice(s![.., columns]));
         }
     }
 }
