@@ -407,3 +407,64 @@ fn the_dot_path_keeps_a_sum_of_negative_underflows_at_minus_zero() {
         }
     }
 }
+
+/// `gemm_columns` gives each column the bits of the whole product's column, on every kernel
+/// and AVX-512's emulated tiles: a few columns of a product wide enough to sum in order are
+/// summed in order too (where they would be a dot product alone), at as many rows as a dot
+/// product has columns or more, with A and B either way round, scaled and added to C; and the
+/// columns of a narrow product keep its dot path. (Checked against `gemm` on the columns
+/// alone, the narrow subsets of the wide products differ: the test can tell the paths apart.)
+#[test]
+fn a_products_columns_alone_have_the_whole_products_bits() {
+    use crate::nn::kernel::{with_kernel, Kernel};
+    let bits = |c: ArrayView2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let mut narrow_subsets_differ_alone = false;
+    for &(m, k, n) in &[
+        (100, 256, 28),
+        (3, 256, 28),
+        (1, 70, 28),
+        (40, 9, 6),
+        (17, 24, 4),
+    ] {
+        let a = filled(m, k, 51).mapv(|v| v as f32);
+        let b = filled(k, n, 52).mapv(|v| v as f32);
+        let old = filled(m, n, 53).mapv(|v| v as f32);
+        let (at, bt) = (
+            a.t().as_standard_layout().into_owned(),
+            b.t().as_standard_layout().into_owned(),
+        );
+        let spans = [0..1, n - 4..n, 1..3, 0..n, n / 2..n];
+        let run = |kernel: Kernel| {
+            with_kernel(kernel, || {
+                let mut mismatches = 0;
+                for (a, b) in [(a.view(), b.view()), (at.t(), b.view()), (a.view(), bt.t())] {
+                    for (alpha, beta) in [(1.0, 0.0), (0.3, 2.0)] {
+                        let mut whole = old.clone();
+                        gemm(alpha, a, b, beta, whole.view_mut());
+                        for columns in spans.iter().cloned() {
+                            let mut got = old.slice(s![.., columns.clone()]).to_owned();
+                            gemm_columns(alpha, a, b, columns.clone(), beta, got.view_mut());
+                            let want = whole.slice(s![.., columns.clone()]);
+                            assert_eq!(
+                                bits(got.view()),
+                                bits(want),
+                                "{kernel} {m}x{k}x{n}, columns {columns:?}"
+                            );
+                            let mut alone = old.slice(s![.., columns.clone()]).to_owned();
+                            gemm(alpha, a, b.slice(s![.., columns]), beta, alone.view_mut());
+                            mismatches += usize::from(bits(alone.view()) != bits(want));
+                        }
+                    }
+                }
+                mismatches
+            })
+        };
+        let mut mismatches = 0;
+        for kernel in Kernel::supported() {
+            mismatches += run(kernel);
+        }
+        mismatches += with_emulated_avx512_tiles(|| run(avx512_emulation_kernel()));
+        narrow_subsets_differ_alone |= n > DOT_MAX_N && mismatches > 0;
+    }
+    assert!(narrow_subsets_differ_alone, "no case tells the paths apart");
+}

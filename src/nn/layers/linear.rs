@@ -3,10 +3,10 @@
 
 use std::ops::Range;
 
-use ndarray::{s, ArrayView2, ArrayViewMut2, Axis, Zip};
+use ndarray::{ArrayView2, ArrayViewMut2, Axis, Zip};
 
 use crate::nn::buffer::RowBuf;
-use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, DOT_MAX_N};
+use crate::nn::gemm::{gemm, gemm_bias, gemm_bias_relu, gemm_columns, DOT_MAX_N};
 use crate::nn::layers::activation::{grad_of_rows, Pointwise, ReluFn};
 use crate::nn::params::{Params, Slot1, Slot2};
 use crate::nn::Real;
@@ -29,25 +29,6 @@ pub struct Linear<T> {
     /// dL/d(pre-activation) when the ReLU is fused.
     grad_pre: RowBuf<T>,
     grad_in: RowBuf<T>,
-    /// Room for a few input columns' gradient (see [`Linear::backward_rows`]), boxed: most
-    /// layers never use it.
-    columns: Box<ColumnBuffers<T>>,
-}
-
-/// A few input columns' gradient transposed, and all of them for a few rows.
-#[derive(Debug, Clone)]
-struct ColumnBuffers<T> {
-    transposed: RowBuf<T>,
-    all: RowBuf<T>,
-}
-
-impl<T: Real> Default for ColumnBuffers<T> {
-    fn default() -> Self {
-        ColumnBuffers {
-            transposed: RowBuf::default(),
-            all: RowBuf::default(),
-        }
-    }
 }
 
 impl<T: Real> Linear<T> {
@@ -69,7 +50,6 @@ impl<T: Real> Linear<T> {
             out: RowBuf::default(),
             grad_pre: RowBuf::default(),
             grad_in: RowBuf::default(),
-            columns: Box::default(),
         }
     }
 
@@ -204,8 +184,9 @@ impl<T: Real> Linear<T> {
     /// `columns` only: `dy`'s row `i` is the gradient at row `rows[i]`, and so is the
     /// result's (in [`Linear::grad_input`], `columns.len()` wide). No parameter gradients.
     /// Each value is the sum [`Linear::backward`] gives it on the whole batch and every
-    /// column: a row of a product does not depend on the others, nor does a column. (A
-    /// critic's actor step reads the gradient of its first layer's 4 action inputs of 28.)
+    /// column: a row of a product does not depend on the others, and [`gemm_columns`] sums
+    /// a column as the whole product does. (A critic's actor step reads the gradient of its
+    /// first layer's 4 action inputs of 28.)
     ///
     /// # Panics
     /// When `columns` is not within the layer's inputs.
@@ -222,7 +203,6 @@ impl<T: Real> Linear<T> {
             out,
             grad_pre,
             grad_in,
-            columns: scratch,
             ..
         } = self;
         assert!(
@@ -238,29 +218,8 @@ impl<T: Real> Linear<T> {
         } else {
             dy.reborrow()
         };
-        let w = weight.view(values);
-        let width = columns.len();
-        let mut dx = grad_in.prepare_within(dy.nrows(), batch, width);
-        // A product at most DOT_MAX_N wide is a dot product, summed in another order than
-        // the whole layer's product (its tiles). So a few columns of a wider layer are
-        // computed transposed, `dx^T = W[:, columns]^T dy^T`, whose tiles make the same sums
-        // (each one's products over the outputs in order), and copied; where there are as
-        // few rows, the whole product is computed and its columns copied.
-        if width == weight.cols || width > DOT_MAX_N || weight.cols <= DOT_MAX_N {
-            gemm(T::one(), dy, w.slice(s![.., columns]), T::zero(), dx);
-        } else if dy.nrows() > DOT_MAX_N {
-            // In the first rows' columns of a buffer as wide as the batch, so that a part of
-            // the batch (its width varying from call to call) never reallocates it.
-            let rows = dy.nrows();
-            let mut t = scratch.transposed.prepare(width, batch);
-            let t = t.slice_mut(s![.., ..rows]);
-            gemm(T::one(), w.slice(s![.., columns]).t(), dy.t(), T::zero(), t);
-            dx.assign(&scratch.transposed.view().slice(s![.., ..rows]).t());
-        } else {
-            let all = scratch.all.prepare_within(dy.nrows(), batch, weight.cols);
-            gemm(T::one(), dy, w, T::zero(), all);
-            dx.assign(&scratch.all.view().slice(s![.., columns]));
-        }
+        let dx = grad_in.prepare_within(dy.nrows(), batch, columns.len());
+        gemm_columns(T::one(), dy, weight.view(values), columns, T::zero(), dx);
     }
 }
 
