@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Rewrites the results table in README.md from the published folders its opening marker names
 # (`<!-- walker table DIR... -->` up to `<!-- end of walker table -->`), with `walker table`.
-# tests/it/cli_verify.rs fails when the README's table and the folders' summary.json differ.
+# tests/it/cli_verify/published.rs fails when the README's table and the folders' summary.json differ.
 #
 #   bash scripts/readme_table.sh            # uses target/release/walker (cargo builds it)
 set -euo pipefail

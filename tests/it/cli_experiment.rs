@@ -129,7 +129,7 @@ fn a_failed_run_is_reported_with_its_log_and_the_others_finish() {
         .output()
         .unwrap());
     // A truncated replay buffer: the folder's files read as what they say (an edited
-    // metrics.csv is refused before anything starts: tests/it/cli_verify.rs), but
+    // metrics.csv is refused before anything starts: tests/it/cli_verify/edits.rs), but
     // `walker train --resume` cannot load the checkpoint, and the run fails.
     let replay = out.join("ddpg-seed0/checkpoint/replay.safetensors");
     let bytes = fs::read(&replay).unwrap();
