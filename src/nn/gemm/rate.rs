@@ -37,8 +37,9 @@ pub const PEAK_SECONDS: f64 = 0.2;
 /// registers only (no loads, stores or products around them): the fastest of the blocks
 /// run within `seconds` (at least one). What no product on one thread can pass. (The
 /// fastest block: a slowdown that comes and goes within milliseconds does not show in it.)
-/// With the portable kernel it is an unfused multiply and add, which its products (a
-/// software `fmaf` each, on x86) are far from.
+/// The multiply-add is fused, the operation every kernel's products make: a vector FMA on
+/// AVX2 and AVX-512, `f32::mul_add` on the portable kernel (a call to libm's `fmaf` where the
+/// build has no FMA, as on x86-64's baseline).
 pub fn multiply_add_peak(kernel: Kernel, seconds: f64) -> f64 {
     kernel.dispatch(Peak { seconds })
 }
@@ -63,7 +64,7 @@ impl pulp::WithSimd for Peak {
             let block = Instant::now();
             for _ in 0..BLOCK {
                 for s in sums.iter_mut() {
-                    *s = simd.mul_add_e_f32s(*s, scale, shift);
+                    *s = simd.mul_add_f32s(*s, scale, shift);
                 }
             }
             // Through memory once a block, so that the sums are computed at all.
