@@ -11,6 +11,7 @@ use pulp::x86::V3;
 
 use super::lanes::load8 as load;
 use super::tiles::RANK1_COLUMNS;
+use super::vector_epilogue::{store_through, Store};
 use super::Epilogue;
 
 /// `tiles.rs`'s `rank1` for C's first `n - n % 8` columns (returned), the sums over all of k
@@ -68,33 +69,30 @@ impl pulp::WithSimd for Rank1<'_, '_, '_, '_> {
             return 0;
         }
         let n = b.len() / k;
-        let (avx, fma) = (v3.avx, v3.fma);
-        let zero = avx._mm256_setzero_ps();
-        // The epilogue matched once for the product, each case its own loop.
-        match epilogue {
-            Epilogue::Scale { alpha, beta: 0.0 } => {
-                let alpha = avx._mm256_set1_ps(alpha);
-                rank1_rows(v3, a, b, n, c, |_, _, sum, _| avx._mm256_mul_ps(alpha, sum))
-            }
-            Epilogue::Scale { alpha, beta } => {
-                let (alpha, beta) = (avx._mm256_set1_ps(alpha), avx._mm256_set1_ps(beta));
-                rank1_rows(v3, a, b, n, c, |_, _, sum, old| {
-                    fma._mm256_fmadd_ps(alpha, sum, avx._mm256_mul_ps(beta, old))
-                })
-            }
-            Epilogue::BiasCols(bias) => rank1_rows(v3, a, b, n, c, |_, j, sum, _| {
-                avx._mm256_add_ps(sum, load(&bias[j..]))
-            }),
-            Epilogue::BiasReluCols(bias) => rank1_rows(v3, a, b, n, c, |_, j, sum, _| {
-                avx._mm256_max_ps(avx._mm256_add_ps(sum, load(&bias[j..])), zero)
-            }),
-            Epilogue::BiasRows(bias) => rank1_rows(v3, a, b, n, c, |i, _, sum, _| {
-                avx._mm256_add_ps(sum, avx._mm256_set1_ps(bias[i]))
-            }),
-            Epilogue::BiasReluRows(bias) => rank1_rows(v3, a, b, n, c, |i, _, sum, _| {
-                avx._mm256_max_ps(avx._mm256_add_ps(sum, avx._mm256_set1_ps(bias[i])), zero)
-            }),
-        }
+        store_through(v3, epilogue, Rows { v3, a, b, n, c })
+    }
+}
+
+/// All of a product's rows, each vector of columns stored as the epilogue's operation gives it.
+struct Rows<'v, 'b, 'c> {
+    v3: V3,
+    a: ArrayView2<'v, f32>,
+    b: &'b [f32],
+    n: usize,
+    c: &'c mut [f32],
+}
+
+impl Store<V3> for Rows<'_, '_, '_> {
+    type Output = usize;
+
+    #[inline(always)]
+    fn with(
+        self,
+        column: impl Fn(usize) -> __m256,
+        op: impl Fn(usize, __m256, __m256, __m256) -> __m256,
+    ) -> usize {
+        let Rows { v3, a, b, n, c } = self;
+        rank1_rows(v3, a, b, n, c, |i, j, sum, old| op(i, column(j), sum, old))
     }
 }
 

@@ -40,6 +40,8 @@ mod scalar;
 mod tests;
 mod tiles;
 mod transpose;
+#[cfg(any(target_arch = "x86_64", test))]
+mod vector_epilogue;
 
 use dot::Dot;
 pub use dot::DOT_MAX_N;

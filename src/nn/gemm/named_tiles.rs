@@ -17,6 +17,7 @@ use pulp::bytemuck::cast;
 
 use super::lanes::Lanes;
 use super::tiles::{pack_panel, packed_panel, panel_rows, store_row, Panels};
+use super::vector_epilogue::{store_through, Store};
 use super::Epilogue;
 
 #[cfg(test)]
@@ -154,7 +155,7 @@ fn packed<L: Lanes, const MR: usize, const NR: usize>(
 }
 
 /// One full tile into rows `i0..i0 + MR`, columns `j0..j0 + NR` of C (`c` from row i0, rows
-/// `n` apart), with [`super::tiles::finish`]'s operations.
+/// `n` apart), through the epilogue's vector operation.
 #[inline(always)]
 fn store_full<L: Lanes, const MR: usize, const NR: usize>(
     lanes: L,
@@ -165,62 +166,35 @@ fn store_full<L: Lanes, const MR: usize, const NR: usize>(
     i0: usize,
     j0: usize,
 ) {
-    let w = L::WIDTH;
-    let zero = lanes.zero();
-    let relu = |x: L::V| lanes.max(x, zero);
-    match epilogue {
-        Epilogue::Scale { alpha, beta } if beta == 0.0 && alpha == 1.0 => {
-            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, _| v);
-        }
-        Epilogue::Scale { alpha, beta: 0.0 } => {
-            let alpha = lanes.splat(alpha);
-            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, _| lanes.mul(alpha, v));
-        }
-        Epilogue::Scale { alpha, beta } => {
-            let (alpha, beta) = (lanes.splat(alpha), lanes.splat(beta));
-            put::<L, MR, NR>(sums, c, n, j0, |_, _, v, old| {
-                lanes.mul_add(alpha, v, lanes.mul(beta, old))
-            });
-        }
-        Epilogue::BiasCols(bias) => {
-            let bias = [lanes.load(&bias[j0..]), lanes.load(&bias[j0 + w..])];
-            put::<L, MR, NR>(sums, c, n, j0, |_, h, v, _| lanes.add(v, bias[h]));
-        }
-        Epilogue::BiasReluCols(bias) => {
-            let bias = [lanes.load(&bias[j0..]), lanes.load(&bias[j0 + w..])];
-            put::<L, MR, NR>(sums, c, n, j0, |_, h, v, _| relu(lanes.add(v, bias[h])));
-        }
-        Epilogue::BiasRows(bias) => {
-            let bias = &bias[i0..i0 + MR];
-            put::<L, MR, NR>(sums, c, n, j0, |i, _, v, _| {
-                lanes.add(v, lanes.splat(bias[i]))
-            });
-        }
-        Epilogue::BiasReluRows(bias) => {
-            let bias = &bias[i0..i0 + MR];
-            put::<L, MR, NR>(sums, c, n, j0, |i, _, v, _| {
-                relu(lanes.add(v, lanes.splat(bias[i])))
-            });
-        }
-    }
+    store_through(lanes, epilogue, Put::<L, MR, NR> { sums, c, n, i0, j0 });
 }
 
-/// `C[i, j0 + WIDTH h..][..WIDTH] = f(i, h, sums[i][h], the old values there)` for the
-/// tile's rows.
-#[inline(always)]
-fn put<L: Lanes, const MR: usize, const NR: usize>(
-    sums: &[[L::V; 2]; MR],
-    c: &mut [f32],
+/// A full tile's rows, each of its two vectors stored as the epilogue's operation gives it.
+struct Put<'s, 'c, L: Lanes, const MR: usize, const NR: usize> {
+    sums: &'s [[L::V; 2]; MR],
+    c: &'c mut [f32],
     n: usize,
+    i0: usize,
     j0: usize,
-    f: impl Fn(usize, usize, L::V, L::V) -> L::V,
-) {
-    for (i, sums) in sums.iter().enumerate() {
-        let out: &mut [f32; NR] = (&mut c[i * n + j0..i * n + j0 + NR])
-            .try_into()
-            .expect("NR values");
-        let old: [L::V; 2] = cast(*out);
-        let row = [f(i, 0, sums[0], old[0]), f(i, 1, sums[1], old[1])];
-        *out = cast(row);
+}
+
+impl<L: Lanes, const MR: usize, const NR: usize> Store<L> for Put<'_, '_, L, MR, NR> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with(self, column: impl Fn(usize) -> L::V, op: impl Fn(usize, L::V, L::V, L::V) -> L::V) {
+        let Put { sums, c, n, i0, j0 } = self;
+        let columns = [column(j0), column(j0 + L::WIDTH)];
+        for (i, sums) in sums.iter().enumerate() {
+            let out: &mut [f32; NR] = (&mut c[i * n + j0..i * n + j0 + NR])
+                .try_into()
+                .expect("NR values");
+            let old: [L::V; 2] = cast(*out);
+            let row = [
+                op(i0 + i, columns[0], sums[0], old[0]),
+                op(i0 + i, columns[1], sums[1], old[1]),
+            ];
+            *out = cast(row);
+        }
     }
 }
