@@ -502,9 +502,8 @@ mod tests {
     use crate::learn::squashed_gaussian::noise;
 
     /// TD3's actor step reads the action columns of the first critic's input gradient, 4
-    /// of 28: the bits of the whole backward's columns, at the study's sizes in f32 (the
-    /// columns computed transposed), on every kernel, and at fewer rows than a dot product's
-    /// columns (the whole product, its columns copied).
+    /// of 28 (`gemm_columns`): the bits of the whole backward's columns, at the study's sizes
+    /// in f32, on every kernel, and at fewer rows than a dot product has columns.
     #[test]
     fn the_first_critics_action_gradient_is_its_whole_input_gradients_action_columns() {
         use crate::nn::kernel::{with_kernel, Kernel};

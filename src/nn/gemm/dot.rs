@@ -11,8 +11,8 @@ pub const DOT_MAX_N: usize = 4;
 pub(super) const LANES: usize = 8;
 /// `C[i, j] = A[i, :] . Bt[j, :]` for row-major A and Bt: eight partial sums over k (p = l
 /// mod 8, in order, from zero, the k % 8 tail into the first lanes) added in a fixed tree.
-/// Used whenever C has at most [`DOT_MAX_N`] columns, so a layer gives the same bits
-/// whatever the batch size.
+/// Used whenever C has at most [`DOT_MAX_N`] columns and A's rows and B's columns are
+/// contiguous (`SumOrder::of`), so a layer gives the same bits whatever the batch size.
 pub(super) struct Dot<'a, 'b, 'e, 'c, T> {
     pub(super) a: ArrayView2<'a, T>,
     pub(super) bt: ArrayView2<'b, T>,

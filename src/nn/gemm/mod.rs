@@ -20,7 +20,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use ndarray::{s, ArrayView1, ArrayView2, ArrayViewMut2, Axis};
 
-use super::buffer::LineVec;
 use super::kernel::{active, Kernel};
 use super::threads::available;
 
@@ -43,27 +42,36 @@ mod transpose;
 #[cfg(any(target_arch = "x86_64", test))]
 mod vector_epilogue;
 
-use dot::Dot;
 pub use dot::DOT_MAX_N;
 use epilogue::Epilogue;
 #[doc(hidden)]
 pub use epilogue::EpilogueArg;
 pub use rate::{multiply_add_peak, multiply_adds, PEAK_SECONDS};
 pub use scalar::GemmScalar;
-#[cfg(test)]
-use scalar::{AVX512_MR, AVX512_NR, EMULATED_AVX512_TILES, EMULATED_TILE_PRODUCTS};
-use tiles::gemm_packed;
 
-/// The order of a product's sums over k.
+/// The order of a product's sums over k, decided once on the whole product's operands (see
+/// [`SumOrder::of`]) before it is split over threads or cut into tiles.
 #[doc(hidden)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SumOrder {
-    /// By the shape: in order over k, fused multiply-adds from zero, except that outputs at
-    /// most [`DOT_MAX_N`] wide are dot products (8 partial sums in a fixed tree).
-    ByShape,
-    /// In order over k whatever the shape: a few columns of a product wide enough to sum in
-    /// order ([`gemm_columns`]).
+    /// Dot products, 8 partial sums in a fixed tree: outputs at most [`DOT_MAX_N`] wide whose
+    /// rows of A and columns of B are contiguous (`dot.rs`).
+    Dot,
+    /// In order over k, fused multiply-adds from zero: every other product, and a few columns
+    /// of one that sums so ([`gemm_columns`]).
     InOrder,
+}
+
+impl SumOrder {
+    /// The order of the product of `a` and `b`.
+    fn of<T>(a: &ArrayView2<T>, b: &ArrayView2<T>) -> SumOrder {
+        let contiguous = a.is_standard_layout() && b.t().is_standard_layout();
+        if b.ncols() <= DOT_MAX_N && contiguous {
+            SumOrder::Dot
+        } else {
+            SumOrder::InOrder
+        }
+    }
 }
 
 fn check_shapes<T>(a: &ArrayView2<T>, b: &ArrayView2<T>, c: &ArrayViewMut2<T>) {
@@ -102,20 +110,21 @@ pub fn gemm<T: GemmScalar>(
     let (m, n) = c.dim();
     if m > DOT_MAX_N && n > 1 && c.strides()[0] == 1 && c.t().is_standard_layout() {
         let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
-        let scale = Epilogue::Scale { alpha, beta };
-        return split(active(), bt, at, scale, SumOrder::ByShape, ct, available());
+        let (scale, order) = (Epilogue::Scale { alpha, beta }, SumOrder::of(&bt, &at));
+        return split(active(), bt, at, scale, order, ct, available());
     }
-    let scale = Epilogue::Scale { alpha, beta };
-    split(active(), a, b, scale, SumOrder::ByShape, c, available())
+    let (scale, order) = (Epilogue::Scale { alpha, beta }, SumOrder::of(&a, &b));
+    split(active(), a, b, scale, order, c, available())
 }
 
 /// Columns `columns` of `alpha * A B`, into `C = alpha * A B[:, columns] + beta * C`: each
 /// element the bits [`gemm`] gives it in the whole product into a row-major C. (A critic's
 /// actor step wants the input gradient of its 4 action inputs of 28.)
 ///
-/// A product at most [`DOT_MAX_N`] wide is a dot product, summed in another order than a
-/// wider one's tiles; so the columns of a product that sums in order are summed in order,
-/// however few they are, and those of a dot product take the dot path.
+/// A product at most [`DOT_MAX_N`] wide (from contiguous rows of A and columns of B) is a
+/// dot product, summed in another order than a wider one's tiles; so the order is the whole
+/// product's (`SumOrder::of` on all of B): the columns of a product that sums in order are
+/// summed in order, however few they are, and those of a dot product take the dot path.
 ///
 /// # Panics
 /// When the shapes do not agree or `columns` is not within B's.
@@ -132,10 +141,7 @@ pub fn gemm_columns<T: GemmScalar>(
         "gemm: columns {columns:?} of B's {}",
         b.ncols()
     );
-    let order = match dot_operands(&a, &b, SumOrder::ByShape) {
-        Some(_) => SumOrder::ByShape,
-        None => SumOrder::InOrder,
-    };
+    let order = SumOrder::of(&a, &b);
     let b = b.slice_move(s![.., columns]);
     admit(&a, &b, &c);
     let scale = Epilogue::Scale { alpha, beta };
@@ -153,8 +159,8 @@ pub fn gemm_bias<T: GemmScalar>(
     c: ArrayViewMut2<T>,
 ) {
     let bias = checked_bias(&a, &b, &bias, &c);
-    let epilogue = Epilogue::BiasCols(bias);
-    split(active(), a, b, epilogue, SumOrder::ByShape, c, available())
+    let (epilogue, order) = (Epilogue::BiasCols(bias), SumOrder::of(&a, &b));
+    split(active(), a, b, epilogue, order, c, available())
 }
 
 /// `C = max(A B + bias, 0)`: [`gemm_bias`] with the ReLU applied as each tile is stored.
@@ -168,8 +174,8 @@ pub fn gemm_bias_relu<T: GemmScalar>(
     c: ArrayViewMut2<T>,
 ) {
     let bias = checked_bias(&a, &b, &bias, &c);
-    let epilogue = Epilogue::BiasReluCols(bias);
-    split(active(), a, b, epilogue, SumOrder::ByShape, c, available())
+    let (epilogue, order) = (Epilogue::BiasReluCols(bias), SumOrder::of(&a, &b));
+    split(active(), a, b, epilogue, order, c, available())
 }
 
 /// The bias of a bias epilogue as a slice, once the shapes are checked (and the product
@@ -206,9 +212,10 @@ const SPLIT_MIN: usize = 1 << 21;
 /// Splits a product over `ways` threads: by rows of C and A, or, when B is stored
 /// column-major (a layer's forward pass, `x W^T`) so that packing it is a transpose worth
 /// sharing, by columns of C and B at a multiple of the tile width. Each output element is
-/// still summed by one tile over k in order, so the bits do not depend on the split; a
-/// column split never leaves a half narrow enough for the dot-product path, which sums in
-/// another order. (Columns when B is row-major were measured slower than one thread.)
+/// still summed by one tile over k in `order`, decided on the whole product, so the bits do
+/// not depend on the split; a column split leaves no half narrower than a dot product's,
+/// which would waste a tile's columns. (Columns when B is row-major were measured slower
+/// than one thread.)
 fn split<T: GemmScalar>(
     kernel: Kernel,
     a: ArrayView2<'_, T>,
@@ -249,99 +256,4 @@ fn split<T: GemmScalar>(
         || split(kernel, a_top, b, e_top, order, c_top, first),
         || split(kernel, a_bottom, b, e_bottom, order, c_bottom, second),
     );
-}
-
-/// A's rows and B's columns, as slices, where the product of `a` and `b` takes the dot path:
-/// its sums in order by shape, at most [`DOT_MAX_N`] columns, and A's rows and B's columns
-/// contiguous (others take the tiles, which sum in order).
-fn dot_operands<'x, T>(
-    a: &'x ArrayView2<T>,
-    b: &'x ArrayView2<T>,
-    order: SumOrder,
-) -> Option<(&'x [T], &'x [T])> {
-    if order == SumOrder::InOrder || b.ncols() > DOT_MAX_N {
-        return None;
-    }
-    Some((a.to_slice()?, b.t().to_slice()?))
-}
-
-/// Outputs at most [`DOT_MAX_N`] wide are dot products where [`dot_operands`] says so.
-/// Otherwise narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
-/// problem `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
-#[allow(clippy::too_many_arguments)]
-fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
-    kernel: Kernel,
-    a: ArrayView2<'_, T>,
-    b: ArrayView2<'_, T>,
-    epilogue: Epilogue<'_, T>,
-    order: SumOrder,
-    c: ArrayViewMut2<'_, T>,
-    pa: &mut LineVec<T>,
-    pb: &mut LineVec<T>,
-) {
-    let (m, n) = (a.nrows(), b.ncols());
-    if let Some((rows, cols)) = dot_operands(&a, &b, order) {
-        let mut c = c;
-        if T::explicit_dot(kernel, rows, cols, b.nrows(), EpilogueArg(epilogue), &mut c) {
-            return;
-        }
-        kernel.dispatch(Dot {
-            a,
-            bt: b.reversed_axes(),
-            epilogue,
-            c,
-        });
-    } else if n < NR && n < m {
-        let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
-        kernel.dispatch(Gemm::<T, MR, NR> {
-            kernel,
-            a: bt,
-            b: at,
-            epilogue: epilogue.transposed(),
-            c: ct,
-            pa,
-            pb,
-        });
-    } else {
-        kernel.dispatch(Gemm::<T, MR, NR> {
-            kernel,
-            a,
-            b,
-            epilogue,
-            c,
-            pa,
-            pb,
-        });
-    }
-}
-
-/// One product as a `pulp` operation: `with_simd` is always inlined into the function
-/// compiled for the detected instruction set, and so is everything below it.
-struct Gemm<'a, 'b, 'e, 'c, 'p, T, const MR: usize, const NR: usize> {
-    kernel: Kernel,
-    a: ArrayView2<'a, T>,
-    b: ArrayView2<'b, T>,
-    epilogue: Epilogue<'e, T>,
-    c: ArrayViewMut2<'c, T>,
-    pa: &'p mut LineVec<T>,
-    pb: &'p mut LineVec<T>,
-}
-
-impl<T: GemmScalar, const MR: usize, const NR: usize> pulp::WithSimd
-    for Gemm<'_, '_, '_, '_, '_, T, MR, NR>
-{
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        gemm_packed::<T, MR, NR>(
-            self.kernel,
-            self.a,
-            self.b,
-            self.epilogue,
-            self.c,
-            self.pa,
-            self.pb,
-        );
-    }
 }

@@ -7,14 +7,17 @@ use std::cell::RefCell;
 use ndarray::{ArrayView2, ArrayViewMut2};
 use num_traits::Float;
 
+use super::dot::Dot;
+use super::epilogue::Epilogue;
 use super::epilogue::EpilogueArg;
 #[cfg(test)]
 use super::lanes;
 #[cfg(any(target_arch = "x86_64", test))]
 use super::named_tiles;
+use super::tiles::gemm_packed;
 #[cfg(target_arch = "x86_64")]
 use super::{avx2, avx2_dot};
-use super::{oriented, tiles, transpose, SumOrder};
+use super::{tiles, transpose, SumOrder};
 use crate::nn::buffer::LineVec;
 use crate::nn::kernel::Kernel;
 
@@ -98,8 +101,8 @@ thread_local! {
 
 /// AVX2's and AVX-512's f32 tiles, rows by columns (see [`GemmScalar::run`] for f32): the
 /// generic tiles and `named_tiles.rs`'s both take them from here.
-pub(super) const AVX2_MR: usize = 6;
-pub(super) const AVX2_NR: usize = 16;
+const AVX2_MR: usize = 6;
+const AVX2_NR: usize = 16;
 pub(super) const AVX512_MR: usize = 10;
 pub(super) const AVX512_NR: usize = 32;
 
@@ -282,5 +285,91 @@ impl GemmScalar for f64 {
                 Kernel::Portable => oriented::<f64, 4, 4>(kernel, a, b, e, order, c, pa, pb),
             }
         })
+    }
+}
+
+/// A product on this thread in its order: the dot path, or the tiles. Narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
+/// problem `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
+    kernel: Kernel,
+    a: ArrayView2<'_, T>,
+    b: ArrayView2<'_, T>,
+    epilogue: Epilogue<'_, T>,
+    order: SumOrder,
+    c: ArrayViewMut2<'_, T>,
+    pa: &mut LineVec<T>,
+    pb: &mut LineVec<T>,
+) {
+    let (m, n) = (a.nrows(), b.ncols());
+    if order == SumOrder::Dot {
+        // A part of a product (rows of A) is contiguous where the whole was.
+        let rows = a.to_slice().expect("a dot product's A rows contiguous");
+        let cols = b
+            .t()
+            .to_slice()
+            .expect("a dot product's B columns contiguous");
+        let mut c = c;
+        if T::explicit_dot(kernel, rows, cols, b.nrows(), EpilogueArg(epilogue), &mut c) {
+            return;
+        }
+        kernel.dispatch(Dot {
+            a,
+            bt: b.reversed_axes(),
+            epilogue,
+            c,
+        });
+    } else if n < NR && n < m {
+        let (at, bt, ct) = (a.reversed_axes(), b.reversed_axes(), c.reversed_axes());
+        kernel.dispatch(Gemm::<T, MR, NR> {
+            kernel,
+            a: bt,
+            b: at,
+            epilogue: epilogue.transposed(),
+            c: ct,
+            pa,
+            pb,
+        });
+    } else {
+        kernel.dispatch(Gemm::<T, MR, NR> {
+            kernel,
+            a,
+            b,
+            epilogue,
+            c,
+            pa,
+            pb,
+        });
+    }
+}
+
+/// One product as a `pulp` operation: `with_simd` is always inlined into the function
+/// compiled for the detected instruction set, and so is everything below it.
+struct Gemm<'a, 'b, 'e, 'c, 'p, T, const MR: usize, const NR: usize> {
+    kernel: Kernel,
+    a: ArrayView2<'a, T>,
+    b: ArrayView2<'b, T>,
+    epilogue: Epilogue<'e, T>,
+    c: ArrayViewMut2<'c, T>,
+    pa: &'p mut LineVec<T>,
+    pb: &'p mut LineVec<T>,
+}
+
+impl<T: GemmScalar, const MR: usize, const NR: usize> pulp::WithSimd
+    for Gemm<'_, '_, '_, '_, '_, T, MR, NR>
+{
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        gemm_packed::<T, MR, NR>(
+            self.kernel,
+            self.a,
+            self.b,
+            self.epilogue,
+            self.c,
+            self.pa,
+            self.pb,
+        );
     }
 }

@@ -1,3 +1,4 @@
+use super::scalar::{AVX512_MR, AVX512_NR, EMULATED_AVX512_TILES, EMULATED_TILE_PRODUCTS};
 use super::*;
 use ndarray::Array2;
 
@@ -409,35 +410,47 @@ fn the_dot_path_keeps_a_sum_of_negative_underflows_at_minus_zero() {
 }
 
 /// `gemm_columns` gives each column the bits of the whole product's column, on every kernel
-/// and AVX-512's emulated tiles: a few columns of a product wide enough to sum in order are
-/// summed in order too (where they would be a dot product alone), at as many rows as a dot
-/// product has columns or more, with A and B either way round, scaled and added to C; and the
-/// columns of a narrow product keep its dot path. (Checked against `gemm` on the columns
-/// alone, the narrow subsets of the wide products differ: the test can tell the paths apart.)
+/// and AVX-512's emulated tiles: a few columns of a product that sums in order are summed in
+/// order too (where they would be a dot product alone), at as many rows as a dot product has
+/// columns or more and fewer, short and long k, with A and B either way round or B strided,
+/// scaled and added to C; the columns of a narrow product keep its dot path; an empty range
+/// writes nothing. Each kind of case must tell the orders apart: a wide product's narrow
+/// columns computed alone, and a narrow product computed in order (through a strided copy of
+/// B), differ from the whole product's somewhere.
 #[test]
 fn a_products_columns_alone_have_the_whole_products_bits() {
     use crate::nn::kernel::{with_kernel, Kernel};
     let bits = |c: ArrayView2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    let mut narrow_subsets_differ_alone = false;
+    let (mut wide_told_apart, mut narrow_told_apart) = (false, false);
     for &(m, k, n) in &[
         (100, 256, 28),
+        (100, 70, 40),
         (3, 256, 28),
         (1, 70, 28),
         (40, 9, 6),
+        (30, 3, 28),
         (17, 24, 4),
+        (9, 300, 3),
     ] {
         let a = filled(m, k, 51).mapv(|v| v as f32);
         let b = filled(k, n, 52).mapv(|v| v as f32);
         let old = filled(m, n, 53).mapv(|v| v as f32);
-        let (at, bt) = (
-            a.t().as_standard_layout().into_owned(),
-            b.t().as_standard_layout().into_owned(),
-        );
-        let spans = [0..1, n - 4..n, 1..3, 0..n, n / 2..n];
+        let at = a.t().as_standard_layout().into_owned();
+        let bt = b.t().as_standard_layout().into_owned();
+        // B inside a wider array: neither its rows nor its columns are contiguous.
+        let mut wider = Array2::<f32>::zeros((k, n + 3));
+        wider.slice_mut(s![.., ..n]).assign(&b);
+        let strided = wider.slice(s![.., ..n]);
+        let spans = [0..1, n - 3..n, 1..3, 0..n, n / 2..n, 2..2];
         let run = |kernel: Kernel| {
             with_kernel(kernel, || {
-                let mut mismatches = 0;
-                for (a, b) in [(a.view(), b.view()), (at.t(), b.view()), (a.view(), bt.t())] {
+                let mut told_apart = 0;
+                for (a, b) in [
+                    (a.view(), b.view()),
+                    (at.t(), b.view()),
+                    (a.view(), bt.t()),
+                    (a.view(), strided),
+                ] {
                     for (alpha, beta) in [(1.0, 0.0), (0.3, 2.0)] {
                         let mut whole = old.clone();
                         gemm(alpha, a, b, beta, whole.view_mut());
@@ -452,19 +465,55 @@ fn a_products_columns_alone_have_the_whole_products_bits() {
                             );
                             let mut alone = old.slice(s![.., columns.clone()]).to_owned();
                             gemm(alpha, a, b.slice(s![.., columns]), beta, alone.view_mut());
-                            mismatches += usize::from(bits(alone.view()) != bits(want));
+                            told_apart += usize::from(bits(alone.view()) != bits(want));
                         }
                     }
                 }
-                mismatches
+                if n <= DOT_MAX_N {
+                    // The whole narrow product as a dot product (B's columns contiguous),
+                    // and in order (B strided).
+                    let (mut dot, mut in_order) = (old.clone(), old.clone());
+                    gemm(1.0, a.view(), bt.t(), 0.0, dot.view_mut());
+                    gemm(1.0, a.view(), strided, 0.0, in_order.view_mut());
+                    told_apart += usize::from(bits(dot.view()) != bits(in_order.view()));
+                }
+                told_apart
             })
         };
-        let mut mismatches = 0;
+        let mut told_apart = 0;
         for kernel in Kernel::supported() {
-            mismatches += run(kernel);
+            told_apart += run(kernel);
         }
-        mismatches += with_emulated_avx512_tiles(|| run(avx512_emulation_kernel()));
-        narrow_subsets_differ_alone |= n > DOT_MAX_N && mismatches > 0;
+        told_apart += with_emulated_avx512_tiles(|| run(avx512_emulation_kernel()));
+        if n > DOT_MAX_N {
+            wide_told_apart |= told_apart > 0;
+        } else {
+            narrow_told_apart |= told_apart > 0;
+        }
     }
-    assert!(narrow_subsets_differ_alone, "no case tells the paths apart");
+    assert!(
+        wide_told_apart && narrow_told_apart,
+        "no case tells the orders apart"
+    );
+}
+
+/// The same split over two threads (a product big enough to split, by rows): each part
+/// keeps the order of the whole product.
+#[test]
+fn a_products_columns_split_over_threads_have_the_whole_products_bits() {
+    let bits = |c: ArrayView2<f32>| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let (m, k, n) = (2100, 256, 28);
+    let a = filled(m, k, 61).mapv(|v| v as f32);
+    // B column-major (a layer's W^T): its 4 columns alone would be a dot product.
+    let w = filled(n, k, 62).mapv(|v| v as f32);
+    let mut whole = Array2::<f32>::zeros((m, n));
+    gemm(1.0, a.view(), w.t(), 0.0, whole.view_mut());
+    let mut got = Array2::<f32>::zeros((m, 4));
+    let splits = products_split();
+    let _pool = crate::nn::threads::pool_for(2).unwrap();
+    crate::nn::threads::with_helpers_awake(|| {
+        gemm_columns(1.0, a.view(), w.t(), 24..28, 0.0, got.view_mut())
+    });
+    assert!(products_split() > splits, "the product was split");
+    assert_eq!(bits(got.view()), bits(whole.slice(s![.., 24..28])));
 }
