@@ -162,11 +162,18 @@ fn ddpg_thesis_noise_at_an_episode_start_continues_the_last_state() {
 
 /// A small TD3 run evaluated after every episode (the real time limit: a resumed run gets
 /// the real env), checkpointed after each.
-fn evaluated_config(episodes: u64) -> RunConfig {
-    let mut c = config(Algo::Td3, Preset::Thesis, episodes);
+/// A small run of `algo` on its default preset, evaluated after every episode; SAC's random
+/// steps and learning start cut to a few episodes' worth, so that its actor changes.
+fn evaluated_config(algo: Algo, episodes: u64) -> RunConfig {
+    let mut c = config(algo, algo.info().default_preset, episodes);
     c.agent.actor_hidden = [16, 16];
     c.agent.critic_hidden = [16, 16];
     c.agent.batch_size = 16;
+    if algo == Algo::Sac {
+        c.agent.buffer_size = 5_000;
+        c.agent.learning_starts = 100;
+        c.agent.random_steps = 100;
+    }
     c.eval_every = 1;
     c.eval_episodes = 1;
     c.checkpoint_every = 1;
@@ -187,9 +194,17 @@ fn eval_means(dir: &Path) -> Vec<(u64, f64)> {
 
 #[test]
 fn the_best_evaluation_keeps_its_actor_and_a_resume_keeps_the_same_one() {
+    for algo in [Algo::Td3, Algo::Sac] {
+        the_best_evaluation_keeps_its_actor(algo);
+    }
+}
+
+/// The kept actor is the first best evaluation's, and a resume keeps the same one.
+fn the_best_evaluation_keeps_its_actor(algo: Algo) {
     let episodes = 8;
     let whole = tempfile::tempdir().unwrap();
-    let mut t = Trainer::create(whole.path(), evaluated_config(episodes), false, None).unwrap();
+    let mut t =
+        Trainer::create(whole.path(), evaluated_config(algo, episodes), false, None).unwrap();
     run(&mut t);
     drop(t);
     let means = eval_means(whole.path());
@@ -207,13 +222,19 @@ fn the_best_evaluation_keeps_its_actor_and_a_resume_keeps_the_same_one() {
     assert_eq!((kept.episode, kept.mean), (best_episode, best_mean));
     assert!(
         means.iter().any(|&(_, m)| m != best_mean),
-        "every evaluation scored the same: the test cannot tell which actor was kept"
+        "{algo}: every evaluation scored the same: the test cannot tell which actor was kept"
     );
 
     // The kept actor is the actor after that episode: a run of exactly that many episodes
     // ends with it.
     let short = tempfile::tempdir().unwrap();
-    let mut t = Trainer::create(short.path(), evaluated_config(best_episode), false, None).unwrap();
+    let mut t = Trainer::create(
+        short.path(),
+        evaluated_config(algo, best_episode),
+        false,
+        None,
+    )
+    .unwrap();
     run(&mut t);
     let copy = tempfile::tempdir().unwrap();
     best::save(copy.path(), &t.learner, &kept).unwrap();
@@ -221,13 +242,18 @@ fn the_best_evaluation_keeps_its_actor_and_a_resume_keeps_the_same_one() {
     let read = |d: &Path| fs::read(best::path(d)).unwrap();
     assert!(
         read(copy.path()) == read(whole.path()),
-        "the kept actor is not episode {best_episode}'s"
+        "{algo}: the kept actor is not episode {best_episode}'s"
     );
 
     // Interrupted halfway and resumed: the same best actor, the same evaluations.
     let resumed = tempfile::tempdir().unwrap();
-    let mut t =
-        Trainer::create(resumed.path(), evaluated_config(episodes / 2), false, None).unwrap();
+    let mut t = Trainer::create(
+        resumed.path(),
+        evaluated_config(algo, episodes / 2),
+        false,
+        None,
+    )
+    .unwrap();
     run(&mut t);
     drop(t);
     let mut t = Trainer::resume(resumed.path(), Some(episodes), None).unwrap();
@@ -235,15 +261,15 @@ fn the_best_evaluation_keeps_its_actor_and_a_resume_keeps_the_same_one() {
     drop(t);
     assert!(
         read(resumed.path()) == read(whole.path()),
-        "a resume changed the kept actor"
+        "{algo}: a resume changed the kept actor"
     );
-    assert_eq!(eval_means(resumed.path()), means);
+    assert_eq!(eval_means(resumed.path()), means, "{algo}");
 }
 
 #[test]
 fn without_evaluations_no_best_actor_is_kept() {
     let dir = tempfile::tempdir().unwrap();
-    let mut c = evaluated_config(2);
+    let mut c = evaluated_config(Algo::Td3, 2);
     c.eval_every = 0;
     let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
     run(&mut t);
@@ -259,7 +285,7 @@ fn a_planned_run_starts_like_a_new_one_and_only_from_a_finished_source() {
         root.path().join("planned"),
         root.path().join("direct"),
     );
-    let mut c = evaluated_config(2);
+    let mut c = evaluated_config(Algo::Td3, 2);
     c.eval_every = 0;
     // Planned beside an unfinished source: refused when it starts, nothing trained.
     let mut t = Trainer::create(&source, c.clone(), false, None).unwrap();
@@ -303,7 +329,7 @@ fn a_run_whose_checkpoint_was_deleted_is_refused_not_restarted() {
     // metrics.csv means there was one.
     for every in [1, 0] {
         let dir = tempfile::tempdir().unwrap();
-        let mut c = evaluated_config(3);
+        let mut c = evaluated_config(Algo::Td3, 3);
         c.eval_every = 0;
         c.checkpoint_every = every;
         let mut t = Trainer::create(dir.path(), c, false, None).unwrap();
@@ -323,7 +349,7 @@ fn a_run_whose_checkpoint_was_deleted_is_refused_not_restarted() {
     // Fewer episodes than the interval and no checkpoint: a run killed before its first
     // one, which starts again from episode 0.
     let dir = tempfile::tempdir().unwrap();
-    let mut c = evaluated_config(3);
+    let mut c = evaluated_config(Algo::Td3, 3);
     c.eval_every = 0;
     c.checkpoint_every = 10;
     let mut t = Trainer::create(dir.path(), c, false, None).unwrap();

@@ -412,44 +412,42 @@ fn every_help_carries_an_example_and_version_names_the_physics() {
 
 #[test]
 fn eval_and_render_run_a_committed_actor_file() {
-    let actor = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scripts/results/compare-thesis/td3-seed0/actor.safetensors"
-    );
-    let out = walker()
-        .args([
-            "eval",
-            "--episodes",
-            "1",
-            "--json",
-            "--algo",
-            "td3",
-            "--actor",
-            actor,
-        ])
-        .output()
-        .unwrap();
-    ok(&out);
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["episodes"], 1);
     let dir = tempfile::tempdir().unwrap();
-    let gif = dir.path().join("walk.gif");
-    let out = walker()
-        .args([
-            "render",
-            "--max-steps",
-            "10",
-            "--algo",
-            "td3",
-            "--actor",
-            actor,
-            "--out",
-        ])
-        .arg(&gif)
-        .output()
-        .unwrap();
-    ok(&out);
-    assert!(fs::metadata(&gif).unwrap().len() > 0);
+    for (algo, run) in [
+        ("td3", "compare-thesis/td3-seed0"),
+        ("sac", "compare-td3-sac-3seeds/sac-seed0"),
+    ] {
+        let actor = format!(
+            "{}/scripts/results/{run}/actor.safetensors",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let out = walker()
+            .args([
+                "eval",
+                "--episodes",
+                "1",
+                "--json",
+                "--algo",
+                algo,
+                "--actor",
+            ])
+            .arg(&actor)
+            .output()
+            .unwrap();
+        ok(&out);
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["episodes"], 1, "{algo}");
+        let gif = dir.path().join(format!("walk-{algo}.gif"));
+        let out = walker()
+            .args(["render", "--max-steps", "10", "--algo", algo, "--actor"])
+            .arg(&actor)
+            .arg("--out")
+            .arg(&gif)
+            .output()
+            .unwrap();
+        ok(&out);
+        assert!(fs::metadata(&gif).unwrap().len() > 0, "{algo}");
+    }
     let out = walker()
         .args(["render", "--out"])
         .arg(dir.path().join("nothing.gif"))

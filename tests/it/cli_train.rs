@@ -481,6 +481,60 @@ fn the_tuned_preset_and_evaluations_by_env_steps_through_the_binary() {
     ok(&v);
 }
 
+/// SAC's `--init-from` through the same table: its four files (the actor, the critics, their
+/// target and the temperature) start as the source run's, recorded with their hashes, and a
+/// TD3 checkpoint is refused for it.
+#[test]
+fn init_from_starts_sac_from_another_sac_runs_networks_and_temperature() {
+    let dir = tempfile::tempdir().unwrap();
+    let source = dir.path().join("pretrained");
+    ok(&train("sac", &source, 6, &[]));
+    let state: Value =
+        serde_json::from_str(&fs::read_to_string(source.join("checkpoint/state.json")).unwrap())
+            .unwrap();
+    assert!(
+        state["updates"].as_u64().unwrap() > 0,
+        "the source never learned: the test could not tell its networks from fresh ones"
+    );
+    let run = dir.path().join("from");
+    // No updates in the new run (learning starts past its one episode).
+    ok(&train(
+        "sac",
+        &run,
+        1,
+        &[
+            "--seed",
+            "7",
+            "--set",
+            "learning_starts=4000",
+            "--init-from",
+            source.to_str().unwrap(),
+        ],
+    ));
+    let config = fs::read_to_string(run.join("config.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&config).unwrap();
+    for network in ["actor", "critic", "critic_target", "log_alpha"] {
+        let name = format!("{network}.safetensors");
+        assert_eq!(
+            fs::read(run.join("checkpoint").join(&name)).unwrap(),
+            fs::read(source.join("checkpoint").join(&name)).unwrap(),
+            "{network} differs from the source's"
+        );
+        let sha = v["init_from"]["sha256"][network].as_str().unwrap();
+        assert_eq!(sha.len(), 64, "{network}");
+    }
+    let td3 = dir.path().join("td3");
+    ok(&train("td3", &td3, 1, &[]));
+    let out = train(
+        "sac",
+        &dir.path().join("x"),
+        1,
+        &["--init-from", td3.to_str().unwrap()],
+    );
+    let err = refused(&out, "td3 run, not sac");
+    assert!(err.contains(td3.to_str().unwrap()), "{err}");
+}
+
 #[test]
 fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
