@@ -8,7 +8,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use walker::agent::learner::Learner;
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
-use walker::learn::study::{ddpg, td3};
+use walker::learn::ddpg::ddpg;
+use walker::learn::td3::td3;
 use walker::nn::kernel::{with_kernel, Kernel};
 use walker::rng::Pcg64;
 

@@ -1,18 +1,19 @@
 //! The algorithms walker trains, one row each: how to load its actor alone, what its
 //! checkpoint holds, how reports show it and what the dissertation claims of it; beside the
-//! table, how each builds a learner from its settings (`AlgoSettings`, read in
-//! `config::algo_settings`) and which optimizer steps verify expects. Adding an algorithm
-//! is its file in `learn/` (with its settings type), its preset section, a row and its arms
-//! of `build` and `optimizer_steps` here, its variant of `AlgoSettings` with its arms there
-//! (and of `AgentConfig::learner` where it is a deterministic actor-critic), and its name in
-//! `Algo`.
+//! table, how each builds a learner from the shared settings and its own (`AlgoSettings`,
+//! read in `config::algo_settings`) and which optimizer steps verify expects. Adding an
+//! algorithm is its file in `learn/` (its update, its settings type, its builder), its preset
+//! section, here a row and its arms of `build` and `optimizer_steps` (with its learner
+//! configuration from the settings, as `learner` and `sac_with` are), its variant of
+//! `AlgoSettings` with its arms there, and its name in `Algo` (the tables' lengths follow).
 
 use super::config::{AgentConfig, Algo, AlgoSettings, Preset};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
 use crate::learn::noisy_actor::{self, ActorAlone, NoisyActorCritic};
-use crate::learn::sac::{self, SacActorAlone, SacAgent};
+use crate::learn::sac::{self, SacActorAlone, SacAgent, SacConfig, SacLearnerConfig, SacSettings};
 use crate::learn::squashed_gaussian::SquashedGaussianActor;
-use crate::learn::study;
+use crate::learn::td3::LearnerConfig;
+use crate::learn::{ddpg, td3};
 use crate::learn::{Algorithm, DeterministicActor, Network, SequentialActor};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
@@ -113,14 +114,48 @@ impl AgentConfig {
     pub fn build(&self, rng: &mut Pcg64) -> Box<dyn Algorithm> {
         match &self.algo {
             AlgoSettings::Td3(own) => {
-                let core = study::td3(&self.learner(), rng);
+                let core = td3::td3(&self.learner(), rng);
                 Box::new(NoisyActorCritic::new(core, own.explore.config()))
             }
             AlgoSettings::Ddpg(own) => {
-                let core = study::ddpg(&self.learner(), rng);
+                let core = ddpg::ddpg(&self.learner(), rng);
                 Box::new(NoisyActorCritic::new(core, own.explore.config()))
             }
-            AlgoSettings::Sac(own) => Box::new(SacAgent::new(study::sac(&self.sac_with(own), rng))),
+            AlgoSettings::Sac(own) => Box::new(SacAgent::new(sac::sac(&self.sac_with(own), rng))),
+        }
+    }
+
+    /// TD3's or DDPG's learner configuration: its actor's delay and target smoothing are
+    /// TD3's own settings, DDPG's are 1 and none.
+    ///
+    /// # Panics
+    /// On SAC's settings.
+    pub fn learner(&self) -> LearnerConfig {
+        match &self.algo {
+            AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
+            AlgoSettings::Ddpg(_) => self.learner_with(1, None),
+            AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
+        }
+    }
+
+    /// SAC's learner from the shared settings and its own.
+    pub fn sac_with(&self, own: &SacSettings) -> SacLearnerConfig {
+        SacLearnerConfig {
+            actor_hidden: self.actor_hidden,
+            critic_hidden: self.critic_hidden,
+            update: SacConfig {
+                gamma: self.gamma,
+                tau: self.tau,
+                target_entropy: own.target_entropy,
+                autotune: own.autotune,
+                initial_log_alpha: own.initial_alpha.ln(),
+                flush_subnormals: self.flush_subnormals,
+                actor_optimizer: self.adam(self.actor_lr),
+                critic_optimizer: self
+                    .adam(self.critic_lr)
+                    .with_weight_decay(self.critic_weight_decay),
+                alpha_optimizer: self.adam(own.alpha_lr),
+            },
         }
     }
 

@@ -25,7 +25,7 @@ use super::algorithm::{
     positive, unknown_network, Algorithm, DeterministicActor, OptimizerSlot, OptimizerView, Refused,
 };
 use super::batch::Batch;
-use super::networks::{CriticNet, Network, Td3Critic};
+use super::networks::{CriticNet, Network, Td3Critic, ACT, OBS};
 use super::squashed_gaussian::SquashedGaussianActor;
 use super::update::{backup, critic_step, min_over_heads, UpdateStats};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
@@ -57,7 +57,7 @@ impl SacSettings {
     /// SAC at values it never read: TD3's and DDPG's fields (the delay, the target noise,
     /// the exploration noise and the action clip).
     pub fn drop_inert(table: &mut toml::Table) -> Result<(), Refused> {
-        for field in super::noisy_actor::Td3Settings::FIELDS {
+        for field in super::td3::Td3Settings::FIELDS {
             table.remove(field);
         }
         Ok(())
@@ -444,6 +444,22 @@ impl DeterministicActor for SacActorAlone {
         let out = self.net.deterministic(self.input.view());
         std::array::from_fn(|k| out[[0, k]])
     }
+}
+
+/// Network sizes and update hyperparameters of a SAC learner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SacLearnerConfig {
+    pub actor_hidden: [usize; 2],
+    pub critic_hidden: [usize; 2],
+    pub update: SacConfig,
+}
+
+/// Builds SAC's networks as CleanRL does: the actor, then `qf1` and `qf2` (PyTorch's default
+/// initialisation), the critics' target a copy.
+pub fn sac<T: Real>(config: &SacLearnerConfig, rng: &mut Pcg64) -> Sac<T> {
+    let actor = SquashedGaussianActor::new(OBS, ACT, config.actor_hidden, rng);
+    let critic = Td3Critic::soft_q(OBS, ACT, config.critic_hidden, rng);
+    Sac::new(config.update, actor, critic)
 }
 
 #[cfg(test)]

@@ -3,7 +3,8 @@
 
 use walker::agent::{AgentConfig, Algo, Preset};
 use walker::learn::bench::random_batch;
-use walker::learn::study::{ddpg, td3, LearnerConfig, Td3};
+use walker::learn::ddpg::ddpg;
+use walker::learn::td3::{td3, LearnerConfig, Td3};
 use walker::learn::{ActorNet, CriticNet, Network};
 use walker::nn::{AdamConfig, Mode};
 use walker::rng::Pcg64;

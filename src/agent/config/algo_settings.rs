@@ -1,14 +1,16 @@
 //! Each algorithm's own settings beside the shared ones: which fields are whose, how a
 //! table's are read (older files' fields of other algorithms dropped where they change
 //! nothing), and the rules of each. The settings types live beside their algorithms
-//! (`learn::noisy_actor` for TD3 and DDPG, `learn::sac`); this is where configuration meets
+//! (`learn::td3`, `learn::ddpg`, `learn::sac`); this is where configuration meets
 //! them, below the algorithm table (`agent::algorithms`), which builds learners from them.
 
 use serde::Serialize;
 
 use super::{Algo, ConfigError};
-use crate::learn::noisy_actor::{DdpgSettings, ExploreSettings, Td3Settings};
+use crate::learn::ddpg::DdpgSettings;
+use crate::learn::explore::ExploreSettings;
 use crate::learn::sac::SacSettings;
+use crate::learn::td3::Td3Settings;
 
 /// An algorithm's own settings, beside the shared ones in `AgentConfig`; in a file, its
 /// fields in the same table as theirs.

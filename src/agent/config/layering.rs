@@ -21,7 +21,7 @@ impl AgentConfig {
     /// the shared ones (a preset's, those left out at their defaults included) and each
     /// algorithm's own.
     pub fn field_names() -> Vec<String> {
-        let shared = AgentConfig::preset(Preset::Corrected, Algo::Td3).table();
+        let shared = AgentConfig::preset(Preset::Corrected, Algo::ALL[0]).table();
         let mut names: Vec<String> = shared
             .into_iter()
             .map(|(k, _)| k)

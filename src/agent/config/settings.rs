@@ -5,10 +5,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{bad, Algo, AlgoSettings, ConfigError};
 use crate::learn::algorithm::{non_negative, positive};
+use crate::learn::explore::ExploreSettings;
 use crate::learn::noise::NoiseConfig;
-use crate::learn::noisy_actor::ExploreSettings;
-use crate::learn::sac::{SacConfig, SacSettings};
-use crate::learn::study::{LearnerConfig, SacLearnerConfig};
+use crate::learn::td3::LearnerConfig;
 use crate::learn::{TargetNoise, UpdateConfig};
 use crate::nn::AdamConfig;
 
@@ -147,19 +146,6 @@ impl AgentConfig {
         self.algo.algo()
     }
 
-    /// TD3's or DDPG's learner configuration: its actor's delay and target smoothing are
-    /// TD3's own settings, DDPG's are 1 and none.
-    ///
-    /// # Panics
-    /// On SAC's settings.
-    pub fn learner(&self) -> LearnerConfig {
-        match &self.algo {
-            AlgoSettings::Td3(own) => self.learner_with(own.policy_delay, own.target_noise()),
-            AlgoSettings::Ddpg(_) => self.learner_with(1, None),
-            AlgoSettings::Sac(_) => panic!("SAC's settings make no deterministic actor-critic"),
-        }
-    }
-
     /// How TD3's or DDPG's actor explores (None: SAC samples its policy).
     pub fn explore(&self) -> Option<&ExploreSettings> {
         self.algo.explore()
@@ -288,29 +274,8 @@ impl AgentConfig {
     }
 
     /// An Adam of learning rate `lr` with this configuration's flushing of subnormals.
-    fn adam(&self, lr: f64) -> AdamConfig {
+    pub(in crate::agent) fn adam(&self, lr: f64) -> AdamConfig {
         AdamConfig::new(lr).with_flush_subnormals(self.flush_subnormals)
-    }
-
-    /// SAC's learner from the shared settings and its own.
-    pub fn sac_with(&self, own: &SacSettings) -> SacLearnerConfig {
-        SacLearnerConfig {
-            actor_hidden: self.actor_hidden,
-            critic_hidden: self.critic_hidden,
-            update: SacConfig {
-                gamma: self.gamma,
-                tau: self.tau,
-                target_entropy: own.target_entropy,
-                autotune: own.autotune,
-                initial_log_alpha: own.initial_alpha.ln(),
-                flush_subnormals: self.flush_subnormals,
-                actor_optimizer: self.adam(self.actor_lr),
-                critic_optimizer: self
-                    .adam(self.critic_lr)
-                    .with_weight_decay(self.critic_weight_decay),
-                alpha_optimizer: self.adam(own.alpha_lr),
-            },
-        }
     }
 
     /// TD3's and DDPG's learner from the shared settings, the actor's delay and the target
