@@ -15,6 +15,7 @@ use crate::learn::squashed_gaussian::SquashedGaussianActor;
 use crate::learn::td3::LearnerConfig;
 use crate::learn::{ddpg, td3};
 use crate::learn::{Algorithm, DeterministicActor, Network, SequentialActor};
+use crate::learn::{TargetNoise, UpdateConfig};
 use crate::nn::serialize::{Loaded, SerializeError};
 use crate::nn::state_dict::Match;
 use crate::rng::Pcg64;
@@ -60,7 +61,7 @@ pub struct AlgorithmInfo {
     pub load_actor: fn(&Loaded, [usize; 2]) -> LoadedActor,
 }
 
-pub const ALGORITHMS: [AlgorithmInfo; 3] = [
+pub const ALGORITHMS: [AlgorithmInfo; Algo::ALL.len()] = [
     AlgorithmInfo {
         algo: Algo::Td3,
         label: "TD3",
@@ -159,6 +160,31 @@ impl AgentConfig {
         }
     }
 
+    /// TD3's and DDPG's learner from the shared settings, the actor's delay and the target
+    /// policy's smoothing (DDPG: 1 and none).
+    pub fn learner_with(
+        &self,
+        policy_delay: u64,
+        target_noise: Option<TargetNoise>,
+    ) -> LearnerConfig {
+        LearnerConfig {
+            actor_hidden: self.actor_hidden,
+            critic_hidden: self.critic_hidden,
+            update: UpdateConfig {
+                gamma: self.gamma,
+                tau: self.tau,
+                policy_delay,
+                target_noise,
+                max_action: 1.0,
+                flush_subnormals: self.flush_subnormals,
+                actor_optimizer: self.adam(self.actor_lr),
+                critic_optimizer: self
+                    .adam(self.critic_lr)
+                    .with_weight_decay(self.critic_weight_decay),
+            },
+        }
+    }
+
     /// The step counts its optimizers have after `updates` updates, in the order of
     /// `Algorithm::optimizers`: what verify expects of a checkpoint. TD3 steps its actor
     /// every `policy_delay` updates, DDPG at every one; SAC steps its actor and critics at
@@ -198,6 +224,16 @@ mod tests {
 
     #[test]
     fn every_algorithm_has_one_row_and_its_own_stream_and_colour() {
+        // `Algo::ALL` lists every variant: each one's place in it, by an exhaustive match (a
+        // new variant does not compile here until it is given one).
+        let place = |algo: Algo| match algo {
+            Algo::Td3 => 0,
+            Algo::Ddpg => 1,
+            Algo::Sac => 2,
+        };
+        for (i, &algo) in Algo::ALL.iter().enumerate() {
+            assert_eq!(place(algo), i, "{algo}");
+        }
         for algo in Algo::ALL {
             assert_eq!(ALGORITHMS.iter().filter(|r| r.algo == algo).count(), 1);
             assert_eq!(algo.info().algo, algo);

@@ -160,10 +160,9 @@ fn ddpg_thesis_noise_at_an_episode_start_continues_the_last_state() {
     assert!(drift > 1.0, "thesis OU state after 3 episodes {state:?}");
 }
 
-/// A small TD3 run evaluated after every episode (the real time limit: a resumed run gets
-/// the real env), checkpointed after each.
-/// A small run of `algo` on its default preset, evaluated after every episode; SAC's random
-/// steps and learning start cut to a few episodes' worth, so that its actor changes.
+/// A small run of `algo` on its default preset, evaluated and checkpointed after every
+/// episode (the real time limit: a resumed run gets the real env); SAC's random steps and
+/// learning start cut to a few episodes' worth, so that its actor changes.
 fn evaluated_config(algo: Algo, episodes: u64) -> RunConfig {
     let mut c = config(algo, algo.info().default_preset, episodes);
     c.agent.actor_hidden = [16, 16];

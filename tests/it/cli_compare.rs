@@ -437,6 +437,9 @@ fn eval_and_render_run_a_committed_actor_file() {
         ok(&out);
         let v: Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(v["episodes"], 1, "{algo}");
+        // Both actors walk (their solved tests pass): a broken forward pass would fall.
+        let mean = v["mean"].as_f64().unwrap();
+        assert!(mean > 200.0, "{algo}'s actor scored {mean}");
         let gif = dir.path().join(format!("walk-{algo}.gif"));
         let out = walker()
             .args(["render", "--max-steps", "10", "--algo", algo, "--actor"])

@@ -10,6 +10,7 @@ mod common;
 
 mod cli_compare;
 mod cli_experiment;
+mod cli_init_from;
 mod cli_robustness;
 mod cli_rollout;
 mod cli_train;

@@ -1,5 +1,6 @@
 //! The agent's settings: every field that decides how one agent learns, what each means,
-//! the rules they must meet, and the learner configurations they give.
+//! and the rules they must meet (the learner configurations they give are the algorithm
+//! table's, `agent::algorithms`).
 
 use serde::{Deserialize, Serialize};
 
@@ -7,8 +8,6 @@ use super::{bad, Algo, AlgoSettings, ConfigError};
 use crate::learn::algorithm::{non_negative, positive};
 use crate::learn::explore::ExploreSettings;
 use crate::learn::noise::NoiseConfig;
-use crate::learn::td3::LearnerConfig;
-use crate::learn::{TargetNoise, UpdateConfig};
 use crate::nn::AdamConfig;
 
 /// Everything that decides how one agent learns: the settings every algorithm reads (as
@@ -276,30 +275,5 @@ impl AgentConfig {
     /// An Adam of learning rate `lr` with this configuration's flushing of subnormals.
     pub(in crate::agent) fn adam(&self, lr: f64) -> AdamConfig {
         AdamConfig::new(lr).with_flush_subnormals(self.flush_subnormals)
-    }
-
-    /// TD3's and DDPG's learner from the shared settings, the actor's delay and the target
-    /// policy's smoothing (DDPG: 1 and none).
-    pub fn learner_with(
-        &self,
-        policy_delay: u64,
-        target_noise: Option<TargetNoise>,
-    ) -> LearnerConfig {
-        LearnerConfig {
-            actor_hidden: self.actor_hidden,
-            critic_hidden: self.critic_hidden,
-            update: UpdateConfig {
-                gamma: self.gamma,
-                tau: self.tau,
-                policy_delay,
-                target_noise,
-                max_action: 1.0,
-                flush_subnormals: self.flush_subnormals,
-                actor_optimizer: self.adam(self.actor_lr),
-                critic_optimizer: self
-                    .adam(self.critic_lr)
-                    .with_weight_decay(self.critic_weight_decay),
-            },
-        }
     }
 }
