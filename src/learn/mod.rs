@@ -18,7 +18,7 @@ pub mod update;
 
 pub use algorithm::{Algorithm, DeterministicActor};
 pub use batch::Batch;
-pub use networks::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, Td3Critic};
+pub use networks::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, TwinCritic};
 pub use td3::{ActorCritic, TargetNoise, UpdateConfig};
 pub use update::UpdateStats;
 

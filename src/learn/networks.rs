@@ -112,7 +112,7 @@ network!(SequentialActor, |s| s.net.batch_norms().collect(), |m| m
     .net
     .batch_norms_mut()
     .collect());
-network!(Td3Critic, |_s| Vec::new(), |_m| Vec::new());
+network!(TwinCritic, |_s| Vec::new(), |_m| Vec::new());
 network!(DdpgCritic, |s| vec![&s.bn1], |m| vec![&mut m.bn1]);
 
 fn linear(
@@ -189,10 +189,11 @@ impl<T: Real> ActorNet<T> for SequentialActor<T> {
     }
 }
 
-/// TD3 twin critic: Q1 = l1 -> ReLU -> l2 -> ReLU -> l3 and Q2 = l4 .. l6, each on
-/// `cat(obs, action)`. Xavier-normal weights, biases 0.01.
+/// A twin critic, two Q heads on `cat(obs, action)`, each Linear -> ReLU -> Linear -> ReLU
+/// -> Linear: TD3's (`new`: Q1 = l1 .. l3, Q2 = l4 .. l6, the listing's names and init) and
+/// SAC's (`soft_q`: CleanRL's `qf1` and `qf2`).
 #[derive(Debug, Clone)]
-pub struct Td3Critic<T> {
+pub struct TwinCritic<T> {
     params: Params<T>,
     q1: Sequential<T>,
     q2: Sequential<T>,
@@ -200,17 +201,17 @@ pub struct Td3Critic<T> {
     input: RowBuf<T>,
     /// d/daction through one head per row (SAC's actor learns through the smaller one).
     d_action: RowBuf<T>,
-    /// Each head's rows and their output gradients, for [`Td3Critic::action_grad_by_head`].
+    /// Each head's rows and their output gradients, for [`TwinCritic::action_grad_by_head`].
     rows: [Vec<usize>; 2],
     d_rows: RowBuf<T>,
 }
 
-impl<T: Real> Td3Critic<T> {
+impl<T: Real> TwinCritic<T> {
     /// The study's TD3 critic: heads `l1`-`l3` and `l4`-`l6`, Xavier-normal weights and
     /// biases of 0.01 (listing 8.11).
-    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Critic<T> {
+    pub fn new(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> TwinCritic<T> {
         let mut critic =
-            Td3Critic::with_names(obs, act, hidden, [["l1", "l2", "l3"], ["l4", "l5", "l6"]]);
+            TwinCritic::with_names(obs, act, hidden, [["l1", "l2", "l3"], ["l4", "l5", "l6"]]);
         for (w, b) in critic
             .q1
             .layers
@@ -226,8 +227,8 @@ impl<T: Real> Td3Critic<T> {
 
     /// CleanRL's twin soft Q-networks (`SoftQNetwork` as `qf1` and `qf2`: `qf1.fc1`-`qf1.fc3`,
     /// `qf2.fc1`-`qf2.fc3`), each Linear initialised as PyTorch's default, `qf1` first.
-    pub fn soft_q(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> Td3Critic<T> {
-        let mut critic = Td3Critic::with_names(
+    pub fn soft_q(obs: usize, act: usize, hidden: [usize; 2], rng: &mut Pcg64) -> TwinCritic<T> {
+        let mut critic = TwinCritic::with_names(
             obs,
             act,
             hidden,
@@ -253,7 +254,7 @@ impl<T: Real> Td3Critic<T> {
         act: usize,
         hidden: [usize; 2],
         names: [[&str; 3]; 2],
-    ) -> Td3Critic<T> {
+    ) -> TwinCritic<T> {
         let mut params = Params::new();
         let head = |names: [&str; 3], params: &mut Params<T>| {
             Sequential::new(vec![
@@ -266,7 +267,7 @@ impl<T: Real> Td3Critic<T> {
         };
         let q1 = head(names[0], &mut params);
         let q2 = head(names[1], &mut params);
-        Td3Critic {
+        TwinCritic {
             params,
             q1,
             q2,
@@ -291,7 +292,7 @@ impl<T: Real> Td3Critic<T> {
         heads: &[usize],
         d_q: ArrayView2<T>,
     ) -> ArrayView2<'_, T> {
-        let Td3Critic {
+        let TwinCritic {
             params,
             q1,
             q2,
@@ -338,7 +339,7 @@ impl<T: Real> Td3Critic<T> {
     }
 }
 
-impl<T: Real> CriticNet<T> for Td3Critic<T> {
+impl<T: Real> CriticNet<T> for TwinCritic<T> {
     fn heads(&self) -> usize {
         2
     }
@@ -511,7 +512,7 @@ mod tests {
             for n in [100, 3] {
                 with_kernel(kernel, || {
                     let mut rng = Pcg64::new(22, 0);
-                    let mut critic = Td3Critic::<f32>::new(OBS, ACT, [400, 300], &mut rng);
+                    let mut critic = TwinCritic::<f32>::new(OBS, ACT, [400, 300], &mut rng);
                     let obs = noise(n, OBS, &mut rng).mapv(|v| v as f32);
                     let action = noise(n, ACT, &mut rng).mapv(|v| v.tanh() as f32);
                     let d_q = noise(n, 1, &mut rng).mapv(|v| v as f32);
@@ -542,7 +543,7 @@ mod tests {
     #[test]
     fn each_heads_rows_alone_give_the_dense_sums_bits() {
         let mut rng = Pcg64::new(21, 0);
-        let mut critic = Td3Critic::<f32>::soft_q(OBS, ACT, [256, 256], &mut rng);
+        let mut critic = TwinCritic::<f32>::soft_q(OBS, ACT, [256, 256], &mut rng);
         let n = 256;
         let obs = noise(n, OBS, &mut rng).mapv(|v| v as f32);
         let action = noise(n, ACT, &mut rng).mapv(|v| v.tanh() as f32);

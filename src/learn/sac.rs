@@ -25,7 +25,7 @@ use super::algorithm::{
     positive, unknown_network, Algorithm, DeterministicActor, OptimizerSlot, OptimizerView, Refused,
 };
 use super::batch::Batch;
-use super::networks::{CriticNet, Network, Td3Critic, ACT, OBS};
+use super::networks::{CriticNet, Network, TwinCritic, ACT, OBS};
 use super::squashed_gaussian::SquashedGaussianActor;
 use super::update::{backup, critic_step, min_over_heads, UpdateStats};
 use crate::env::constants::{ACT_DIM, OBS_DIM};
@@ -108,8 +108,8 @@ pub struct SacStats {
 pub struct Sac<T> {
     pub config: SacConfig,
     pub actor: SquashedGaussianActor<T>,
-    pub critic: Td3Critic<T>,
-    pub critic_target: Td3Critic<T>,
+    pub critic: TwinCritic<T>,
+    pub critic_target: TwinCritic<T>,
     /// One parameter, `log_alpha`.
     pub log_alpha: Params<T>,
     pub actor_optimizer: Adam<T>,
@@ -129,7 +129,7 @@ pub struct Sac<T> {
 
 impl<T: Real> Sac<T> {
     /// The critics' target starts as a copy of the critics.
-    pub fn new(config: SacConfig, actor: SquashedGaussianActor<T>, critic: Td3Critic<T>) -> Self {
+    pub fn new(config: SacConfig, actor: SquashedGaussianActor<T>, critic: TwinCritic<T>) -> Self {
         let mut log_alpha = Params::new();
         let slot = log_alpha.add_vector("log_alpha", 1);
         log_alpha.values_mut()[slot.offset] = T::of(config.initial_log_alpha);
@@ -458,7 +458,7 @@ pub struct SacLearnerConfig {
 /// initialisation), the critics' target a copy.
 pub fn sac<T: Real>(config: &SacLearnerConfig, rng: &mut Pcg64) -> Sac<T> {
     let actor = SquashedGaussianActor::new(OBS, ACT, config.actor_hidden, rng);
-    let critic = Td3Critic::soft_q(OBS, ACT, config.critic_hidden, rng);
+    let critic = TwinCritic::soft_q(OBS, ACT, config.critic_hidden, rng);
     Sac::new(config.update, actor, critic)
 }
 
@@ -471,7 +471,7 @@ mod tests {
     fn sac() -> Sac<f64> {
         let mut rng = Pcg64::new(11, 0);
         let actor = SquashedGaussianActor::new(5, 3, [8, 8], &mut rng);
-        let critic = Td3Critic::new(5, 3, [8, 8], &mut rng);
+        let critic = TwinCritic::new(5, 3, [8, 8], &mut rng);
         let adam = AdamConfig::new(3e-4);
         Sac::new(
             SacConfig {

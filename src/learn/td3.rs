@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 use super::algorithm::{non_negative, Refused};
 use super::batch::Batch;
 use super::explore::{ExploreSettings, EXPLORE_FIELDS};
-use super::networks::{ActorNet, CriticNet, SequentialActor, Td3Critic, ACT, OBS};
+use super::networks::{ActorNet, CriticNet, SequentialActor, TwinCritic, ACT, OBS};
 use super::update::{backup, critic_step, min_over_heads, UpdateStats};
 use crate::nn::{Adam, AdamConfig, Mode, Real};
 use crate::rng::Pcg64;
 
-pub type Td3<T> = ActorCritic<T, SequentialActor<T>, Td3Critic<T>>;
+pub type Td3<T> = ActorCritic<T, SequentialActor<T>, TwinCritic<T>>;
 
 /// TD3's own settings (Fujimoto et al. 2018; SB3's `TD3` arguments): the delayed actor, the
 /// target policy's smoothing noise, and how its actor explores.
@@ -83,7 +83,7 @@ pub struct LearnerConfig {
 /// Builds TD3's networks (actor first, then critic) from one generator.
 pub fn td3<T: Real>(config: &LearnerConfig, rng: &mut Pcg64) -> Td3<T> {
     let actor = SequentialActor::td3(OBS, ACT, config.actor_hidden, rng);
-    let critic = Td3Critic::new(OBS, ACT, config.critic_hidden, rng);
+    let critic = TwinCritic::new(OBS, ACT, config.critic_hidden, rng);
     ActorCritic::new(config.update, actor, critic)
 }
 

@@ -143,7 +143,7 @@ fn td3_networks(full_size: bool) {
         &mut rng,
     );
     let critic = spread(
-        Td3Critic::<f64>::new(OBS, ACT, [7, 5], &mut rng),
+        TwinCritic::<f64>::new(OBS, ACT, [7, 5], &mut rng),
         |n| n.params_mut(),
         &mut rng,
     );
@@ -160,7 +160,7 @@ fn td3_networks(full_size: bool) {
     );
     check_critic(
         "td3 critic",
-        Td3Critic::<f64>::new(OBS, ACT, [256, 256], &mut rng),
+        TwinCritic::<f64>::new(OBS, ACT, [256, 256], &mut rng),
         8,
         Some(300),
     );
@@ -260,7 +260,7 @@ fn study_parameter_names_and_shapes() {
         .unwrap()
         .iter()
         .all(|w| w.abs() <= bound));
-    let t = Td3Critic::<f32>::new(OBS, ACT, [256, 256], &mut rng);
+    let t = TwinCritic::<f32>::new(OBS, ACT, [256, 256], &mut rng);
     assert!(t
         .params()
         .tensor("l4.bias")

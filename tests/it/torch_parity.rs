@@ -6,7 +6,7 @@ use crate::common;
 
 use common::torch::{close, fixture, matrix, vector, TOL};
 use ndarray::{Array2, ArrayView2};
-use walker::learn::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, Td3Critic};
+use walker::learn::{ActorNet, CriticNet, DdpgCritic, Network, SequentialActor, TwinCritic};
 use walker::nn::layers::{Activation, Pointwise, ReluFn, TanhFn};
 use walker::nn::serialize::Loaded;
 use walker::nn::state_dict::{load_state_dict, Match};
@@ -298,7 +298,7 @@ fn study_networks_match_pytorch() {
     );
     check_critic(
         "td3_critic",
-        Td3Critic::<f32>::new(24, 4, [32, 24], &mut rng),
+        TwinCritic::<f32>::new(24, 4, [32, 24], &mut rng),
         &["q1", "q2"],
     );
     check_critic(

@@ -15,7 +15,7 @@ use common::cli::walker;
 use common::torch::{act_on_fixture, close, fixture, fixture_path, matrix, scalar, vector};
 use walker::learn::sac::{Sac, SacConfig};
 use walker::learn::squashed_gaussian::SquashedGaussianActor;
-use walker::learn::{Batch, Network, Td3Critic};
+use walker::learn::{Batch, Network, TwinCritic};
 use walker::nn::serialize::{Loaded, TensorData};
 use walker::nn::state_dict::{load_state_dict, state_dict, Match};
 use walker::nn::AdamConfig;
@@ -39,7 +39,7 @@ fn f32s(t: &TensorData) -> Vec<f32> {
 fn learner(file: &Loaded) -> Sac<f32> {
     let mut rng = Pcg64::new(0, 0);
     let actor = SquashedGaussianActor::new(24, 4, [32, 24], &mut rng);
-    let critic = Td3Critic::soft_q(24, 4, [32, 24], &mut rng);
+    let critic = TwinCritic::soft_q(24, 4, [32, 24], &mut rng);
     let mut sac = Sac::new(
         SacConfig {
             gamma: meta(file, "gamma"),

@@ -12,7 +12,7 @@ use crate::common;
 
 use common::torch::{close, fixture, matrix, scalar, vector, within, TOL};
 use walker::learn::{
-    ActorCritic, ActorNet, Batch, CriticNet, DdpgCritic, SequentialActor, TargetNoise, Td3Critic,
+    ActorCritic, ActorNet, Batch, CriticNet, DdpgCritic, SequentialActor, TargetNoise, TwinCritic,
     UpdateConfig,
 };
 use walker::nn::kernel::{with_kernel, Kernel};
@@ -278,7 +278,7 @@ fn td3_update() {
     let h = hidden(&file);
     let mut rng = Pcg64::for_purpose(0, 0);
     let actor = SequentialActor::<f32>::td3(24, 4, h, &mut rng);
-    let critic = Td3Critic::<f32>::new(24, 4, h, &mut rng);
+    let critic = TwinCritic::<f32>::new(24, 4, h, &mut rng);
     run(
         "td3",
         ActorCritic::new(update_config(&file), actor, critic),
