@@ -181,6 +181,10 @@ fn task_state(conf: &str, task: &str) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
+/// Waits for `ready`, failing after `limit`. The limits only bound a test that hangs: a
+/// task's episodes run on a loaded 2-core host at a fraction of their idle speed (a clean
+/// clone's CI beside a build once took over 120 s for 5 episodes after a requeue), so they
+/// are set well past what an idle host needs.
 fn until(what: &str, limit: Duration, mut ready: impl FnMut() -> bool) {
     let start = Instant::now();
     while !ready() {
@@ -191,7 +195,7 @@ fn until(what: &str, limit: Duration, mut ready: impl FnMut() -> bool) {
 
 /// A requeued task waits two minutes before it is eligible again; the tests do not.
 fn release_when_requeued(conf: &str, task: &str) {
-    until("the requeued task", Duration::from_secs(60), || {
+    until("the requeued task", Duration::from_secs(180), || {
         task_state(conf, task).starts_with("PENDING")
     });
     let status = slurm_cmd(conf, "scontrol")
@@ -260,7 +264,7 @@ fn a_task_warned_before_its_limit_or_requeued_ends_with_the_same_bits() {
     let task = format!("{}_0", job_of(&array));
     let run = array.join("td3-seed0");
     // The warning Slurm sends before a time limit (--signal=B:USR1@120), sent now.
-    until("a few episodes", Duration::from_secs(120), || {
+    until("a few episodes", Duration::from_secs(300), || {
         checkpointed_episode(&run) >= 5
     });
     let status = slurm_cmd(conf, "scancel")
@@ -273,7 +277,7 @@ fn a_task_warned_before_its_limit_or_requeued_ends_with_the_same_bits() {
     let first = checkpointed_episode(&run);
     until(
         "more episodes after the first requeue",
-        Duration::from_secs(120),
+        Duration::from_secs(300),
         || checkpointed_episode(&run) >= first + 5,
     );
     let status = slurm_cmd(conf, "scontrol")

@@ -288,8 +288,9 @@ impl GemmScalar for f64 {
     }
 }
 
-/// A product on this thread in its order: the dot path, or the tiles. Narrow outputs (a layer of 1 or 4 units) waste most of a column panel; the transposed
-/// problem `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
+/// A product on this thread in its order: the dot path, or the tiles. Narrow outputs (a
+/// layer of 1 or 4 units) waste most of a column panel; the transposed problem
+/// `C^T = B^T A^T` fills the tiles instead. Each element still sums over k in order.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn oriented<T: GemmScalar, const MR: usize, const NR: usize>(
     kernel: Kernel,

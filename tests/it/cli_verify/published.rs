@@ -207,3 +207,32 @@ fn a_published_sac_run_replays_byte_for_byte_through_its_first_updates() {
         stdout(&out)
     );
 }
+
+/// The study's own runs, committed: the first episodes of TD3's and DDPG's seed 0 in
+/// `compare-thesis-5seeds` retrained byte for byte against their published metrics.csv,
+/// each of them learning (TD3's 2nd and 3rd episodes, 633 steps; DDPG's 1st, 138 steps of
+/// updates), so that a change to TD3's or DDPG's update that moves one bit fails here too,
+/// beside CI's `walker verify` of every published folder.
+#[test]
+fn the_studys_published_td3_and_ddpg_runs_replay_byte_for_byte() {
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/results/compare-thesis-5seeds");
+    for (run, episodes) in [("td3-seed0", "3"), ("ddpg-seed0", "1")] {
+        let dir = study.join(run);
+        let metrics = fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let last: usize = episodes.parse().unwrap();
+        let learned = metrics
+            .lines()
+            .skip(1)
+            .take(last)
+            .filter(|row| !row.split(',').nth(6).unwrap_or("").is_empty())
+            .count();
+        assert!(
+            learned > 0,
+            "{run}: no update in its first {episodes} episodes"
+        );
+        let out = verify(&dir, &["--replay", episodes]);
+        ok(&out);
+        let want = format!("first {episodes} episodes replayed byte for byte");
+        assert!(stdout(&out).contains(&want), "{run}: {}", stdout(&out));
+    }
+}
