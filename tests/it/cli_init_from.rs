@@ -15,6 +15,40 @@ fn state_of(run: &Path) -> Value {
     serde_json::from_str(&fs::read_to_string(run.join("checkpoint/state.json")).unwrap()).unwrap()
 }
 
+/// One episode of `algo` in `run` (seed 7) that never updates (learning starts past it), so
+/// that its checkpoint holds the networks it started from; with `--init-from source` when
+/// given.
+fn one_episode_without_updates(algo: &str, run: &Path, source: Option<&Path>) {
+    let mut extra = vec!["--seed", "7", "--set", "learning_starts=4000"];
+    if let Some(source) = source {
+        extra.extend(["--init-from", source.to_str().unwrap()]);
+    }
+    ok(&train(algo, run, 1, &extra));
+    assert_eq!(state_of(run)["updates"], 0, "{}: it learned", run.display());
+}
+
+/// Each of `networks` in `run`'s checkpoint is the source's file, and config.toml records
+/// that file's hash.
+fn started_as(run: &Path, source: &Path, networks: &[&str]) {
+    let config = fs::read_to_string(run.join("config.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&config).unwrap();
+    for network in networks {
+        let name = format!("{network}.safetensors");
+        let source_file = source.join("checkpoint").join(&name);
+        assert_eq!(
+            fs::read(run.join("checkpoint").join(&name)).unwrap(),
+            fs::read(&source_file).unwrap(),
+            "{network} differs from the source's"
+        );
+        let sha = v["init_from"]["sha256"][network].as_str().unwrap();
+        assert_eq!(
+            sha,
+            walker::files::sha256_of(&source_file).unwrap(),
+            "{network}"
+        );
+    }
+}
+
 /// SAC's `--init-from` through the same table: its four files (the actor, the critics, their
 /// target and the temperature) start as the source run's, recorded with their hashes, and a
 /// TD3 checkpoint is refused for it.
@@ -27,57 +61,16 @@ fn init_from_starts_sac_from_another_sac_runs_networks_and_temperature() {
         state_of(&source)["updates"].as_u64().unwrap() > 0,
         "the source never learned: the test could not tell its networks from fresh ones"
     );
-    let run = dir.path().join("from");
-    // No updates in the new run (learning starts past its one episode).
-    ok(&train(
-        "sac",
-        &run,
-        1,
-        &[
-            "--seed",
-            "7",
-            "--set",
-            "learning_starts=4000",
-            "--init-from",
-            source.to_str().unwrap(),
-        ],
-    ));
-    assert_eq!(
-        state_of(&run)["updates"],
-        0,
-        "the new run learned: its files moved"
-    );
-    // The same run without --init-from: each of its files differs from the source's, so that
-    // equal files below are the source's and not a fresh start's.
-    let fresh = dir.path().join("fresh");
-    ok(&train(
-        "sac",
-        &fresh,
-        1,
-        &["--seed", "7", "--set", "learning_starts=4000"],
-    ));
-    let config = fs::read_to_string(run.join("config.toml")).unwrap();
-    let v: toml::Value = toml::from_str(&config).unwrap();
-    for network in ["actor", "critic", "critic_target", "log_alpha"] {
-        let name = format!("{network}.safetensors");
-        let source_file = source.join("checkpoint").join(&name);
-        let read = |d: &Path| fs::read(d.join("checkpoint").join(&name)).unwrap();
-        assert_eq!(
-            read(&run),
-            fs::read(&source_file).unwrap(),
-            "{network} differs from the source's"
-        );
-        assert_ne!(
-            read(&fresh),
-            read(&run),
-            "{network}: a fresh run's is the same"
-        );
-        let sha = v["init_from"]["sha256"][network].as_str().unwrap();
-        assert_eq!(
-            sha,
-            walker::files::sha256_of(&source_file).unwrap(),
-            "{network}"
-        );
+    let (run, fresh) = (dir.path().join("from"), dir.path().join("fresh"));
+    one_episode_without_updates("sac", &run, Some(&source));
+    let networks = ["actor", "critic", "critic_target", "log_alpha"];
+    started_as(&run, &source, &networks);
+    // The same run without --init-from: each of its files differs, so that the equal files
+    // above are the source's and not a fresh start's.
+    one_episode_without_updates("sac", &fresh, None);
+    for network in networks {
+        let read = |d: &Path| fs::read(d.join(format!("checkpoint/{network}.safetensors")));
+        assert_ne!(read(&fresh).unwrap(), read(&run).unwrap(), "{network}");
     }
     let td3 = dir.path().join("td3");
     ok(&train("td3", &td3, 1, &[]));
@@ -98,41 +91,19 @@ fn init_from_starts_the_four_networks_from_another_runs_checkpoint() {
     ok(&train("td3", &source, 2, &[]));
     let run = dir.path().join("from");
     // No updates in the new run (one episode, at most 1600 steps, never fills the buffer
-    // past learning_starts), so its checkpoint holds the networks it started from.
-    ok(&train(
-        "td3",
+    // past learning_starts), so its checkpoint holds the networks it started from; the
+    // replay buffer starts afresh (one episode's transitions, not the source's).
+    one_episode_without_updates("td3", &run, Some(&source));
+    started_as(
         &run,
-        1,
-        &[
-            "--seed",
-            "7",
-            "--set",
-            "learning_starts=4000",
-            "--init-from",
-            source.to_str().unwrap(),
-        ],
-    ));
-    for role in ["actor", "actor_target", "critic", "critic_target"] {
-        let name = format!("{role}.safetensors");
-        assert_eq!(
-            fs::read(run.join("checkpoint").join(&name)).unwrap(),
-            fs::read(source.join("checkpoint").join(&name)).unwrap(),
-            "{role} differs from the source's"
-        );
-    }
+        &source,
+        &["actor", "actor_target", "critic", "critic_target"],
+    );
     let config = fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(
         config.contains("[init_from]") && config.contains("actor_target = \""),
         "{config}"
     );
-    let v: toml::Value = toml::from_str(&config).unwrap();
-    let sha = v["init_from"]["sha256"]["actor"].as_str().unwrap();
-    assert_eq!(sha.len(), 64);
-    // The replay buffer starts afresh: one episode's transitions, not the source's.
-    let state: Value =
-        serde_json::from_str(&fs::read_to_string(run.join("checkpoint/state.json")).unwrap())
-            .unwrap();
-    assert_eq!(state["updates"], 0);
     // Another algorithm, or other network shapes: refused, naming both, nothing created.
     let out = train(
         "ddpg",
